@@ -1,0 +1,130 @@
+"""The ``arp`` command: Lightning's ``fit | validate | test`` plus the pipeline stages.
+
+``fit``, ``validate`` and ``test`` are LightningCLI subcommands parsed in omegaconf mode
+(``${...}`` interpolation works, several ``--config`` files compose in order). The other
+stages are plain functions registered with :func:`stage`; their typed signature is
+their config schema, read from the same YAML files by jsonargparse.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from arp_lightning.registry import REGISTRIES, Registry, RegistryError
+
+LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
+PARSER_MODE = "omegaconf"
+STAGES = Registry("stage")
+
+# Modules whose import registers stages with ``@stage``; a stage is shipped only once it works.
+STAGE_MODULES: tuple[str, ...] = ()
+
+
+def stage(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Register a function as ``arp <name>``; its docstring's first line is the help."""
+    return STAGES.register(name)
+
+
+class ArpLightningCLI:
+    """Builds the LightningCLI lazily so ``arp --help`` stays fast."""
+
+    @staticmethod
+    def run(args: Sequence[str]) -> Any:
+        from lightning.pytorch.cli import LightningCLI
+
+        return LightningCLI(
+            subclass_mode_model=True,
+            subclass_mode_data=True,
+            parser_kwargs={"parser_mode": PARSER_MODE},
+            save_config_kwargs={"overwrite": True},
+            auto_configure_optimizers=False,
+            args=list(args),
+        )
+
+
+def _load_stages() -> None:
+    for module in STAGE_MODULES:
+        importlib.import_module(module)
+
+
+def run_stage(name: str, args: Sequence[str]) -> Any:
+    """Parse ``args`` (``--config`` files and ``--key value`` overrides) and call the stage."""
+    from jsonargparse import ActionConfigFile, ArgumentParser
+
+    fn = STAGES.get(name)
+    parser = ArgumentParser(
+        prog=f"arp {name}", description=_doc(fn), parser_mode=PARSER_MODE, exit_on_error=True
+    )
+    parser.add_argument("--config", action=ActionConfigFile, help="YAML config file(s), in order")
+    parser.add_function_arguments(fn, as_group=False)
+    cfg = parser.parse_args(list(args))
+    cfg.pop("config", None)
+    init = parser.instantiate_classes(cfg)
+    return fn(**{k: v for k, v in init.items() if k != "config"})
+
+
+def print_plugins(out=None) -> None:
+    """Print every registry as a table: kind, name, source package, description."""
+    out = out or sys.stdout
+    rows = [("kind", "name", "source", "description")]
+    for registry in REGISTRIES.values():
+        rows += [(e.kind, e.name, e.source, e.description) for e in registry.entries()]
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    for i, row in enumerate(rows):
+        print("  ".join(c.ljust(w) for c, w in zip(row[:3], widths, strict=True)), row[3],
+              file=out)
+        if i == 0:
+            print("  ".join("-" * w for w in widths), "-" * 11, file=out)
+
+
+def _doc(fn: Callable[..., Any]) -> str:
+    return (fn.__doc__ or "").strip().splitlines()[0] if fn.__doc__ else ""
+
+
+def usage() -> str:
+    _load_stages()
+    lines = ["usage: arp <command> [--config FILE ...] [--key value ...]", "", "commands:"]
+    lines += [f"  {c:<12} Lightning {c} (LightningCLI, omegaconf mode)" for c in
+              LIGHTNING_SUBCOMMANDS]
+    lines += [f"  {e.name:<12} {e.description}" for e in STAGES.entries()]
+    lines.append(f"  {'plugins':<12} list the registered plugins of every kind")
+    lines += ["", "`arp <command> --help` shows the command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> Any:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(usage())
+        return None
+    command, rest = argv[0], argv[1:]
+    try:
+        if command in LIGHTNING_SUBCOMMANDS:
+            return ArpLightningCLI.run([command, *rest])
+        if command == "plugins":
+            print_plugins()
+            return None
+        _load_stages()
+        if command not in STAGES:
+            raise RegistryError(
+                f"unknown command '{command}'; commands: "
+                f"{', '.join([*LIGHTNING_SUBCOMMANDS, *STAGES.names(), 'plugins'])}"
+            )
+        return run_stage(command, rest)
+    except (RegistryError, ValueError, FileNotFoundError) as exc:
+        if _debug():
+            raise
+        sys.exit(f"arp {command}: error: {exc}")
+
+
+def _debug() -> bool:
+    import os
+
+    return os.environ.get("ARP_DEBUG", "") not in ("", "0")
+
+
+if __name__ == "__main__":
+    main()
