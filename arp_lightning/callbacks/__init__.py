@@ -1,0 +1,1 @@
+"""Lightning callbacks: rollout evaluation, cycle-consistency, reward curves."""

@@ -1,0 +1,1 @@
+"""Trajectory stores, DataModules, and the collect / label stages."""

@@ -1,0 +1,446 @@
+"""The trajectory store: one HDF5 file per split holding many expert episodes.
+
+Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
+
+    /                 attrs: schema_version, env_id, instruction, action_space (JSON),
+                             frame_shape [H, W, 3], complete
+    frames            (N, H, W, 3) uint8   o_t, the observation the action a_t was taken on
+    final_frames      (E, H, W, 3) uint8   o_T, the observation after an episode's last action
+    actions           (N,) int64 | (N, d) float32
+    env_rewards       (N,) float32
+    terminated        (N,) bool
+    truncated         (N,) bool
+    episodes/offsets  (E + 1,) int64       steps of episode e are offsets[e]:offsets[e + 1]
+    episodes/length   (E,) int64
+    episodes/success  (E,) bool
+    episodes/level_seed (E,) int64
+    labels/<name>/reward, labels/<name>/return   (N,) float32, attrs say what made them
+    features/<name>   (N, D) float32 | float16, attrs say what made them
+
+A paper trajectory (o_0, a_0, ..., o_T) of T actions is T steps plus one final frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+SCHEMA_VERSION = 1
+PARTIAL_SUFFIX = ".partial"
+STEP_KEYS = ("frames", "actions", "env_rewards", "terminated", "truncated")
+EPISODE_KEYS = ("offsets", "length", "success", "level_seed")
+ROOT_ATTRS = ("schema_version", "env_id", "instruction", "action_space", "frame_shape")
+FRAME_CHUNK = 16
+
+
+class StoreError(ValueError):
+    """A store that cannot be read or written as asked; the message names the file."""
+
+
+def action_space_to_json(space: Any) -> str:
+    """Serialize a Gymnasium ``Discrete`` or ``Box`` action space for the store's attrs."""
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.Discrete):
+        return json.dumps({"type": "Discrete", "n": int(space.n), "start": int(space.start)})
+    if isinstance(space, spaces.Box):
+        return json.dumps(
+            {
+                "type": "Box",
+                "low": space.low.tolist(),
+                "high": space.high.tolist(),
+                "shape": list(space.shape),
+            }
+        )
+    raise StoreError(f"action space {space} is not Discrete or Box")
+
+
+def action_space_from_json(text: str) -> Any:
+    from gymnasium import spaces
+
+    d = json.loads(text)
+    if d["type"] == "Discrete":
+        return spaces.Discrete(d["n"], start=d["start"])
+    return spaces.Box(np.array(d["low"], np.float32), np.array(d["high"], np.float32))
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode read back whole."""
+
+    frames: np.ndarray
+    final_frame: np.ndarray
+    actions: np.ndarray
+    env_rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    success: bool
+    level_seed: int
+
+
+class StoreWriter:
+    """Appends episodes to ``<path>.partial`` and renames it to ``path`` on :meth:`close`.
+
+    Use as a context manager: leaving the block by an exception deletes the partial
+    file, so only a completely written store ever carries the final name.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        env_id: str,
+        instruction: str,
+        action_space: Any,
+        frame_shape: tuple[int, int, int],
+        compression: str = "gzip",
+        compression_opts: int | None = 4,
+    ) -> None:
+        self.path = Path(path)
+        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._space_json = action_space_to_json(action_space)
+        discrete = json.loads(self._space_json)["type"] == "Discrete"
+        self._file = h5py.File(self.partial, "w")
+        f = self._file
+        f.attrs.update(
+            schema_version=SCHEMA_VERSION,
+            env_id=env_id,
+            instruction=instruction,
+            action_space=self._space_json,
+            frame_shape=np.asarray(frame_shape, np.int64),
+            complete=False,
+        )
+        h, w, c = frame_shape
+        image = dict(compression=compression, compression_opts=compression_opts, shuffle=False)
+        if compression != "gzip":
+            image.pop("compression_opts")
+        f.create_dataset(
+            "frames", (0, h, w, c), np.uint8, maxshape=(None, h, w, c),
+            chunks=(FRAME_CHUNK, h, w, c), **image,
+        )
+        f.create_dataset(
+            "final_frames", (0, h, w, c), np.uint8, maxshape=(None, h, w, c),
+            chunks=(1, h, w, c), **image,
+        )
+        if discrete:
+            f.create_dataset("actions", (0,), np.int64, maxshape=(None,), chunks=(4096,))
+        else:
+            (dim,) = json.loads(self._space_json)["shape"]
+            f.create_dataset(
+                "actions", (0, dim), np.float32, maxshape=(None, dim), chunks=(4096, dim)
+            )
+        for key, dtype in (("env_rewards", np.float32), ("terminated", bool), ("truncated", bool)):
+            f.create_dataset(key, (0,), dtype, maxshape=(None,), chunks=(4096,))
+        ep = f.create_group("episodes")
+        ep.create_dataset("offsets", data=np.zeros(1, np.int64), maxshape=(None,), chunks=(1024,))
+        for key, dtype in (("length", np.int64), ("success", bool), ("level_seed", np.int64)):
+            ep.create_dataset(key, (0,), dtype, maxshape=(None,), chunks=(1024,))
+        f.create_group("labels")
+        f.create_group("features")
+        self.frame_shape = (h, w, c)
+        self.num_episodes = 0
+        self.num_steps = 0
+
+    def add_episode(
+        self,
+        frames: np.ndarray,
+        actions: np.ndarray,
+        env_rewards: np.ndarray,
+        terminated: bool,
+        truncated: bool,
+        success: bool,
+        level_seed: int,
+    ) -> None:
+        """Append one episode: ``frames`` holds T + 1 observations for T actions."""
+        frames = np.asarray(frames)
+        actions = np.asarray(actions)
+        env_rewards = np.asarray(env_rewards, np.float32)
+        t = len(actions)
+        if t == 0:
+            raise StoreError(f"{self.path}: an episode needs at least one action")
+        if frames.dtype != np.uint8 or frames.shape != (t + 1, *self.frame_shape):
+            raise StoreError(
+                f"{self.path}: frames must be uint8 of shape {(t + 1, *self.frame_shape)} "
+                f"for {t} actions, got {frames.dtype} {frames.shape}"
+            )
+        if env_rewards.shape != (t,):
+            raise StoreError(f"{self.path}: env_rewards must have shape ({t},)")
+        f = self._file
+        n0, n1 = self.num_steps, self.num_steps + t
+        done_flags = np.zeros(t, bool)
+        for key, values in (
+            ("frames", frames[:-1]),
+            ("actions", actions),
+            ("env_rewards", env_rewards),
+            ("terminated", _last_flag(done_flags, terminated)),
+            ("truncated", _last_flag(done_flags, truncated)),
+        ):
+            d = f[key]
+            d.resize(n1, axis=0)
+            d[n0:n1] = values
+        e = self.num_episodes
+        for key, value in (
+            ("final_frames", frames[-1:]),
+            ("episodes/length", [t]),
+            ("episodes/success", [success]),
+            ("episodes/level_seed", [level_seed]),
+        ):
+            d = f[key]
+            d.resize(e + 1, axis=0)
+            d[e : e + 1] = value
+        offsets = f["episodes/offsets"]
+        offsets.resize(e + 2, axis=0)
+        offsets[e + 1] = n1
+        self.num_episodes, self.num_steps = e + 1, n1
+
+    def close(self) -> Path:
+        """Mark the file complete and give it its final name."""
+        if self.num_episodes == 0:
+            self.abort()
+            raise StoreError(f"{self.path}: no episodes were written")
+        self._file.attrs["complete"] = True
+        self._file.close()
+        os.replace(self.partial, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        if self._file.id.valid:
+            self._file.close()
+        self.partial.unlink(missing_ok=True)
+
+    def __enter__(self) -> StoreWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def _last_flag(zeros: np.ndarray, flag: bool) -> np.ndarray:
+    out = zeros.copy()
+    out[-1] = bool(flag)
+    return out
+
+
+class TrajectoryStore:
+    """Read access to one store file, validated on open.
+
+    The HDF5 handle is opened lazily per process, so a store can be handed to
+    DataLoader workers (fork or spawn) and each worker opens its own handle.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self._handle: h5py.File | None = None
+        self._pid: int | None = None
+        f = self._file
+        self.env_id: str = str(f.attrs["env_id"])
+        self.instruction: str = str(f.attrs["instruction"])
+        self.action_space = action_space_from_json(str(f.attrs["action_space"]))
+        self.frame_shape = tuple(int(x) for x in f.attrs["frame_shape"])
+        self.offsets: np.ndarray = f["episodes/offsets"][:]
+        self.lengths: np.ndarray = f["episodes/length"][:]
+        self.success: np.ndarray = f["episodes/success"][:]
+        self.level_seeds: np.ndarray = f["episodes/level_seed"][:]
+
+    @property
+    def _file(self) -> h5py.File:
+        if self._handle is None or self._pid != os.getpid():
+            self._handle = _open_validated(self.path)
+            self._pid = os.getpid()
+        return self._handle
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_handle"], state["_pid"] = None, None
+        return state
+
+    def close(self) -> None:
+        if self._handle is not None and self._pid == os.getpid():
+            self._handle.close()
+        self._handle = None
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.lengths)
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.offsets[-1])
+
+    def episode_slice(self, episode: int) -> slice:
+        return slice(int(self.offsets[episode]), int(self.offsets[episode + 1]))
+
+    def window(
+        self, episode: int, start: int, length: int, keys: tuple[str, ...] = STEP_KEYS
+    ) -> dict[str, np.ndarray]:
+        """Steps ``start:start + length`` of one episode, read without touching the rest."""
+        n = int(self.lengths[episode])
+        if not (0 <= start and length > 0 and start + length <= n):
+            raise StoreError(
+                f"{self.path}: window [{start}, {start + length}) outside episode {episode} "
+                f"of length {n}"
+            )
+        a = int(self.offsets[episode]) + start
+        return {k: self._file[k][a : a + length] for k in keys}
+
+    def read(self, key: str, episode: int | None = None) -> np.ndarray:
+        """A whole step dataset (``'labels/x/reward'``, ``'features/x'``, ...), or one episode."""
+        if key not in self._file:
+            raise StoreError(f"{self.path}: no dataset '{key}'")
+        d = self._file[key]
+        return d[self.episode_slice(episode)] if episode is not None else d[:]
+
+    def episode(self, episode: int) -> Episode:
+        s = self.episode_slice(episode)
+        f = self._file
+        return Episode(
+            frames=f["frames"][s],
+            final_frame=f["final_frames"][episode],
+            actions=f["actions"][s],
+            env_rewards=f["env_rewards"][s],
+            terminated=f["terminated"][s],
+            truncated=f["truncated"][s],
+            success=bool(self.success[episode]),
+            level_seed=int(self.level_seeds[episode]),
+        )
+
+    def iter_frames(self, batch_size: int):
+        """Yield ``(start, frames)`` chunks over all steps, in order, ``batch_size`` at a time."""
+        d = self._file["frames"]
+        for a in range(0, self.num_steps, batch_size):
+            yield a, d[a : a + batch_size]
+
+    def labels(self) -> dict[str, dict[str, Any]]:
+        """Label name -> the attributes that record what produced it."""
+        return {
+            k: dict(g.attrs)
+            for k, g in self._file["labels"].items()
+            if not k.endswith(PARTIAL_SUFFIX)
+        }
+
+    def label_attrs(self, name: str) -> dict[str, Any]:
+        key = f"labels/{name}"
+        if key not in self._file:
+            raise StoreError(
+                f"{self.path}: no label '{name}'; present: {sorted(self._file['labels'])}"
+            )
+        return dict(self._file[key].attrs)
+
+    def features_attrs(self, name: str) -> dict[str, Any] | None:
+        key = f"features/{name}"
+        return dict(self._file[key].attrs) if key in self._file else None
+
+
+def _open_validated(path: Path) -> h5py.File:
+    if not path.exists():
+        partial = path.with_name(path.name + PARTIAL_SUFFIX)
+        hint = f" (an unfinished {partial.name} exists: rerun the stage)" * partial.exists()
+        raise StoreError(f"{path}: store not found{hint}")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise StoreError(
+            f"{path}: not a readable HDF5 store (truncated or corrupt): {exc}"
+        ) from None
+    try:
+        _validate(f, path)
+    except StoreError:
+        f.close()
+        raise
+    return f
+
+
+def _validate(f: h5py.File, path: Path) -> None:
+    missing = [a for a in ROOT_ATTRS if a not in f.attrs]
+    if missing:
+        raise StoreError(f"{path}: missing attributes {missing}")
+    version = int(f.attrs["schema_version"])
+    if version != SCHEMA_VERSION:
+        raise StoreError(
+            f"{path}: schema version {version}, this arp-lightning reads {SCHEMA_VERSION}"
+        )
+    if not bool(f.attrs.get("complete", False)):
+        raise StoreError(f"{path}: the store was not finalized (its writer did not finish)")
+    keys = [*STEP_KEYS, "final_frames", *(f"episodes/{k}" for k in EPISODE_KEYS)]
+    absent = [k for k in keys if k not in f]
+    if absent:
+        raise StoreError(f"{path}: missing datasets {absent}")
+    offsets = f["episodes/offsets"][:]
+    lengths = f["episodes/length"][:]
+    e = len(lengths)
+    n = int(offsets[-1]) if len(offsets) else -1
+    if len(offsets) != e + 1 or offsets[0] != 0 or not np.array_equal(np.diff(offsets), lengths):
+        raise StoreError(f"{path}: episodes/offsets do not match episodes/length")
+    for k in STEP_KEYS:
+        if len(f[k]) != n:
+            raise StoreError(f"{path}: '{k}' has {len(f[k])} steps, episodes say {n}")
+    for k in ("final_frames", "episodes/success", "episodes/level_seed"):
+        if len(f[k]) != e:
+            raise StoreError(f"{path}: '{k}' has {len(f[k])} entries for {e} episodes")
+    shape = tuple(int(x) for x in f.attrs["frame_shape"])
+    if f["frames"].shape[1:] != shape or f["frames"].dtype != np.uint8:
+        raise StoreError(f"{path}: frames are {f['frames'].dtype} {f['frames'].shape[1:]}, "
+                         f"attrs say uint8 {shape}")
+    for group in ("labels", "features"):
+        for name, item in f.get(group, {}).items():
+            if name.endswith(PARTIAL_SUFFIX):
+                continue
+            datasets = item.values() if isinstance(item, h5py.Group) else [item]
+            for d in datasets:
+                if len(d) != n:
+                    raise StoreError(f"{path}: '{group}/{name}' has {len(d)} steps, store has {n}")
+
+
+def write_step_group(
+    path: str | os.PathLike,
+    group: str,
+    name: str,
+    arrays: Mapping[str, np.ndarray] | np.ndarray,
+    attrs: Mapping[str, Any],
+) -> None:
+    """Write ``<group>/<name>`` (labels or features) into a finished store, atomically.
+
+    The data goes to ``<group>/.<name>.partial`` first and is moved to its name only when
+    complete, replacing an older version; an interrupted write leaves the old one intact.
+    """
+    path = Path(path)
+    store = TrajectoryStore(path)
+    n = store.num_steps
+    store.close()
+    items = arrays.items() if isinstance(arrays, Mapping) else [(None, arrays)]
+    for key, values in items:
+        if len(values) != n:
+            where = f"{group}/{name}" + (f"/{key}" if key else "")
+            raise StoreError(f"{path}: {where} has {len(values)} rows for {n} steps")
+    tmp = f"{group}/.{name}{PARTIAL_SUFFIX}"
+    final = f"{group}/{name}"
+    with h5py.File(path, "r+") as f:
+        if tmp in f:
+            del f[tmp]
+        if isinstance(arrays, Mapping):
+            g = f.create_group(tmp)
+            for key, values in arrays.items():
+                g.create_dataset(key, data=values, chunks=True)
+            target = g
+        else:
+            target = f.create_dataset(tmp, data=arrays, chunks=True)
+        target.attrs.update({k: _attr(v) for k, v in attrs.items()})
+        f.flush()
+        if final in f:
+            del f[final]
+        f.move(tmp, final)
+
+
+def _attr(value: Any) -> Any:
+    return json.dumps(value) if isinstance(value, (dict, list, tuple)) else value

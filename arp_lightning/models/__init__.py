@@ -1,0 +1,1 @@
+"""LightningModules: mini-CLIP pretraining, adapter fine-tuning, ARP-DT and its baselines."""

@@ -1,0 +1,178 @@
+import os
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from arp_lightning.data.store import (
+    SCHEMA_VERSION,
+    StoreError,
+    StoreWriter,
+    TrajectoryStore,
+    write_step_group,
+)
+from tests.store_fixtures import FRAME_SHAPE, write_store
+
+
+def test_round_trip_reads_exact_windows(tmp_path):
+    path = tmp_path / "train.h5"
+    episodes = write_store(path)
+    store = TrajectoryStore(path)
+    assert store.num_episodes == 3 and store.num_steps == 15
+    assert store.offsets.tolist() == [0, 5, 8, 15]
+    assert store.env_id == "arp/Test-v0" and store.instruction == "collect the coin"
+    assert store.action_space == spaces.Discrete(15) and store.frame_shape == FRAME_SHAPE
+    w = store.window(2, 3, 4)
+    np.testing.assert_array_equal(w["frames"], episodes[2]["frames"][3:7])
+    np.testing.assert_array_equal(w["actions"], episodes[2]["actions"][3:7])
+    assert w["terminated"].tolist() == [False, False, False, True]
+    ep = store.episode(1)
+    np.testing.assert_array_equal(ep.final_frame, episodes[1]["frames"][-1])
+    assert ep.success is False and ep.level_seed == 1001
+    assert store.success.tolist() == [True, False, True]
+
+
+def test_continuous_actions_round_trip(tmp_path):
+    path = tmp_path / "box.h5"
+    space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+    actions = np.arange(12, dtype=np.float32).reshape(4, 3) / 12
+    with StoreWriter(path, env_id="e", instruction="i", action_space=space,
+                     frame_shape=FRAME_SHAPE) as w:
+        w.add_episode(np.zeros((5, *FRAME_SHAPE), np.uint8), actions, np.zeros(4), True, False,
+                      True, 0)
+    store = TrajectoryStore(path)
+    np.testing.assert_allclose(store.window(0, 1, 2, keys=("actions",))["actions"], actions[1:3])
+    assert store.action_space.shape == (3,)
+
+
+def test_window_outside_episode_is_an_error(tmp_path):
+    write_store(tmp_path / "s.h5")
+    with pytest.raises(StoreError, match="outside episode 1 of length 3"):
+        TrajectoryStore(tmp_path / "s.h5").window(1, 1, 3)
+
+
+def test_add_episode_checks_shapes(tmp_path):
+    with StoreWriter(tmp_path / "s.h5", env_id="e", instruction="i",
+                     action_space=spaces.Discrete(3), frame_shape=FRAME_SHAPE) as w:
+        with pytest.raises(StoreError, match=r"frames must be uint8 of shape \(4, 8, 8, 3\)"):
+            w.add_episode(np.zeros((3, *FRAME_SHAPE), np.uint8), np.zeros(3), np.zeros(3),
+                          True, False, True, 0)
+        w.add_episode(np.zeros((4, *FRAME_SHAPE), np.uint8), np.zeros(3), np.zeros(3),
+                      True, False, True, 0)
+
+
+def test_exception_in_writer_leaves_no_file(tmp_path):
+    path = tmp_path / "s.h5"
+    with pytest.raises(RuntimeError):
+        with StoreWriter(path, env_id="e", instruction="i", action_space=spaces.Discrete(3),
+                         frame_shape=FRAME_SHAPE):
+            raise RuntimeError("interrupted")
+    assert not path.exists() and not (tmp_path / "s.h5.partial").exists()
+
+
+def test_killed_writer_leaves_no_final_file(tmp_path):
+    path = tmp_path / "s.h5"
+    script = textwrap.dedent(f"""
+        import os, numpy as np
+        from gymnasium import spaces
+        from arp_lightning.data.store import StoreWriter
+        w = StoreWriter({str(path)!r}, env_id="e", instruction="i",
+                        action_space=spaces.Discrete(3), frame_shape=(8, 8, 3))
+        w.add_episode(np.zeros((4, 8, 8, 3), np.uint8), np.zeros(3), np.zeros(3),
+                      True, False, True, 0)
+        os.kill(os.getpid(), 9)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True)
+    assert proc.returncode == -9
+    assert not path.exists() and (tmp_path / "s.h5.partial").exists()
+    with pytest.raises(StoreError, match="store not found .*unfinished s.h5.partial"):
+        TrajectoryStore(path)
+    write_store(path)  # a rerun overwrites the partial file and finishes
+    assert TrajectoryStore(path).num_episodes == 3
+    assert not (tmp_path / "s.h5.partial").exists()
+
+
+def _corrupt(path, edit):
+    with h5py.File(path, "r+") as f:
+        edit(f)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda f: f.attrs.__setitem__("schema_version", SCHEMA_VERSION + 1),
+         "schema version 2, this arp-lightning reads 1"),
+        (lambda f: f.attrs.__delitem__("instruction"), r"missing attributes \['instruction'\]"),
+        (lambda f: f.__delitem__("actions"), r"missing datasets \['actions'\]"),
+        (lambda f: f["env_rewards"].resize(14, axis=0),
+         "'env_rewards' has 14 steps, episodes say 15"),
+        (lambda f: f["episodes/length"].__setitem__(0, 4), "offsets do not match episodes/length"),
+        (lambda f: f["final_frames"].resize(2, axis=0), "'final_frames' has 2 entries for 3"),
+        (lambda f: f.attrs.__setitem__("complete", False), "was not finalized"),
+        (lambda f: f.create_dataset("labels/bad", data=np.zeros(3)), "'labels/bad' has 3 steps"),
+    ],
+)
+def test_validation_errors_name_file_and_problem(tmp_path, edit, message):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    _corrupt(path, edit)
+    with pytest.raises(StoreError, match=message) as info:
+        TrajectoryStore(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_truncated_and_garbage_files_are_reported(tmp_path):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(StoreError, match="truncated or corrupt"):
+        TrajectoryStore(path)
+    path.write_bytes(os.urandom(4096))
+    with pytest.raises(StoreError, match="not a readable HDF5 store"):
+        TrajectoryStore(path)
+
+
+def test_write_step_group_is_atomic_and_replaces(tmp_path):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    r = np.arange(15, dtype=np.float32)
+    write_step_group(path, "labels", "clip", {"reward": r, "return": r[::-1]}, {"gamma": 1.0,
+                     "encoder": {"name": "tiny"}})
+    write_step_group(path, "labels", "clip", {"reward": r * 2, "return": r}, {"gamma": 0.5})
+    write_step_group(path, "features", "clip", np.ones((15, 4), np.float16), {"dim": 4})
+    store = TrajectoryStore(path)
+    assert store.labels() == {"clip": {"gamma": 0.5}}
+    np.testing.assert_array_equal(store.read("labels/clip/reward", episode=1), r[5:8] * 2)
+    assert store.features_attrs("clip") == {"dim": 4} and store.features_attrs("x") is None
+    with pytest.raises(StoreError, match="has 3 rows for 15 steps"):
+        write_step_group(path, "labels", "short", {"reward": r[:3]}, {})
+    with pytest.raises(StoreError, match=r"no label 'nope'; present: \['clip'\]"):
+        store.label_attrs("nope")
+
+
+class _Windows(torch.utils.data.Dataset):
+    def __init__(self, store):
+        self.store = store
+
+    def __len__(self):
+        return self.store.num_episodes
+
+    def __getitem__(self, i):
+        return self.store.window(i, 0, 3, keys=("frames",))["frames"]
+
+
+def test_reader_works_from_several_worker_processes(tmp_path):
+    path = tmp_path / "s.h5"
+    episodes = write_store(path)
+    store = TrajectoryStore(path)
+    store.window(0, 0, 1)  # the parent holds an open handle; workers must open their own
+    loader = torch.utils.data.DataLoader(_Windows(store), batch_size=1, num_workers=2)
+    got = [b[0].numpy() for b in loader]
+    for ep, frames in zip(episodes, got, strict=True):
+        np.testing.assert_array_equal(frames, ep["frames"][:3])
