@@ -176,3 +176,12 @@ def test_reader_works_from_several_worker_processes(tmp_path):
     got = [b[0].numpy() for b in loader]
     for ep, frames in zip(episodes, got, strict=True):
         np.testing.assert_array_equal(frames, ep["frames"][:3])
+
+
+def test_labels_can_be_written_while_this_process_reads_the_store(tmp_path):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    reader = TrajectoryStore(path)
+    reader.window(0, 0, 2)
+    write_step_group(path, "labels", "x", {"reward": np.zeros(15, np.float32)}, {"a": 1})
+    assert reader.labels() == {"x": {"a": 1}}  # the reader reopened its handle

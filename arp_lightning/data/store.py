@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -243,6 +244,7 @@ class TrajectoryStore:
         self.path = Path(path)
         self._handle: h5py.File | None = None
         self._pid: int | None = None
+        _OPEN_STORES.add(self)
         f = self._file
         self.env_id: str = str(f.attrs["env_id"])
         self.instruction: str = str(f.attrs["instruction"])
@@ -301,6 +303,14 @@ class TrajectoryStore:
         d = self._file[key]
         return d[self.episode_slice(episode)] if episode is not None else d[:]
 
+    def step_frame(self, index: int) -> np.ndarray:
+        """The frame of global step ``index`` (0 <= index < num_steps)."""
+        return self._file["frames"][index]
+
+    def final_frame(self, episode: int) -> np.ndarray:
+        """o_T of one episode, the observation after its last action."""
+        return self._file["final_frames"][episode]
+
     def episode(self, episode: int) -> Episode:
         s = self.episode_slice(episode)
         f = self._file
@@ -340,6 +350,17 @@ class TrajectoryStore:
     def features_attrs(self, name: str) -> dict[str, Any] | None:
         key = f"features/{name}"
         return dict(self._file[key].attrs) if key in self._file else None
+
+
+_OPEN_STORES: weakref.WeakSet[TrajectoryStore] = weakref.WeakSet()
+
+
+def _close_readers(path: Path) -> None:
+    """Close this process's read handles on ``path`` (HDF5 refuses a writer beside them);
+    the readers reopen lazily on their next access."""
+    for store in list(_OPEN_STORES):
+        if store.path.resolve() == path.resolve():
+            store.close()
 
 
 def _open_validated(path: Path) -> h5py.File:
@@ -415,9 +436,8 @@ def write_step_group(
     complete, replacing an older version; an interrupted write leaves the old one intact.
     """
     path = Path(path)
-    store = TrajectoryStore(path)
-    n = store.num_steps
-    store.close()
+    n = TrajectoryStore(path).num_steps
+    _close_readers(path)
     items = arrays.items() if isinstance(arrays, Mapping) else [(None, arrays)]
     for key, values in items:
         if len(values) != n:

@@ -1,0 +1,251 @@
+"""Fine-tuning CLIP with adapters, VIP and inverse dynamics (ARP-DT+; section 3.3, appendix D).
+
+The CLIP encoder stays frozen. A CLIP-Adapter (Gao et al., 2021) on each tower maps the
+multi-scale features (per-block class / end-of-text tokens concatenated with the final
+embedding) through a 2-layer MLP and blends the result with the frozen embedding:
+``f = ratio * MLP(multi-scale) + (1 - ratio) * f_frozen``. The adapted towers give the
+value ``v(o, x) = scale * cos(f_vis(o), f_txt(x))``, trained with
+``L_FT = L_VIP + beta * L_IDM`` (:func:`arp_lightning.losses.vip_loss`,
+:func:`arp_lightning.losses.idm_loss`). Only the adapters and the IDM head learn.
+
+The fine-tuned checkpoint is itself an encoder: the ``adapter`` plugin loads it as an
+:class:`AdaptedEncoder`, which ``arp label`` and online evaluation use like any other.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import torch
+import torch.nn.functional as F
+import torchmetrics
+
+from arp_lightning.encoder import Encoder, EncoderError, build_encoder
+from arp_lightning.losses import idm_loss, vip_loss
+
+BASE_PREFIX = "encoder.base."
+
+
+class ClipAdapter(torch.nn.Module):
+    """CLIP-Adapter over multi-scale features: ``ratio * MLP(features) + (1 - ratio) * final``.
+
+    ``features`` [B, in_dim] ends with the frozen final embedding [B, out_dim]
+    (:meth:`arp_lightning.encoder.MultiscaleFeatures.flat`).
+    """
+
+    def __init__(self, in_dim: int, out_dim: int, hidden: int = 1024, ratio: float = 0.2):
+        super().__init__()
+        if not 0.0 <= ratio <= 1.0:
+            raise EncoderError(f"adapter ratio must be in [0, 1], got {ratio}")
+        self.out_dim, self.ratio = out_dim, ratio
+        self.mlp = torch.nn.Sequential(
+            torch.nn.Linear(in_dim, hidden),
+            torch.nn.ReLU(),
+            torch.nn.Linear(hidden, out_dim),
+            torch.nn.ReLU(),
+        )
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        final = features[:, -self.out_dim :]
+        return self.ratio * self.mlp(features) + (1.0 - self.ratio) * final
+
+
+class AdaptedEncoder(Encoder):
+    """A frozen base encoder with a CLIP-Adapter on each tower; an :class:`Encoder` itself.
+
+    Preprocessing is the base encoder's, so labelling, fine-tuning and online rewards see
+    frames exactly alike.
+    """
+
+    def __init__(
+        self,
+        base: dict[str, Any],
+        hidden: int = 1024,
+        ratio: float = 0.2,
+        *,
+        device: str = "cpu",
+        batch_size: int = 256,
+    ) -> None:
+        base_encoder = build_encoder(dict(base), device=device, batch_size=batch_size)
+        super().__init__(device=device, precision=base_encoder.precision, batch_size=batch_size)
+        self.base = base_encoder.requires_grad_(False).eval()
+        self.embed_dim = base_encoder.embed_dim
+        self.image_size = base_encoder.image_size
+        self.mean, self.std = base_encoder.mean, base_encoder.std
+        with torch.no_grad():
+            probe = torch.zeros(1, *self.image_size, 3, dtype=torch.uint8)
+            image_dim = base_encoder.multiscale_image_features(probe).flat().shape[1]
+            text_dim = base_encoder.multiscale_text_features(["a"]).flat().shape[1]
+        self.image_adapter = ClipAdapter(image_dim, self.embed_dim, hidden, ratio)
+        self.text_adapter = ClipAdapter(text_dim, self.embed_dim, hidden, ratio)
+        self.to(device)
+
+    def train(self, mode: bool = True) -> AdaptedEncoder:
+        super().train(mode)
+        self.base.eval()  # frozen: no dropout or norm-statistic updates
+        return self
+
+    def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
+        return self.image_adapter(self.base.multiscale_pixels(pixels).flat())
+
+    def tokenize(self, texts):
+        return self.base.tokenize(texts)
+
+    def forward_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        return self.text_adapter(self.base.multiscale_tokens(tokens).flat())
+
+    def multiscale_pixels(self, pixels: torch.Tensor):
+        return self.base.multiscale_pixels(pixels)
+
+    def multiscale_tokens(self, tokens: torch.Tensor):
+        return self.base.multiscale_tokens(tokens)
+
+    def describe(self) -> dict[str, Any]:
+        adapter = {"hidden": self.image_adapter.mlp[0].out_features,
+                   "ratio": self.image_adapter.ratio}
+        return {"encoder": "adapter", "adapter": adapter, "base": self.base.describe()}
+
+    @classmethod
+    def from_checkpoint(
+        cls, checkpoint: str | Path, *, device: str = "cpu", batch_size: int = 256
+    ) -> AdaptedEncoder:
+        """The adapted encoder of an :class:`AdapterFinetuner` checkpoint (weights only)."""
+        path = Path(checkpoint)
+        if not path.is_file():
+            raise EncoderError(f"encoder.checkpoint: adapter checkpoint {path} not found")
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+            hp = ckpt["hyper_parameters"]
+            state = ckpt["state_dict"]
+        except (RuntimeError, KeyError, OSError) as exc:
+            raise EncoderError(f"encoder.checkpoint: {path} is not an adapter checkpoint: "
+                               f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+        encoder = cls(hp["encoder"], hp["adapter_hidden"], hp["adapter_ratio"], device=device,
+                      batch_size=batch_size)
+        if encoder.base.fingerprint != ckpt.get("base_fingerprint"):
+            raise EncoderError(
+                f"encoder.checkpoint: {path} was fine-tuned on a different base encoder "
+                f"(fingerprint {ckpt.get('base_fingerprint')}, now {encoder.base.fingerprint})"
+            )
+        prefix = "encoder."
+        adapters = {k[len(prefix):]: v for k, v in state.items()
+                    if k.startswith(prefix) and not k.startswith(BASE_PREFIX)}
+        missing, unexpected = encoder.load_state_dict(adapters, strict=False)
+        missing = [k for k in missing if not k.startswith("base.")]
+        if missing or unexpected:
+            raise EncoderError(f"encoder.checkpoint: {path} does not match the adapter "
+                               f"(missing {missing[:3]}, unexpected {unexpected[:3]})")
+        return encoder.eval()
+
+
+class AdapterFinetuner(pl.LightningModule):
+    """Trains the CLIP-Adapters and an IDM head with L_FT = vip_weight * L_VIP + beta * L_IDM.
+
+    Batches (from :class:`arp_lightning.data.finetune_data.FinetuneDataModule`) hold
+    ``first`` (o_1 of the episode), ``obs`` (o_t), ``next`` (o_{t+1}), ``action`` (a_t) and
+    ``reward`` (the VIP reward of the transition: 0 into a successful episode's final
+    frame, -1 otherwise), with observations as uint8 frames [B, H, W, 3] or as cached
+    multi-scale features [B, F].
+
+    Args:
+        encoder: spec of the frozen base encoder (``{name: mini_clip, ...}``).
+        instruction: the task's instruction x.
+        num_actions: size of the discrete action space (the IDM head's outputs).
+        adapter_hidden, adapter_ratio: CLIP-Adapter width (paper: 1024) and residual ratio.
+        idm_hidden: width of the 2-layer IDM MLP.
+        value_scale: v = value_scale * cos; CLIP's logit scale (100) as the reward uses.
+        gamma: VIP discount (0.98).
+        beta: IDM weight (1.5 CoinRun, 2.0 Maze); 0 is the VIP-only ablation.
+        vip_weight: VIP weight; 0 is the IDM-only ablation.
+        lr, weight_decay: AdamW (1e-4, 1e-3).
+    """
+
+    strict_loading = False  # checkpoints leave out the frozen base encoder
+
+    def __init__(
+        self,
+        encoder: dict[str, Any],
+        instruction: str,
+        num_actions: int = 15,
+        adapter_hidden: int = 1024,
+        adapter_ratio: float = 0.2,
+        idm_hidden: int = 512,
+        value_scale: float = 100.0,
+        gamma: float = 0.98,
+        beta: float = 2.0,
+        vip_weight: float = 1.0,
+        lr: float = 1e-4,
+        weight_decay: float = 1e-3,
+    ) -> None:
+        super().__init__()
+        if not 0.0 <= gamma < 1.0:
+            raise ValueError(f"model.gamma: expected 0 <= gamma < 1, got {gamma}")
+        if beta < 0 or vip_weight < 0 or beta + vip_weight == 0:
+            raise ValueError("model.beta and model.vip_weight: non-negative, not both 0")
+        self.save_hyperparameters()
+        self.encoder = AdaptedEncoder(encoder, adapter_hidden, adapter_ratio)
+        d = self.encoder.embed_dim
+        self.idm_head = torch.nn.Sequential(
+            torch.nn.Linear(3 * d, idm_hidden), torch.nn.ReLU(), torch.nn.Linear(idm_hidden,
+                                                                                 num_actions)
+        )
+        with torch.no_grad():
+            text = self.encoder.base.multiscale_text_features([instruction]).flat()
+        self.register_buffer("text_features", text, persistent=False)
+        self.val_idm_accuracy = torchmetrics.classification.MulticlassAccuracy(
+            num_classes=num_actions, average="micro"
+        )
+
+    def image_features(self, x: torch.Tensor) -> torch.Tensor:
+        """Adapted image features of uint8 frames or of cached multi-scale features."""
+        if x.dtype == torch.uint8:
+            with torch.no_grad():
+                x = self.encoder.base.multiscale_image_features(x).flat()
+        return self.encoder.image_adapter(x.float())
+
+    def value(self, image: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        """v(o, x) = value_scale * cos(f_vis(o), f_txt(x))."""
+        return self.hparams.value_scale * F.cosine_similarity(image, text.expand_as(image), dim=-1)
+
+    def losses(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        text = self.encoder.text_adapter(self.text_features)
+        first, obs, nxt = (self.image_features(batch[k]) for k in ("first", "obs", "next"))
+        vip = vip_loss(self.value(first, text), self.value(obs, text), self.value(nxt, text),
+                       batch["reward"], self.hparams.gamma)
+        logits = self.idm_head(torch.cat([obs, nxt, text.expand_as(obs)], dim=-1))
+        idm = idm_loss(logits, batch["action"])
+        loss = self.hparams.vip_weight * vip + self.hparams.beta * idm
+        return {"loss": loss, "vip": vip, "idm": idm, "logits": logits}
+
+    def training_step(self, batch, batch_idx):
+        out = self.losses(batch)
+        n = len(batch["action"])
+        self.log_dict({f"train/{k}": out[k] for k in ("loss", "vip", "idm")}, batch_size=n,
+                      prog_bar=False, sync_dist=True)
+        return out["loss"]
+
+    def validation_step(self, batch, batch_idx):
+        out = self.losses(batch)
+        n = len(batch["action"])
+        self.val_idm_accuracy(out["logits"], batch["action"])
+        self.log_dict({f"val/{k}": out[k] for k in ("loss", "vip", "idm")}, batch_size=n,
+                      prog_bar=True, sync_dist=True)
+        self.log("val/idm_accuracy", self.val_idm_accuracy, batch_size=n)
+
+    def setup(self, stage: str) -> None:
+        dm = getattr(self.trainer, "datamodule", None)
+        if getattr(dm, "cache_features", False):
+            dm.use_feature_cache(self.encoder.base)  # the frozen base: the same features always
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters() if p.requires_grad]
+        return torch.optim.AdamW(params, lr=self.hparams.lr,
+                                 weight_decay=self.hparams.weight_decay)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        state = checkpoint["state_dict"]
+        for key in [k for k in state if k.startswith(BASE_PREFIX)]:
+            del state[key]
+        checkpoint["base_fingerprint"] = self.encoder.base.fingerprint
