@@ -1,0 +1,125 @@
+"""``arp collect``: expert demonstrations into one trajectory store per split.
+
+Any registered env id and expert name work together. Each split plays its own episodes
+from its own seed, optionally on another env (the test env's store holds goal images for
+the goal-conditioned baselines) or on another level range (validation from held-out levels
+of the training distribution). Stores are written under ``out_dir`` as ``<split>.h5``,
+each appearing only once complete (:class:`~arp_lightning.data.store.StoreWriter`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+from tqdm import tqdm
+
+from arp_lightning.cli import stage
+from arp_lightning.data.store import StoreWriter
+from arp_lightning.expert import Expert, run_episode
+from arp_lightning.registry import ENVS, EXPERTS
+
+STORE_SUFFIX = ".h5"
+MAX_ATTEMPTS_PER_EPISODE = 3
+
+
+@dataclass
+class Split:
+    """One store: how many episodes, from which seed, env and levels.
+
+    ``env`` defaults to the stage's ``env``; ``start_level`` / ``num_levels`` (Procgen's
+    level range) default to the env's own.
+    """
+
+    episodes: int
+    seed: int = 0
+    env: str | None = None
+    start_level: int | None = None
+    num_levels: int | None = None
+
+
+def make_env(env_id: str, env_kwargs: dict[str, Any], split: Split) -> gymnasium.Env:
+    levels = {k: v for k, v in (("start_level", split.start_level),
+                                ("num_levels", split.num_levels)) if v is not None}
+    return gymnasium.make(env_id, **{**env_kwargs, **levels})
+
+
+def collect_split(
+    path: Path, env: gymnasium.Env, expert: Expert, split: Split, instruction: str,
+    keep_failures: bool, name: str,
+) -> Path:
+    """Play ``split.episodes`` expert episodes into the store at ``path``."""
+    frame_shape = env.observation_space.shape
+    with StoreWriter(path, env_id=env.spec.id, instruction=instruction,
+                     action_space=env.action_space, frame_shape=frame_shape) as writer:
+        seed: int | None = split.seed
+        attempts = 0
+        with tqdm(total=split.episodes, desc=f"collect {name}", unit="ep") as progress:
+            while writer.num_episodes < split.episodes:
+                attempts += 1
+                if attempts > MAX_ATTEMPTS_PER_EPISODE * split.episodes:
+                    raise ValueError(
+                        f"collect {name}: the expert succeeded on only {writer.num_episodes} "
+                        f"of {attempts - 1} episodes; set keep_failures: true to store failures"
+                    )
+                episode = run_episode(expert, env, seed=seed)
+                seed = None
+                if not (episode.success or keep_failures):
+                    continue
+                writer.add_episode(
+                    episode.frames, episode.actions, episode.rewards, episode.terminated,
+                    episode.truncated, episode.success, episode.level_seed,
+                )
+                progress.update()
+    return path
+
+
+@stage("collect")
+def collect(
+    env: str,
+    expert: str | dict[str, Any],
+    out_dir: str,
+    splits: dict[str, Split],
+    env_kwargs: dict[str, Any] | None = None,
+    instruction: str | None = None,
+    keep_failures: bool = False,
+    overwrite: bool = False,
+) -> None:
+    """Collect expert demonstrations into one trajectory store per split.
+
+    Args:
+        env: Gymnasium id of the training env (``arp plugins`` lists them).
+        expert: a registered expert name, or ``{name: ..., <kwargs>}``.
+        out_dir: folder of the stores, ``<out_dir>/<split>.h5``.
+        splits: split name -> :class:`Split` (episodes, seed, env, start_level, num_levels).
+        env_kwargs: extra keyword arguments of ``gymnasium.make`` (e.g. ``frame_size``).
+        instruction: the task's text; default: the env's own ``instruction``.
+        keep_failures: store episodes the expert failed too (default: draw another).
+        overwrite: replace existing stores instead of stopping.
+    """
+    if not splits:
+        raise ValueError("collect: splits is empty; give at least one, e.g. train: {episodes: 10}")
+    out = Path(out_dir)
+    targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
+    existing = [str(p) for p in targets.values() if p.exists()]
+    if existing and not overwrite:
+        raise ValueError(f"collect: {existing[0]} exists; set overwrite: true to replace it")
+    for name, split in splits.items():
+        if split.episodes < 1:
+            raise ValueError(f"collect: splits.{name}.episodes must be at least 1")
+        if (split.env or env) not in ENVS:
+            raise ValueError(f"collect: unknown env '{split.env or env}'; registered envs: "
+                             f"{', '.join(ENVS.names())}")
+    demonstrator = EXPERTS.build(expert)
+    for name, split in splits.items():
+        split_env = make_env(split.env or env, dict(env_kwargs or {}), split)
+        text = instruction or getattr(split_env.unwrapped, "instruction", None)
+        if not text:
+            raise ValueError(f"collect: env '{split_env.spec.id}' has no instruction; "
+                             "set the instruction field")
+        collect_split(targets[name], split_env, demonstrator, split, text,
+                      keep_failures, name)
+        split_env.close()
+        print(f"collect: wrote {targets[name]}")

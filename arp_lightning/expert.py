@@ -1,0 +1,95 @@
+"""Experts (scripted policies that read the exact env state) and success-rate measurement.
+
+The demonstrations of section 4 come from experts, and the expert's success rate is the
+normalizer of the paper's expert-normalized score (agent success / expert success).
+
+An env reports ``info["success"]`` on each step (the goal was reached) and
+``info["level_seed"]`` on reset; that is all :func:`run_episode` and :func:`success_rate`
+need, so they work for every game.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+ObservationPolicy = Callable[[Any], Any]
+
+
+class Expert(ABC):
+    """A policy that acts from the exact state of a single env, not from its pixels.
+
+    ``reset(env)`` is called after each ``env.reset``; ``act(env)`` after it and after each
+    ``env.step`` returns the next action. ``env.unwrapped`` gives the game's state.
+    """
+
+    def reset(self, env: gymnasium.Env) -> None:  # noqa: B027 (an optional hook)
+        """Prepare for a new episode (the default keeps no state)."""
+
+    @abstractmethod
+    def act(self, env: gymnasium.Env) -> Any:
+        """The next action for the env's current state."""
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """One episode: T actions, and T + 1 frames when recorded."""
+
+    frames: np.ndarray | None
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+    success: bool
+    level_seed: int
+
+
+def run_episode(
+    policy: Expert | ObservationPolicy,
+    env: gymnasium.Env,
+    *,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    record_frames: bool = True,
+) -> Rollout:
+    """Play one episode with ``policy`` (an :class:`Expert`, or a callable ``obs -> action``)."""
+    obs, info = env.reset(seed=seed, options=options)
+    if isinstance(policy, Expert):
+        policy.reset(env)
+    frames, actions, rewards = [obs] if record_frames else None, [], []
+    terminated = truncated = success = False
+    while not (terminated or truncated):
+        action = policy.act(env) if isinstance(policy, Expert) else policy(obs)
+        obs, reward, terminated, truncated, step_info = env.step(action)
+        actions.append(action)
+        rewards.append(reward)
+        success = bool(step_info.get("success", False))
+        if record_frames:
+            frames.append(obs)
+    return Rollout(
+        frames=np.stack(frames) if record_frames else None,
+        actions=np.asarray(actions),
+        rewards=np.asarray(rewards, np.float32),
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        success=success,
+        level_seed=int(info.get("level_seed", -1)),
+    )
+
+
+def success_rate(
+    policy: Expert | ObservationPolicy, env: gymnasium.Env, num_episodes: int, seed: int = 0
+) -> float:
+    """Fraction of ``num_episodes`` episodes (levels drawn by the env from ``seed``) reached."""
+    if num_episodes < 1:
+        raise ValueError(f"num_episodes must be at least 1, got {num_episodes}")
+    wins = 0
+    for i in range(num_episodes):
+        episode = run_episode(policy, env, seed=seed if i == 0 else None, record_frames=False)
+        wins += episode.success
+    return wins / num_episodes

@@ -1,0 +1,10 @@
+# Maze I, test distribution: the cheese is anywhere; levels disjoint from training.
+id: arp/MazeI-test-v0
+instruction: Navigate a maze to collect the yellow cheese.
+objects:
+  - {shape: cheese, colour: yellow, place: random, goal: true}
+start: bottom-left
+maze_size: [5, 13]
+start_level: 100000
+num_levels: 0
+max_episode_steps: 500

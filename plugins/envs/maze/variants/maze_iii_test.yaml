@@ -1,0 +1,13 @@
+# Maze III test (trained on Maze II train): the red diagonal line is the goal, next to a
+# yellow gem (same colour as training) and a red straight line (same colour, other shape).
+id: arp/MazeIII-test-v0
+instruction: Navigate a maze to collect the red diagonal line.
+objects:
+  - {shape: gem, colour: yellow, place: random}
+  - {shape: diagonal_line, colour: red, place: random, goal: true}
+  - {shape: straight_line, colour: red, place: random}
+start: bottom-left
+maze_size: [5, 13]
+start_level: 100000
+num_levels: 0
+max_episode_steps: 500
