@@ -7,6 +7,7 @@ entry point imports its module, whose decorators fill the registries below.
 
 from __future__ import annotations
 
+import importlib
 import importlib.metadata as metadata
 import inspect
 from collections.abc import Callable, Iterator, Mapping
@@ -22,11 +23,18 @@ class RegistryError(LookupError):
 
 @dataclass(frozen=True)
 class Entry:
+    """A registered plugin; ``obj`` is None for a lazy entry whose ``module`` is not imported."""
+
     kind: str
     name: str
     obj: Any
     source: str
     description: str
+    module: str = ""
+
+    @property
+    def where(self) -> str:
+        return self.module if self.obj is None else _qualname(self.obj)
 
 
 def _distribution_of(module_name: str) -> str:
@@ -69,31 +77,55 @@ class Registry:
         key = name or getattr(obj, "__name__", None)
         if not key:
             raise RegistryError(f"a {self.kind} plugin needs a name")
+        module = getattr(obj, "__module__", "")
         entry = Entry(
             self.kind,
             key,
             obj,
             source or _source_of(obj),
             description if description is not None else _first_doc_line(obj),
+            module,
         )
-        if key in self._entries and self._entries[key].obj is not obj:
-            other = self._entries[key]
-            raise RegistryError(
-                f"{self.kind} '{key}' is claimed twice: by {other.source} "
-                f"({_qualname(other.obj)}) and by {entry.source} ({_qualname(obj)})"
-            )
+        other = self._entries.get(key)
+        if other is not None and other.obj is obj:
+            return obj
+        if other is not None and not (other.obj is None and other.module == module):
+            self._clash(other, entry)
         self._entries[key] = entry
         return obj
 
+    def register_lazy(self, name: str, module: str, description: str) -> None:
+        """Announce ``name`` as registered by ``module``, imported on first look-up only.
+
+        Heavy plugins (torch, open_clip) then cost nothing until a config names them.
+        """
+        entry = Entry(self.kind, name, None, _distribution_of(module), description, module)
+        other = self._entries.get(name)
+        if other is not None and other.module != module:
+            self._clash(other, entry)
+        self._entries.setdefault(name, entry)
+
+    def _clash(self, first: Entry, second: Entry) -> None:
+        raise RegistryError(
+            f"{self.kind} '{first.name}' is claimed twice: by {first.source} ({first.where}) "
+            f"and by {second.source} ({second.where})"
+        )
+
     def get(self, name: str) -> Any:
         discover_plugins()
-        try:
-            return self._entries[name].obj
-        except KeyError:
+        entry = self._entries.get(name)
+        if entry is None:
             known = ", ".join(sorted(self._entries)) or "none"
-            raise RegistryError(
-                f"unknown {self.kind} '{name}'; registered {self.kind}s: {known}"
-            ) from None
+            raise RegistryError(f"unknown {self.kind} '{name}'; registered {self.kind}s: {known}")
+        if entry.obj is None:
+            importlib.import_module(entry.module)
+            entry = self._entries[name]
+            if entry.obj is None:
+                raise RegistryError(
+                    f"{self.kind} '{name}': {entry.module} was announced to register it, "
+                    "but did not"
+                )
+        return entry.obj
 
     def build(self, spec: str | Mapping[str, Any], **overrides: Any) -> Any:
         """Instantiate from a name or a mapping ``{name: ..., <kwargs>}`` (the YAML form)."""

@@ -66,7 +66,7 @@ class RandomWindows(torch.utils.data.Dataset):
 
 
 def reads_per_second(store: TrajectoryStore, count: int, workers: int) -> float:
-    loader = torch.utils.data.DataLoader(RandomWindows(store, count, 0), batch_size=None,
+    loader = torch.utils.data.DataLoader(RandomWindows(store, count, 0), batch_size=32,
                                          num_workers=workers)
     t0 = time.perf_counter()
     for _ in loader:

@@ -103,3 +103,28 @@ def test_two_distributions_claiming_one_name_fail_at_discovery(tmp_path):
     assert proc.returncode != 0
     assert "encoder 'clash' is claimed twice" in proc.stderr
     assert "arp-one" in proc.stderr and "arp-two" in proc.stderr
+
+
+LAZY = Registry("lazything")
+
+
+def test_lazy_entries_import_their_module_on_first_look_up_only(tmp_path, monkeypatch):
+    (tmp_path / "heavy_plugin.py").write_text(
+        "from tests.test_registry import LAZY\n\n"
+        "@LAZY.register('heavy')\n"
+        "def heavy():\n    '''Real docstring.'''\n    return 42\n"
+    )
+    (tmp_path / "forgetful_plugin.py").write_text("x = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    LAZY.register_lazy("heavy", "heavy_plugin", "announced")
+    LAZY.register_lazy("forgot", "forgetful_plugin", "never registered")
+    import sys
+
+    assert [(e.name, e.description) for e in LAZY.entries()] == [
+        ("forgot", "never registered"), ("heavy", "announced")]
+    assert "heavy_plugin" not in sys.modules
+    assert LAZY.build("heavy") == 42 and "heavy_plugin" in sys.modules
+    with pytest.raises(RegistryError, match="forgetful_plugin was announced to register it"):
+        LAZY.get("forgot")
+    with pytest.raises(RegistryError, match="lazything 'heavy' is claimed twice"):
+        LAZY.register_lazy("heavy", "another_module", "clash")
