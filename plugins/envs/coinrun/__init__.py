@@ -8,35 +8,24 @@ user's own YAML file the same way.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-from arp_lightning.registry import register_env
 from plugins.envs.coinrun.env import CoinRunEnv, CoinRunVectorEnv
-from plugins.envs.coinrun.variant import CoinRunVariant, load_variant, shipped_variant_files
-from plugins.envs.maze.variant import VariantError
+from plugins.envs.coinrun.variant import (
+    COINRUN_VARIANTS,
+    CoinRunVariant,
+    load_variant,
+    shipped_variant_files,
+)
+from plugins.envs.variants import VariantError, register_variant_file
 
-__all__ = ["CoinRunEnv", "CoinRunVariant", "CoinRunVectorEnv", "load_variant",
+__all__ = ["CoinRunEnv", "CoinRunVariant", "CoinRunVectorEnv", "VariantError", "load_variant",
            "register_variant"]
-
-ENTRY_POINT = "plugins.envs.coinrun.env:CoinRunEnv"
-VECTOR_ENTRY_POINT = "plugins.envs.coinrun.env:CoinRunVectorEnv"
 
 
 def register_variant(path: str | os.PathLike, env_id: str | None = None) -> str:
     """Register the variant in a YAML file under ``env_id`` (default: its ``id`` field)."""
-    variant = load_variant(Path(path))
-    env_id = env_id or variant.id
-    if not env_id:
-        raise VariantError(f"{path}: give the variant an 'id' field (like 'arp/MyCoinRun-v0')")
-    register_env(
-        env_id,
-        ENTRY_POINT,
-        vector_entry_point=VECTOR_ENTRY_POINT,
-        kwargs={"variant": str(path)},
-        max_episode_steps=variant.max_episode_steps,
-        description=f"coinrun: {variant.instruction}",
-    )
-    return env_id
+    return register_variant_file(path, env_id, COINRUN_VARIANTS, CoinRunEnv, CoinRunVectorEnv,
+                                 lambda variant: f"coinrun: {variant.instruction}")
 
 
 for _path in shipped_variant_files():

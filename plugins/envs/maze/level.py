@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from plugins.envs import assets
-from plugins.envs.maze.variant import CORNERS, Variant, VariantError
+from plugins.envs.maze.variant import CORNERS, Variant
+from plugins.envs.variants import VariantError
 
 MAX_LAYOUT_DRAWS = 100
 
@@ -103,13 +104,6 @@ def shortest_path(
 def corner_cell(corner: str, size: int) -> tuple[int, int]:
     return (0 if corner.startswith("top") else size - 1,
             size - 1 if corner.endswith("right") else 0)
-
-
-def sample_level_seed(variant: Variant, rng: np.random.Generator) -> int:
-    """A level seed of the variant's range, Procgen style (``num_levels=0``: unbounded)."""
-    if variant.num_levels == 0:
-        return int(rng.integers(variant.start_level, 2**31 - 1))
-    return variant.start_level + int(rng.integers(variant.num_levels))
 
 
 def generate_level(variant: Variant, seed: int) -> Level:

@@ -3,30 +3,15 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-from arp_lightning.registry import register_env
-from plugins.envs.maze.variant import VariantError, load_variant, shipped_variant_files
-
-ENTRY_POINT = "plugins.envs.maze.env:MazeEnv"
-VECTOR_ENTRY_POINT = "plugins.envs.maze.env:MazeVectorEnv"
+from plugins.envs.maze.env import MazeEnv, MazeVectorEnv
+from plugins.envs.maze.variant import MAZE_VARIANTS, shipped_variant_files
+from plugins.envs.variants import register_variant_file
 
 
 def register_variant(path: str | os.PathLike, env_id: str | None = None) -> str:
     """Register the variant in a YAML file under ``env_id`` (default: its ``id`` field)."""
-    variant = load_variant(Path(path))
-    env_id = env_id or variant.id
-    if not env_id:
-        raise VariantError(f"{path}: give the variant an 'id' field (like 'arp/MyMaze-v0')")
-    register_env(
-        env_id,
-        ENTRY_POINT,
-        vector_entry_point=VECTOR_ENTRY_POINT,
-        kwargs={"variant": str(Path(path).resolve())},
-        max_episode_steps=variant.max_episode_steps,
-        description=describe(variant),
-    )
-    return env_id
+    return register_variant_file(path, env_id, MAZE_VARIANTS, MazeEnv, MazeVectorEnv, describe)
 
 
 def describe(variant) -> str:

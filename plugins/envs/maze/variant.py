@@ -13,21 +13,26 @@ A variant is a small mapping, usually a YAML file (the shipped ones are in ``var
     max_episode_steps: 500
 
 ``place`` is a corner (``top-left``, ``top-right``, ``bottom-left``, ``bottom-right``) or
-``random`` (uniform over free cells). Every error names the file and field.
+``random`` (uniform over free cells). Loading and the fields every game shares are in
+:mod:`plugins.envs.variants`; every error names the file and field.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
-import yaml
-
 from plugins.envs import assets
+from plugins.envs.variants import (
+    VariantError,
+    VariantFormat,
+    check_choice,
+    no_unknown_keys,
+    parse_instruction,
+    parse_level_fields,
+    require_keys,
+)
 
 CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right")
 PLACEMENTS = (*CORNERS, "random")
@@ -37,10 +42,6 @@ VARIANT_KEYS = {
     "max_episode_steps",
 }
 OBJECT_KEYS = {"shape", "colour", "place", "goal"}
-
-
-class VariantError(ValueError):
-    """A variant file or mapping that does not describe a valid maze."""
 
 
 @dataclass(frozen=True)
@@ -69,45 +70,8 @@ class Variant:
         return next(i for i, o in enumerate(self.objects) if o.goal)
 
 
-def shipped_variant_files() -> list[Path]:
-    """The YAML variants that ship in this package."""
-    folder = resources.files("plugins.envs.maze.variants")
-    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".yaml"))
-
-
-def load_variant(source: str | os.PathLike | Mapping[str, Any] | Variant) -> Variant:
-    """A :class:`Variant` from a YAML path, a shipped variant's file stem, or a mapping."""
-    if isinstance(source, Variant):
-        return source
-    if isinstance(source, Mapping):
-        return parse_variant(source, "variant")
-    path = Path(source)
-    if not path.suffix:
-        shipped = {p.stem: p for p in shipped_variant_files()}
-        if str(source) not in shipped:
-            raise VariantError(
-                f"unknown maze variant '{source}'; shipped variants: {', '.join(shipped)} "
-                "(or give a path to a .yaml file)"
-            )
-        path = shipped[str(source)]
-    if not path.is_file():
-        raise VariantError(f"{path}: maze variant file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise VariantError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
-    return parse_variant(data, str(path))
-
-
 def parse_variant(data: Any, where: str) -> Variant:
-    if not isinstance(data, Mapping):
-        raise VariantError(f"{where}: a maze variant must be a mapping, got {type(data).__name__}")
-    _no_unknown_keys(data, VARIANT_KEYS, where)
-    for key in ("instruction", "objects"):
-        if key not in data:
-            raise VariantError(f"{where}: missing field '{key}'")
-    if not isinstance(data["instruction"], str) or not data["instruction"].strip():
-        raise VariantError(f"{where}: instruction must be a non-empty string")
+    instruction = parse_instruction(data, where, MAZE_VARIANTS, VARIANT_KEYS, ("objects",))
     raw_objects = data["objects"]
     if not isinstance(raw_objects, list) or not raw_objects:
         raise VariantError(f"{where}: objects must be a non-empty list")
@@ -118,7 +82,7 @@ def parse_variant(data: Any, where: str) -> Variant:
             f"{where}: exactly one object must have goal: true, found {len(goals)}"
         )
     start = data.get("start", "bottom-left")
-    _check_choice(start, PLACEMENTS, f"{where}: start")
+    check_choice(start, PLACEMENTS, f"{where}: start")
     corners = [o.place for o in objects if o.place in CORNERS] + ([start] if start in CORNERS
                                                                    else [])
     taken = sorted({c for c in corners if corners.count(c) > 1})
@@ -134,50 +98,31 @@ def parse_variant(data: Any, where: str) -> Variant:
             f"{where}: maze_size must be [low, high], odd integers with "
             f"{MIN_MAZE_SIZE} <= low <= high <= {MAX_MAZE_SIZE}, got {maze_size}"
         )
-    ints = {k: data.get(k, d) for k, d in
-            (("start_level", 0), ("num_levels", 500), ("max_episode_steps", 500))}
-    for key, value in ints.items():
-        if not isinstance(value, int) or value < (1 if key == "max_episode_steps" else 0):
-            raise VariantError(f"{where}: {key} must be a non-negative integer, got {value!r}")
-    if "id" in data and not isinstance(data["id"], str):
-        raise VariantError(f"{where}: id must be a string like 'arp/MyMaze-v0'")
     return Variant(
-        instruction=data["instruction"].strip(),
+        instruction=instruction,
         objects=objects,
         start=start,
         maze_size=(maze_size[0], maze_size[1]),
-        id=data.get("id"),
-        **ints,
+        **parse_level_fields(data, where, MAZE_VARIANTS),
     )
 
 
 def _parse_object(data: Any, where: str) -> ObjectSpec:
     if not isinstance(data, Mapping):
         raise VariantError(f"{where}: an object must be a mapping with shape, colour, place")
-    _no_unknown_keys(data, OBJECT_KEYS, where)
-    for key in ("shape", "colour"):
-        if key not in data:
-            raise VariantError(f"{where}: missing field '{key}'")
-    _check_choice(data["shape"], sorted(assets.SHAPES), f"{where}.shape", "shape")
-    _check_choice(data["colour"], list(assets.COLOURS), f"{where}.colour", "colour")
+    no_unknown_keys(data, OBJECT_KEYS, where)
+    require_keys(data, ("shape", "colour"), where)
+    check_choice(data["shape"], sorted(assets.SHAPES), f"{where}.shape", "shape")
+    check_choice(data["colour"], list(assets.COLOURS), f"{where}.colour", "colour")
     place = data.get("place", "random")
-    _check_choice(place, PLACEMENTS, f"{where}.place")
+    check_choice(place, PLACEMENTS, f"{where}.place")
     goal = data.get("goal", False)
     if not isinstance(goal, bool):
         raise VariantError(f"{where}.goal must be true or false, got {goal!r}")
     return ObjectSpec(data["shape"], data["colour"], place, goal)
 
 
-def _check_choice(value: Any, choices, where: str, what: str = "value") -> None:
-    if value not in choices:
-        raise VariantError(
-            f"{where}: unknown {what} {value!r}; expected one of {', '.join(choices)}"
-        )
-
-
-def _no_unknown_keys(data: Mapping, allowed: set[str], where: str) -> None:
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise VariantError(
-            f"{where}: unknown field '{unknown[0]}'; allowed fields: {', '.join(sorted(allowed))}"
-        )
+MAZE_VARIANTS = VariantFormat("maze", "plugins.envs.maze", Variant, parse_variant,
+                              "arp/MyMaze-v0")
+load_variant = MAZE_VARIANTS.load
+shipped_variant_files = MAZE_VARIANTS.shipped_files
