@@ -20,7 +20,10 @@ PARSER_MODE = "omegaconf"
 STAGES = Registry("stage")
 
 # Modules whose import registers stages with ``@stage``; a stage is shipped only once it works.
-STAGE_MODULES: tuple[str, ...] = ()
+STAGE_MODULES: tuple[str, ...] = (
+    "arp_lightning.data.label", "arp_lightning.data.collect", "arp_lightning.evaluation.stages",
+    "arp_lightning.report", "arp_lightning.quickstart",
+)
 
 
 def stage(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
@@ -95,8 +98,15 @@ def usage() -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> Any:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``arp`` console script: run the command, exit 0 (errors exit with their message)."""
+    run(sys.argv[1:] if argv is None else argv)
+    return 0
+
+
+def run(argv: Sequence[str]) -> Any:
+    """Run one ``arp`` command; returns the LightningCLI object or the stage's result."""
+    argv = list(argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(usage())
         return None
@@ -127,4 +137,4 @@ def _debug() -> bool:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

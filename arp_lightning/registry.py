@@ -7,6 +7,7 @@ entry point imports its module, whose decorators fill the registries below.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.metadata as metadata
 import inspect
@@ -91,6 +92,8 @@ class Registry:
             return obj
         if other is not None and not (other.obj is None and other.module == module):
             self._clash(other, entry)
+        if other is not None and description is None:  # the announced description stays
+            entry = dataclasses.replace(entry, description=other.description)
         self._entries[key] = entry
         return obj
 

@@ -1,11 +1,13 @@
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
 import yaml
 
-from arp_lightning.cli import main
+from arp_lightning.cli import main, run
 
 MODEL = "tests.tiny_lightning.TinyRegression"
 DATA = "tests.tiny_lightning.RandomData"
@@ -65,21 +67,21 @@ def test_print_config_composes_in_order_and_interpolates(configs, capsys):
 
 def test_fit_fast_dev_run(configs):
     base, _ = configs
-    cli = main(["fit", "--config", base, "--trainer.fast_dev_run", "true"])
+    cli = run(["fit", "--config", base, "--trainer.fast_dev_run", "true"])
     assert cli.trainer.state.finished and cli.trainer.global_step == 1
     assert cli.datamodule.batch_size == 4
 
 
 def test_fit_resumes_from_ckpt_path_then_validate_and_test(configs, tmp_path):
     base, _ = configs
-    first = main(["fit", "--config", base, "--trainer.max_epochs", "1"])
+    first = run(["fit", "--config", base, "--trainer.max_epochs", "1"])
     ckpt = first.trainer.checkpoint_callback.best_model_path
     assert torch.load(ckpt, weights_only=True)["global_step"] == 8
-    resumed = main(["fit", "--config", base, "--trainer.max_epochs", "2", "--ckpt_path", ckpt])
+    resumed = run(["fit", "--config", base, "--trainer.max_epochs", "2", "--ckpt_path", ckpt])
     assert resumed.trainer.global_step == 16 and resumed.trainer.current_epoch == 2
-    validated = main(["validate", "--config", base, "--ckpt_path", ckpt])
+    validated = run(["validate", "--config", base, "--ckpt_path", ckpt])
     assert "val/loss" in validated.trainer.callback_metrics
-    tested = main(["test", "--config", base, "--ckpt_path", ckpt])
+    tested = run(["test", "--config", base, "--ckpt_path", ckpt])
     assert "test/loss" in tested.trainer.callback_metrics
 
 
@@ -93,3 +95,12 @@ def test_plugins_table_has_header(capsys):
     main(["plugins"])
     header = capsys.readouterr().out.splitlines()[0].split()
     assert header == ["kind", "name", "source", "description"]
+
+
+def test_console_script_exits_zero_after_a_fit(configs):
+    base, _ = configs
+    arp = Path(sys.executable).with_name("arp")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}  # tests.tiny_lightning
+    proc = subprocess.run([str(arp), "fit", "--config", base, "--trainer.fast_dev_run", "true"],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]

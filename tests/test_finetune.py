@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from arp_lightning.cli import main
+from arp_lightning.cli import main, run
 from arp_lightning.data.finetune_data import FinetuneDataModule, TransitionDataset
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
@@ -128,8 +128,14 @@ def test_augmented_transitions_share_one_jitter_and_stay_uint8(stores):
 
 def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_path):
     train, val = stores
-    cli = main([
-        "fit", "--config", "configs/maze_i/finetune.yaml",
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(
+        "trainer:\n  callbacks:\n"
+        "    - class_path: lightning.pytorch.callbacks.ModelCheckpoint\n"
+        f"      init_args: {{dirpath: {tmp_path}/ckpt, monitor: val/loss, filename: best}}\n"
+    )
+    cli = run([
+        "fit", "--config", "configs/maze_i/finetune.yaml", "--config", str(overlay),
         "--trainer.max_steps", "3", "--trainer.max_epochs", "1",
         "--trainer.default_root_dir", str(tmp_path), "--trainer.logger", "false",
         "--trainer.enable_progress_bar", "false",
@@ -141,7 +147,7 @@ def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_p
         "--data.init_args.batch_size", "4",
     ])
     best = cli.trainer.checkpoint_callback.best_model_path
-    assert best.endswith("best.ckpt")
+    assert best == f"{tmp_path}/ckpt/best.ckpt"
     ckpt = torch.load(best, weights_only=True)
     assert not any(k.startswith("encoder.base.") for k in ckpt["state_dict"])
     spec = {"name": "adapter", "checkpoint": best}

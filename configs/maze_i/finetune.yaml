@@ -16,14 +16,18 @@ trainer:
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
+        dirpath: runs/maze_i/finetune/checkpoints
         monitor: val/loss
         mode: min
         save_top_k: 1
         filename: best
+        enable_version_counter: false   # a rerun replaces best.ckpt
 model:
   class_path: arp_lightning.models.adapter_finetuner.AdapterFinetuner
   init_args:
-    encoder: {name: mini_clip}        # the frozen base encoder, as in configs/maze_i/label.yaml
+    encoder:                          # the frozen base encoder, as in configs/maze_i/label.yaml
+      name: mini_clip
+      checkpoint: runs/pretrain/mini_clip/mini_clip.pt
     instruction: Navigate a maze to collect the yellow cheese.
     num_actions: 15
     adapter_hidden: 1024              # paper: 2 layers, 1024 units

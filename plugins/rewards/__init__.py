@@ -1,1 +1,12 @@
-"""Built-in rewards plugins."""
+"""Built-in reward plugins, imported on first use (they load torch)."""
+
+from arp_lightning.registry import REWARDS
+
+REWARDS.register_lazy(
+    "cosine", "plugins.rewards.cosine",
+    "Cosine similarity of image and instruction embeddings, times scale (CLIP's 100).",
+)
+REWARDS.register_lazy(
+    "goal_image", "plugins.rewards.goal_image",
+    "Minus the L2 distance between the image embeddings of the frame and a goal frame.",
+)

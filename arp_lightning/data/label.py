@@ -1,0 +1,225 @@
+"""``arp label``: multimodal rewards and returns-to-go for every step of a store (section 3.1).
+
+For each frame o_t of every demonstration, r_t = s(f_vis(o_t), f_txt(x)) through
+:class:`~arp_lightning.encoder.RewardModel` (the path online evaluation uses too), then
+R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale, where m is the training store's minimum
+reward when ``subtract_min`` (as the public code does, so returns fall monotonically along
+an episode) and ``scale`` a power of ten that brings the training returns into [0, 1]
+(or the configured value). Both are recorded, so at deployment R_{t+1} = R_t - (r_t - m) / scale.
+
+The first store is the training split: m and the scale come from it and apply to all.
+Each store gets ``labels/<name>/{reward, return}`` (and ``features/<features>`` if asked),
+written atomically; a store whose label fingerprint already matches is skipped, and one
+whose reward fingerprint matches reuses its stored rewards without running the encoder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from arp_lightning.cli import stage
+from arp_lightning.data.store import TrajectoryStore, write_step_group
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+
+FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
+DEFAULT_ENCODER = {"name": "mini_clip"}
+DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
+
+
+def returns_to_go(rewards: np.ndarray, offsets: np.ndarray, gamma: float = 1.0) -> np.ndarray:
+    """R_t = sum_{i >= t} gamma^(i - t) r_i within each episode (paper eq. 2; gamma = 1 there)."""
+    out = np.empty(len(rewards), np.float64)
+    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
+        r = rewards[a:b].astype(np.float64)
+        if gamma == 1.0:
+            out[a:b] = np.cumsum(r[::-1])[::-1]
+            continue
+        acc = 0.0
+        for t in range(len(r) - 1, -1, -1):
+            acc = r[t] + gamma * acc
+            out[a + t] = acc
+    return out.astype(np.float32)
+
+
+def min_normalized(rewards: np.ndarray, offset: float) -> np.ndarray:
+    """r_t - m: rewards shifted by the training store's minimum, so all are >= 0 there."""
+    return (rewards.astype(np.float64) - offset).astype(np.float32)
+
+
+def auto_return_scale(returns: np.ndarray) -> float:
+    """The smallest power of ten at least as large as every |R_t| (1 for all-zero returns)."""
+    peak = float(np.max(np.abs(returns))) if len(returns) else 0.0
+    return 10.0 ** math.ceil(math.log10(peak)) if peak > 0 else 1.0
+
+
+def return_decrement(reward: torch.Tensor | np.ndarray, attrs: dict[str, Any]):
+    """(r_t - m) / scale: what deployment subtracts from the return after observing r_t."""
+    return (reward - float(attrs["reward_offset"])) / float(attrs["return_scale"])
+
+
+def store_identity(store: TrajectoryStore) -> str:
+    """What identifies a store's content cheaply: env, instruction, episode layout, seeds."""
+    h = hashlib.sha256()
+    h.update(json.dumps([store.env_id, store.instruction, list(store.frame_shape)]).encode())
+    for array in (store.offsets, store.level_seeds):
+        h.update(np.ascontiguousarray(array, np.int64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _digest(*parts: Any) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def compute_rewards(
+    store: TrajectoryStore, model: RewardModel, batch_size: int, progress: tqdm
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rewards [N] and image embeddings [N, D] of every step, ``batch_size`` frames at a time.
+
+    Image rewards without a fixed target use each episode's final frame as its goal.
+    """
+    goals = None
+    if model.reward.target == "image" and model.target is None:
+        finals = store.read("final_frames")
+        goal_emb = torch.cat([
+            model.embed(finals[a : a + batch_size]) for a in range(0, len(finals), batch_size)
+        ])
+        goals = goal_emb[np.repeat(np.arange(store.num_episodes), store.lengths)]
+    rewards, features = [], []
+    for start, frames in store.iter_frames(batch_size):
+        emb = model.embed(frames)
+        target = goals[start : start + len(frames)] if goals is not None else None
+        rewards.append(model.rewards_from_embeddings(emb, target).cpu().numpy())
+        features.append(emb.cpu().numpy())
+        progress.update(len(frames))
+    return np.concatenate(rewards).astype(np.float32), np.concatenate(features)
+
+
+@stage("label")
+def label(
+    stores: list[str],
+    name: str = "arp",
+    encoder: dict[str, Any] | None = None,
+    reward: dict[str, Any] | None = None,
+    instruction: str | None = None,
+    gamma: float = 1.0,
+    subtract_min: bool = True,
+    return_scale: float | None = None,
+    features: str | None = None,
+    features_dtype: str = "float32",
+    batch_size: int = 256,
+    force: bool = False,
+    report_dir: str | None = None,
+    plot_episodes: int = 3,
+) -> None:
+    """Label stores with multimodal rewards and returns-to-go (first store: training split).
+
+    Args:
+        stores: store files; the first is the training split (its minimum reward and return
+            scale apply to all).
+        name: the label is written to ``labels/<name>``.
+        encoder: encoder spec (default ``{name: mini_clip}``, the project-pretrained one).
+        reward: reward spec (default ``{name: cosine, scale: 100}``).
+        instruction: the text target; default the store's own instruction. A different text
+            here is the paper's random-text ablation.
+        gamma: discount of the return-to-go (1 in the paper).
+        subtract_min: subtract the training store's minimum reward before summing.
+        return_scale: divide returns by this; null picks a power of ten (recorded).
+        features: also cache the image embeddings as ``features/<features>``.
+        features_dtype: float32 or float16 for the cached features.
+        batch_size: frames per encoder call.
+        force: recompute even when the fingerprints match.
+        report_dir: write reward-curve PNGs, TensorBoard figures and the reward-quality
+            Spearman correlations (``reward_quality.json``, see
+            :mod:`arp_lightning.reward_curves`) here.
+        plot_episodes: episodes per store in the reward-curve figures.
+    """
+    if not stores:
+        raise ValueError("stores: give at least one store file (the first is the training split)")
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma: expected 0 < gamma <= 1, got {gamma}")
+    if return_scale is not None and return_scale <= 0:
+        raise ValueError(f"return_scale: expected a positive number or null, got {return_scale}")
+    if features_dtype not in FEATURE_DTYPES:
+        raise ValueError(f"features_dtype: expected one of {sorted(FEATURE_DTYPES)}")
+    opened = [TrajectoryStore(p) for p in stores]
+    encoder_spec = dict(encoder or DEFAULT_ENCODER)
+    reward_spec = dict(reward or DEFAULT_REWARD)
+    enc = build_encoder(encoder_spec)
+    rew = build_reward(reward_spec)
+
+    def target_of(store: TrajectoryStore) -> str | None:
+        return (instruction or store.instruction) if rew.target == "text" else None
+
+    def reward_fingerprint(store: TrajectoryStore) -> str:
+        model = RewardModel(enc, rew, target_of(store))
+        return _digest(model.fingerprint, store_identity(store))
+
+    rewards: list[np.ndarray | None] = []
+    todo = []
+    for store in opened:
+        old = store.labels().get(name, {})
+        reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
+        wants_features = features is not None and (
+            force or (store.features_attrs(features) or {}).get("fingerprint")
+            != _digest(enc.fingerprint, features_dtype, store_identity(store))
+        )
+        rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
+        if not reusable or wants_features:
+            todo.append((len(rewards) - 1, wants_features))
+    with tqdm(total=sum(opened[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
+              disable=not todo) as progress:
+        for i, wants_features in todo:
+            store = opened[i]
+            progress.set_postfix_str(Path(store.path).name)
+            model = RewardModel(enc, rew, target_of(store))
+            r, emb = compute_rewards(store, model, batch_size, progress)
+            rewards[i] = r
+            if wants_features:
+                store.close()
+                write_step_group(store.path, "features", features,
+                                 emb.astype(FEATURE_DTYPES[features_dtype]), {
+                                     "fingerprint": _digest(enc.fingerprint, features_dtype,
+                                                            store_identity(store)),
+                                     "encoder": encoder_spec,
+                                     "encoder_fingerprint": enc.fingerprint,
+                                 })
+    train = opened[0]
+    offset = float(rewards[0].min()) if subtract_min else 0.0
+    scale = return_scale or auto_return_scale(
+        returns_to_go(min_normalized(rewards[0], offset), train.offsets, gamma)
+    )
+    for store, r in zip(opened, rewards, strict=True):
+        attrs = {
+            "reward_fingerprint": reward_fingerprint(store),
+            "encoder": encoder_spec,
+            "encoder_fingerprint": enc.fingerprint,
+            "reward": reward_spec,
+            "instruction": target_of(store) or "goal: each episode's final frame",
+            "gamma": gamma,
+            "subtract_min": subtract_min,
+            "reward_offset": offset,
+            "return_scale": scale,
+            "train_store": str(train.path),
+        }
+        attrs["fingerprint"] = _digest(attrs)
+        old = store.labels().get(name, {})
+        written = force or old.get("fingerprint") != attrs["fingerprint"]
+        if written:
+            returns = returns_to_go(min_normalized(r, offset), store.offsets, gamma) / scale
+            store.close()
+            write_step_group(store.path, "labels", name, {"reward": r, "return": returns}, attrs)
+        print(f"arp label: {store.path}: labels/{name} "
+              f"{'written' if written else 'up to date, skipped'}")
+    if report_dir is not None:
+        from arp_lightning.reward_curves import write_reward_report
+
+        write_reward_report([TrajectoryStore(p) for p in stores], name, report_dir, plot_episodes)
+

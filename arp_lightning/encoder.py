@@ -1,0 +1,357 @@
+"""Encoders, rewards and the reward model: r_t = s(f_vis(o_t), f_txt(x)) (paper, section 3.1).
+
+An :class:`Encoder` is a vision-language model that owns its preprocessing, so labelling
+(``arp label``), encoder fine-tuning and online evaluation see frames exactly alike:
+``uint8 [B, H, W, 3]`` frames are resized (shortest side, bicubic, then centre crop) to the
+model's input size, scaled to [0, 1] and normalized with the model's mean and std, in
+batches of ``batch_size``, on the encoder's device, in its dtype (float32 unless configured);
+embeddings come back as float32.
+
+A :class:`Reward` scores image embeddings against one target embedding (the instruction's
+text embedding, or a goal frame's image embedding). :class:`RewardModel` ties an encoder,
+a reward and a target together; its :meth:`RewardModel.rewards` is the single path from
+frames to rewards used by labelling and by online evaluation.
+
+Building encoders from configs (plugins in ``plugins/encoders``)::
+
+    ENCODERS.build({"name": "mini_clip", "checkpoint": None})   # random weights, seed 0
+    ENCODERS.build({"name": "mini_clip"})                       # the project-pretrained one
+    ENCODERS.build({"name": "open_clip", "model": "ViT-B-16", "pretrained": "openai"})
+    ENCODERS.build({"name": "open_clip", "model": "ViT-B-16", "pretrained": None})  # random
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+Frames = torch.Tensor | np.ndarray
+
+DTYPES = {"float32": torch.float32, "float16": torch.float16, "bfloat16": torch.bfloat16}
+
+
+class EncoderError(ValueError):
+    """Frames, texts, weights or settings an encoder cannot take; the message says why."""
+
+
+@dataclass(frozen=True)
+class MultiscaleFeatures:
+    """Features from every block of a tower plus its final embedding (section 3.3).
+
+    ``blocks`` [B, num_blocks, width]: the class token after each vision block, or the
+    end-of-text token after each text block; ``final`` [B, D]: the (unnormalized) embedding.
+    """
+
+    blocks: torch.Tensor
+    final: torch.Tensor
+
+    def flat(self) -> torch.Tensor:
+        """[B, num_blocks * width + D]: intermediate tokens concatenated with the embedding."""
+        return torch.cat([self.blocks.flatten(1), self.final], dim=1)
+
+
+def _digest(*parts: Any) -> str:
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(part if isinstance(part, bytes) else json.dumps(part, sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+def state_dict_digest(module: torch.nn.Module) -> str:
+    """A digest of a module's weights (names, shapes, dtypes and values)."""
+    h = hashlib.sha256()
+    for name, tensor in sorted(module.state_dict().items()):
+        t = tensor.detach().cpu().contiguous()
+        h.update(f"{name}:{tuple(t.shape)}:{t.dtype}".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+class Encoder(torch.nn.Module):
+    """Base of all encoders: preprocessing, batching, validation and the fingerprint.
+
+    Subclasses set ``embed_dim``, ``image_size`` (H, W), ``mean``, ``std`` and implement
+    :meth:`forward_pixels`, :meth:`tokenize`, :meth:`forward_tokens`,
+    :meth:`multiscale_pixels`, :meth:`multiscale_tokens` and :meth:`describe`. Built-in
+    encoders come frozen (eval mode, no parameter requires grad), as the paper's CLIP is;
+    a trainer that updates one turns gradients back on.
+    """
+
+    embed_dim: int
+    image_size: tuple[int, int]
+    mean: tuple[float, float, float]
+    std: tuple[float, float, float]
+
+    def __init__(
+        self, *, device: str = "cpu", precision: str = "float32", batch_size: int = 256
+    ) -> None:
+        super().__init__()
+        if precision not in DTYPES:
+            raise EncoderError(f"precision must be one of {sorted(DTYPES)}, got '{precision}'")
+        if batch_size < 1:
+            raise EncoderError(f"batch_size must be >= 1, got {batch_size}")
+        self.device_name = str(device)
+        self.dtype = DTYPES[precision]
+        self.precision = precision
+        self.batch_size = int(batch_size)
+        self._fingerprint: str | None = None
+
+    # --- what subclasses provide -----------------------------------------------------
+    def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
+        """Image embeddings [B, D] of preprocessed pixels [B, 3, h, w] (no batching)."""
+        raise NotImplementedError
+
+    def tokenize(self, texts: Sequence[str]) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        """Text embeddings [B, D] of tokenized texts."""
+        raise NotImplementedError
+
+    def multiscale_pixels(self, pixels: torch.Tensor) -> MultiscaleFeatures:
+        raise NotImplementedError
+
+    def multiscale_tokens(self, tokens: torch.Tensor) -> MultiscaleFeatures:
+        raise NotImplementedError
+
+    def describe(self) -> dict[str, Any]:
+        """What identifies the model and its weights besides their values (name, tag, path)."""
+        raise NotImplementedError
+
+    # --- preprocessing -----------------------------------------------------------------
+    def check_frames(self, frames: Frames) -> torch.Tensor:
+        """``frames`` as a uint8 [B, H, W, 3] tensor, or one clear error about its layout."""
+        if isinstance(frames, np.ndarray):
+            frames = torch.from_numpy(np.ascontiguousarray(frames))
+        if not isinstance(frames, torch.Tensor):
+            kind = type(frames).__name__
+            raise EncoderError(f"frames must be a uint8 tensor or array, got {kind}")
+        if frames.dtype != torch.uint8:
+            raise EncoderError(f"frames must be uint8 RGB in [0, 255], got dtype {frames.dtype}")
+        if frames.ndim != 4 or frames.shape[-1] != 3:
+            hint = (
+                " (channels-first? the encoder takes channels-last [B, H, W, 3])"
+                if frames.ndim == 4 and frames.shape[1] == 3
+                else " (a single frame? add a batch dimension)" if frames.ndim == 3 else ""
+            )
+            raise EncoderError(
+                f"frames must have shape [B, H, W, 3], got {list(frames.shape)}{hint}"
+            )
+        h, w = frames.shape[1:3]
+        if min(h, w) < 2 or max(h, w) > 8 * min(h, w):
+            raise EncoderError(
+                f"frames of size {h}x{w} cannot be resized to the encoder's input "
+                f"{self.image_size[0]}x{self.image_size[1]} (need both sides >= 2 and an "
+                "aspect ratio of at most 8)"
+            )
+        return frames
+
+    def preprocess(self, frames: Frames) -> torch.Tensor:
+        """uint8 [B, H, W, 3] -> normalized [B, 3, h, w] on the encoder's device and dtype.
+
+        Resize the shortest side to the input size (bicubic, antialiased, clamped to [0, 1]
+        like PIL's uint8 output), centre-crop, normalize: open_clip's eval transform, batched.
+        """
+        frames = self.check_frames(frames).to(self.device)
+        x = frames.permute(0, 3, 1, 2).float().div_(255.0)
+        th, tw = self.image_size
+        h, w = x.shape[-2:]
+        if (h, w) != (th, tw):
+            scale = max(th / h, tw / w)
+            size = (max(th, round(h * scale)), max(tw, round(w * scale)))
+            x = F.interpolate(x, size=size, mode="bicubic", antialias=True, align_corners=False)
+            x = x.clamp_(0.0, 1.0)
+            top, left = (size[0] - th) // 2, (size[1] - tw) // 2
+            x = x[:, :, top : top + th, left : left + tw]
+        mean = torch.tensor(self.mean, device=x.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.std, device=x.device).view(1, 3, 1, 1)
+        return ((x - mean) / std).to(self.dtype)
+
+    # --- the public API ----------------------------------------------------------------
+    @property
+    def device(self) -> torch.device:
+        first = next(self.parameters(), None)
+        return first.device if first is not None else torch.device(self.device_name)
+
+    def encode_images(self, frames: Frames) -> torch.Tensor:
+        """Image embeddings float32 [B, D] of uint8 frames [B, H, W, 3], batched."""
+        frames = self.check_frames(frames)
+        out = [
+            self.forward_pixels(self.preprocess(frames[a : a + self.batch_size])).float()
+            for a in range(0, len(frames), self.batch_size)
+        ]
+        return torch.cat(out) if out else torch.zeros(0, self.embed_dim, device=self.device)
+
+    def encode_text(self, texts: Sequence[str]) -> torch.Tensor:
+        """Text embeddings float32 [B, D] of a list of strings."""
+        texts = _check_texts(texts)
+        tokens = self.tokenize(texts).to(self.device)
+        return torch.cat(
+            [
+                self.forward_tokens(tokens[a : a + self.batch_size]).float()
+                for a in range(0, len(tokens), self.batch_size)
+            ]
+        )
+
+    def multiscale_image_features(self, frames: Frames) -> MultiscaleFeatures:
+        """Per-block class tokens of the vision tower and the final image embedding."""
+        return self.multiscale_pixels(self.preprocess(frames))
+
+    def multiscale_text_features(self, texts: Sequence[str]) -> MultiscaleFeatures:
+        """Per-block end-of-text tokens of the text tower and the final text embedding."""
+        return self.multiscale_tokens(self.tokenize(_check_texts(texts)).to(self.device))
+
+    @property
+    def preprocessing(self) -> dict[str, Any]:
+        return {
+            "image_size": list(self.image_size),
+            "mean": list(self.mean),
+            "std": list(self.std),
+            "resize": "shortest-bicubic-antialias+center-crop",
+            "precision": self.precision,
+        }
+
+    @property
+    def fingerprint(self) -> str:
+        """Digest of model, weights and preprocessing; stages compare it to skip work."""
+        if self._fingerprint is None:
+            weights = state_dict_digest(self)
+            self._fingerprint = _digest(self.describe(), self.preprocessing, weights)
+        return self._fingerprint
+
+
+def _check_texts(texts: Sequence[str]) -> list[str]:
+    if isinstance(texts, str) or not all(isinstance(t, str) for t in texts) or not len(texts):
+        raise EncoderError(f"texts must be a non-empty list of strings, got {texts!r:.80}")
+    return list(texts)
+
+
+class Reward:
+    """s(image embedding, target embedding) -> one float32 reward per frame.
+
+    ``target`` says what the target embedding is made from: ``"text"`` (the instruction)
+    or ``"image"`` (a goal frame). Subclasses implement :meth:`score` and :meth:`config`.
+    """
+
+    name: ClassVar[str]
+    target: ClassVar[str] = "text"
+
+    def score(self, image_emb: torch.Tensor, target_emb: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def config(self) -> dict[str, Any]:
+        """The settings that change the reward's values (recorded with labels)."""
+        raise NotImplementedError
+
+    def __call__(self, image_emb: torch.Tensor, target_emb: torch.Tensor) -> torch.Tensor:
+        """Rewards [B] for image embeddings [B, D] and a target [D] (or one per frame [B, D])."""
+        if image_emb.ndim != 2 or target_emb.shape[-1] != image_emb.shape[1]:
+            raise EncoderError(
+                f"reward '{self.name}': image embeddings [B, D] and a target [D] or [B, D] with "
+                f"the same D, got {list(image_emb.shape)} and {list(target_emb.shape)}"
+            )
+        target_emb = target_emb.expand_as(image_emb) if target_emb.ndim == 1 else target_emb
+        return self.score(image_emb.float(), target_emb.float().to(image_emb.device))
+
+    @property
+    def fingerprint(self) -> str:
+        return _digest({"name": self.name, **self.config()})
+
+
+Target = str | np.ndarray | torch.Tensor
+
+
+class RewardModel(torch.nn.Module):
+    """Frames -> rewards for one target: the path shared by ``arp label`` and online evaluation.
+
+    ``target`` is the instruction (a string) for text rewards, or a uint8 goal frame
+    [H, W, 3] for image rewards; its embedding is computed once. ``None`` is allowed for
+    image rewards whose goal differs per frame: pass ``target_emb`` to
+    :meth:`rewards_from_embeddings` then (``arp label`` does, with each episode's final frame).
+    """
+
+    def __init__(self, encoder: Encoder, reward: Reward, target: Target | None) -> None:
+        super().__init__()
+        self.encoder = encoder
+        self.reward = reward
+        if reward.target == "text" and not isinstance(target, str):
+            raise EncoderError(f"reward '{reward.name}' needs a text target (an instruction)")
+        if reward.target == "image" and isinstance(target, str):
+            raise EncoderError(f"reward '{reward.name}' needs a goal frame [H, W, 3], got text")
+        self.target = target
+        self._target_emb: torch.Tensor | None = None
+
+    @torch.no_grad()
+    def embed_target(self, target: Target) -> torch.Tensor:
+        """The target embedding [D]: text via the text tower, a goal frame via the vision tower."""
+        if isinstance(target, str):
+            return self.encoder.encode_text([target])[0]
+        frame = target if isinstance(target, torch.Tensor) else torch.from_numpy(np.asarray(target))
+        return self.encoder.encode_images(frame[None])[0]
+
+    @property
+    def target_embedding(self) -> torch.Tensor:
+        if self.target is None:
+            raise EncoderError(f"reward '{self.reward.name}': no goal frame was given")
+        if self._target_emb is None:
+            self._target_emb = self.embed_target(self.target)
+        return self._target_emb
+
+    @torch.no_grad()
+    def embed(self, frames: Frames) -> torch.Tensor:
+        """Image embeddings float32 [B, D] (what ``arp label`` can cache as features)."""
+        return self.encoder.encode_images(frames)
+
+    @torch.no_grad()
+    def rewards_from_embeddings(
+        self, image_emb: torch.Tensor, target_emb: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Rewards [B] from image embeddings; ``target_emb`` [B, D] overrides the target per row."""
+        return self.reward(image_emb, self.target_embedding if target_emb is None else target_emb)
+
+    def rewards(self, frames: Frames) -> torch.Tensor:
+        """r_t = s(f_vis(o_t), f_txt(x)) for uint8 frames [B, H, W, 3] -> float32 [B]."""
+        return self.rewards_from_embeddings(self.embed(frames))
+
+    @property
+    def fingerprint(self) -> str:
+        target = target_description(self.target)
+        return _digest(self.encoder.fingerprint, self.reward.fingerprint, target)
+
+
+def target_description(target: Target | None) -> str:
+    """A JSON-able identity of a target: the text itself, or a digest of a goal frame."""
+    if target is None:
+        return "per-frame goals"
+    if isinstance(target, str):
+        return target
+    array = target.cpu().numpy() if isinstance(target, torch.Tensor) else np.asarray(target)
+    return f"image:{list(array.shape)}:{_digest(np.ascontiguousarray(array).tobytes())}"
+
+
+def build_encoder(spec: str | Mapping[str, Any], **overrides: Any) -> Encoder:
+    """An encoder from its registry spec (``{"name": "mini_clip", ...}``), checked to be one."""
+    from arp_lightning.registry import ENCODERS
+
+    encoder = ENCODERS.build(spec, **overrides)
+    if not isinstance(encoder, Encoder):
+        kind = type(encoder).__name__
+        raise EncoderError(f"encoder spec {spec!r} built a {kind}, not an Encoder")
+    return encoder
+
+
+def build_reward(spec: str | Mapping[str, Any], **overrides: Any) -> Reward:
+    """A reward from its registry spec (``{"name": "cosine", "scale": 100.0}``)."""
+    from arp_lightning.registry import REWARDS
+
+    reward = REWARDS.build(spec, **overrides)
+    if not isinstance(reward, Reward):
+        raise EncoderError(f"reward spec {spec!r} built a {type(reward).__name__}, not a Reward")
+    return reward

@@ -1,0 +1,23 @@
+# Maze I: multimodal rewards and returns-to-go for the stores of configs/maze_i/data.yaml.
+#   arp label --config configs/maze_i/label.yaml
+# Swap parts by overlaying: --config configs/encoders/vit_b16_openai.yaml (the paper's CLIP),
+# --config configs/rewards/goal_image.yaml (GC-DT), --config configs/rewards/random_text.yaml.
+stores:                     # the first store is the training split (min reward, return scale)
+  - data/maze_i/train.h5
+  - data/maze_i/val.h5
+  - data/maze_i/test.h5
+name: arp
+encoder:
+  name: mini_clip
+  checkpoint: runs/pretrain/mini_clip/mini_clip.pt
+reward:
+  name: cosine
+  scale: 100.0
+instruction: null           # null: the store's instruction
+gamma: 1.0
+subtract_min: true
+return_scale: null          # null: a power of ten that brings training returns into [0, 1]
+features: null              # a name here caches image embeddings as features/<name>
+batch_size: 256
+report_dir: runs/maze_i/label   # reward curves (PNG + TensorBoard) and reward_quality.json
+plot_episodes: 3

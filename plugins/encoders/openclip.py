@@ -1,0 +1,144 @@
+"""open_clip encoders: any open_clip architecture, with a pretrained tag or a local checkpoint.
+
+The paper's encoder is ``ViT-B-16`` with the ``openai`` weights (configs/encoders/
+vit_b16_openai.yaml). Weights are never fetched by this project: a tag whose weights are not
+in open_clip's cache fails in one line that names the alternatives.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+import open_clip
+import torch
+
+from arp_lightning.encoder import Encoder, EncoderError, MultiscaleFeatures
+from arp_lightning.registry import ENCODERS
+
+CHECKPOINT_SUFFIXES = (".pt", ".pth", ".bin", ".safetensors", ".ckpt")
+
+
+def _looks_like_path(pretrained: str) -> bool:
+    return os.sep in pretrained or pretrained.endswith(CHECKPOINT_SUFFIXES)
+
+
+@contextlib.contextmanager
+def _hub_offline() -> Iterator[None]:
+    """Hugging Face Hub offline mode (what ``HF_HUB_OFFLINE=1`` sets): cached files only."""
+    import huggingface_hub.constants as hub
+
+    with mock.patch.object(hub, "HF_HUB_OFFLINE", True):
+        yield
+
+
+def create_open_clip_model(
+    model: str, pretrained: str | None, *, cache_dir: str | None = None, seed: int = 0
+) -> torch.nn.Module:
+    """An open_clip model from a tag or a file; seeded random weights for ``pretrained=None``."""
+    if model not in open_clip.list_models():
+        close = difflib.get_close_matches(model, open_clip.list_models(), n=5)
+        raise EncoderError(
+            f"encoder.model: unknown open_clip model '{model}'"
+            + (f"; close matches: {', '.join(close)}" if close else "; see open_clip.list_models()")
+        )
+    if pretrained is None:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            return open_clip.create_model(model, pretrained=None)
+    if _looks_like_path(pretrained) or Path(pretrained).is_file():
+        if not Path(pretrained).is_file():
+            raise EncoderError(f"encoder.pretrained: checkpoint file {pretrained} not found")
+        try:
+            return open_clip.create_model(model, pretrained=pretrained)
+        except (RuntimeError, KeyError, OSError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise EncoderError(
+                f"encoder.pretrained: {pretrained} is not an open_clip '{model}' "
+                f"checkpoint: {first}"
+            ) from None
+    tags = open_clip.list_pretrained_tags_by_model(model)
+    if pretrained not in tags:
+        raise EncoderError(
+            f"encoder.pretrained: '{pretrained}' is neither a file nor a tag of '{model}' "
+            f"(tags: {', '.join(tags) or 'none'})"
+        )
+    try:
+        with _hub_offline():
+            return open_clip.create_model(model, pretrained=pretrained, cache_dir=cache_dir)
+    except RuntimeError:
+        raise EncoderError(
+            f"encoder.pretrained: the '{pretrained}' weights of {model} are not cached and cannot "
+            "be downloaded here; give a local checkpoint path as `pretrained`, or use the "
+            "project-pretrained `mini_clip` encoder (configs/encoders/mini_clip.yaml)"
+        ) from None
+
+
+@ENCODERS.register("open_clip")
+class OpenClipEncoder(Encoder):
+    """Any open_clip model (``model``) with a ``pretrained`` tag, a checkpoint path, or None.
+
+    ``pretrained: null`` gives random weights drawn with ``seed`` (for tests and speed runs).
+    """
+
+    def __init__(
+        self,
+        model: str = "ViT-B-16",
+        pretrained: str | None = "openai",
+        *,
+        cache_dir: str | None = None,
+        seed: int = 0,
+        device: str = "cpu",
+        precision: str = "float32",
+        batch_size: int = 256,
+    ) -> None:
+        super().__init__(device=device, precision=precision, batch_size=batch_size)
+        self.model_name = model
+        self.pretrained = pretrained
+        self.seed = seed
+        self.model = create_open_clip_model(model, pretrained, cache_dir=cache_dir, seed=seed)
+        self.model.eval().requires_grad_(False)  # a frozen feature extractor, as in the paper
+        self.model.to(device=torch.device(device), dtype=self.dtype)
+        cfg = self.model.visual.preprocess_cfg
+        size = cfg["size"]
+        self.image_size = (size, size) if isinstance(size, int) else tuple(size)
+        self.mean, self.std = tuple(cfg["mean"]), tuple(cfg["std"])
+        self.embed_dim = int(open_clip.get_model_config(model)["embed_dim"])
+        self._tokenizer = open_clip.get_tokenizer(model)
+
+    def describe(self) -> dict[str, Any]:
+        weights = self.pretrained
+        if weights is not None and Path(weights).is_file():
+            weights = f"file:{Path(weights).name}"
+        elif weights is None:
+            weights = f"random:seed={self.seed}"
+        return {"encoder": "open_clip", "model": self.model_name, "weights": weights,
+                "config": open_clip.get_model_config(self.model_name)}
+
+    def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
+        return self.model.encode_image(pixels, normalize=False)
+
+    def tokenize(self, texts: Sequence[str]) -> torch.Tensor:
+        return self._tokenizer(list(texts))
+
+    def forward_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        return self.model.encode_text(tokens, normalize=False)
+
+    def multiscale_pixels(self, pixels: torch.Tensor) -> MultiscaleFeatures:
+        out = self.model.forward_intermediates(
+            image=pixels, normalize=False, image_output_extra_tokens=True
+        )
+        blocks = torch.cat(out["image_intermediates_prefix"], dim=1)  # class token of each block
+        return MultiscaleFeatures(blocks.float(), out["image_features"].float())
+
+    def multiscale_tokens(self, tokens: torch.Tensor) -> MultiscaleFeatures:
+        out = self.model.forward_intermediates(text=tokens, normalize=False)
+        eot = tokens.argmax(dim=-1)  # CLIP's end-of-text token has the largest id
+        rows = torch.arange(len(tokens), device=tokens.device)
+        blocks = torch.stack([x[rows, eot] for x in out["text_intermediates"]], dim=1)
+        return MultiscaleFeatures(blocks.float(), out["text_features"].float())
