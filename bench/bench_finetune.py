@@ -20,9 +20,14 @@ from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
 
 
+def endless(loader):
+    while True:
+        yield from loader
+
+
 def samples_per_second(model, loader, steps: int) -> float:
     opt = model.configure_optimizers()
-    batches = iter(loader)
+    batches = endless(loader)
     next_batch = lambda: next(batches)  # noqa: E731
     model.train()
     model.losses(next_batch())["loss"].backward()  # warm-up
