@@ -21,3 +21,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# Maze I end to end on CPU (configs/quickstart.yaml): stores, runs and report.md in runs/quickstart.
+quickstart: $(STAMP)
+	$(BIN)/arp quickstart

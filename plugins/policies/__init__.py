@@ -1,1 +1,12 @@
-"""Built-in policies plugins."""
+"""Built-in policy observation encoders, imported on first use (they load torch)."""
+
+from arp_lightning.registry import POLICIES
+
+POLICIES.register_lazy(
+    "frozen_features", "plugins.policies.frozen_features",
+    "Frozen encoder image features (computed or cached in the store) through a trainable adapter.",
+)
+POLICIES.register_lazy(
+    "impala_cnn", "plugins.policies.impala_cnn",
+    "IMPALA-style trainable CNN on stacked RGB frames.",
+)

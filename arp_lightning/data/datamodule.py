@@ -1,0 +1,213 @@
+"""Training windows over labelled trajectory stores (paper section 3.2 and appendix A).
+
+A sample is the context of K steps ending at step t of an episode: for each step its
+observation (the last S frames stacked), the return-to-go R from a named label, the
+expert action, the timestep, and a mask that is False on positions before the episode
+started (those are zeros, never repeated frames). Windows are read from the HDF5 store
+per sample, so DataLoader workers stream the data instead of loading it into memory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from arp_lightning.data.store import StoreError, TrajectoryStore
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """Colour jitter on [0, 1] pixel values and a small rotation, one draw per window."""
+
+    brightness: float = 0.3
+    contrast: float = 0.3
+    saturation: float = 0.3
+    hue: float = 0.05
+    degrees: float = 5.0
+
+    def __call__(self, frames: torch.Tensor, generator: torch.Generator | None = None):
+        """Augment ``uint8`` frames ``[N, H, W, 3]`` with the same parameters for all N."""
+        import torchvision.transforms.v2.functional as TF
+
+        def draw(low: float, high: float) -> float:
+            return float(low + (high - low) * torch.rand((), generator=generator))
+
+        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        x = TF.adjust_brightness(x, draw(1 - self.brightness, 1 + self.brightness))
+        x = TF.adjust_contrast(x, draw(1 - self.contrast, 1 + self.contrast))
+        x = TF.adjust_saturation(x, draw(1 - self.saturation, 1 + self.saturation))
+        x = TF.adjust_hue(x, draw(-self.hue, self.hue))
+        x = TF.rotate(x, draw(-self.degrees, self.degrees))
+        return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1)
+
+
+def stack_frames(per_frame: torch.Tensor, valid: torch.Tensor, frame_stack: int) -> torch.Tensor:
+    """Stack the last ``frame_stack`` per-frame inputs for each of the last K positions.
+
+    ``per_frame`` is ``[..., K + S - 1, *item]`` and ``valid`` ``[..., K + S - 1]``; the
+    result is ``[..., K, S, *item]`` with invalid (pre-episode) entries zeroed.
+    """
+    masked = per_frame * valid.reshape(*valid.shape, *([1] * (per_frame.dim() - valid.dim())))
+    k = per_frame.shape[valid.dim() - 1] - frame_stack + 1
+    return torch.stack(
+        [masked.narrow(valid.dim() - 1, s, k) for s in range(frame_stack)], dim=valid.dim()
+    )
+
+
+class TrajectoryWindows(Dataset):
+    """Every step of every episode of one store as the end of a K-step window."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        label: str | None,
+        features: str | None = None,
+        context_length: int = 4,
+        frame_stack: int = 1,
+        goal: bool = False,
+        augment: Augmentation | None = None,
+    ) -> None:
+        if context_length < 1 or frame_stack < 1:
+            raise ValueError(
+                f"context_length and frame_stack must be >= 1, got {context_length}, {frame_stack}"
+            )
+        if augment is not None and features is not None:
+            raise ValueError(
+                "augment works on pixels; it cannot be combined with cached features "
+                f"('{features}'): set data.augment to null or data.features to null"
+            )
+        self.store = TrajectoryStore(path)
+        self.label, self.features = label, features
+        self.context_length, self.frame_stack = context_length, frame_stack
+        self.goal, self.augment = goal, augment
+        self.input_key = f"features/{features}" if features else "frames"
+        if label is not None:
+            self.store.label_attrs(label)
+        if features is not None and self.store.features_attrs(features) is None:
+            raise StoreError(
+                f"{self.store.path}: no cached features '{features}' (run `arp label` with "
+                "features enabled, or set data.features to null to compute them)"
+            )
+        # per-step scalars are small (bytes per step); only frames / features are streamed
+        self.actions = self.store.read("actions")
+        self.returns = self.store.read(f"labels/{label}/return") if label else None
+        # GC-InstructRL's goal image (appendix B): each demonstration's final frame o_T
+        self.goal_frames = self.store.read("final_frames") if goal else None
+        lengths = self.store.lengths
+        self.episode_of = np.repeat(np.arange(len(lengths), dtype=np.int64), lengths)
+        self.step_of = np.arange(self.store.num_steps, dtype=np.int64) - np.repeat(
+            self.store.offsets[:-1], lengths
+        )
+
+    def __len__(self) -> int:
+        return self.store.num_steps
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        return {key: value[0] for key, value in self.__getitems__([index]).items()}
+
+    def __getitems__(self, indices: list[int]) -> dict[str, torch.Tensor]:
+        """A whole batch: one HDF5 read per window, everything else vectorized."""
+        k, s = self.context_length, self.frame_stack
+        span = k + s - 1
+        index = np.asarray(indices, np.int64)
+        episodes, steps = self.episode_of[index], self.step_of[index]
+        starts = np.maximum(0, steps - span + 1)
+        pads = span - (steps - starts + 1)
+        windows = [
+            torch.from_numpy(self.store.window(int(e), int(a), int(t - a + 1),
+                                               (self.input_key,))[self.input_key])
+            for e, a, t in zip(episodes, starts, steps, strict=True)
+        ]
+        if self.augment is not None:
+            windows = [self.augment(w) for w in windows]
+        per_frame = windows[0].new_zeros((len(index), span, *windows[0].shape[1:]))
+        for row, (w, pad) in enumerate(zip(windows, pads, strict=True)):
+            per_frame[row, pad:] = w
+        offset = np.arange(span)[None] - span + 1  # position j holds step t - span + 1 + j
+        valid = offset + steps[:, None] >= 0
+        rows = np.where(valid, self.store.offsets[episodes][:, None] + steps[:, None] + offset, 0)
+
+        def last_k(values: np.ndarray, dtype: torch.dtype) -> torch.Tensor:
+            return torch.from_numpy(np.where(valid, values[rows], 0)[:, -k:]).to(dtype)
+
+        batch = {
+            self.input_key.split("/")[0]: stack_frames(per_frame, torch.from_numpy(valid), s),
+            "actions": last_k(self.actions, torch.long),
+            "returns": (last_k(self.returns, torch.float32) if self.returns is not None
+                        else torch.zeros(len(index), k)),
+            "timesteps": torch.from_numpy(np.maximum(steps[:, None] + offset, 0)[:, -k:]),
+            "mask": torch.from_numpy(valid[:, -k:]),
+        }
+        if self.goal_frames is not None:
+            batch["goal"] = torch.from_numpy(self.goal_frames[episodes])
+        return batch
+
+
+def already_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The DataLoader's collate step: :meth:`TrajectoryWindows.__getitems__` built the batch."""
+    return batch
+
+
+class TrajectoryDataModule(pl.LightningDataModule):
+    """Train / val windows from their stores; Lightning shards them under DDP.
+
+    ``label`` names the return label (``labels/<label>/return``; None for BC, which uses
+    no returns); ``features`` names a ``features/<name>`` cache to read instead of frames.
+    """
+
+    def __init__(
+        self,
+        train: str,
+        val: str | None = None,
+        label: str | None = "arp",
+        features: str | None = None,
+        context_length: int = 4,
+        frame_stack: int = 1,
+        goal: bool = False,
+        augment: Augmentation | None = None,
+        batch_size: int = 64,
+        num_workers: int = 2,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.train_set: TrajectoryWindows | None = None
+        self.val_set: TrajectoryWindows | None = None
+
+    def _windows(self, path: str, augment: Augmentation | None) -> TrajectoryWindows:
+        h = self.hparams
+        return TrajectoryWindows(
+            path, h.label, h.features, h.context_length, h.frame_stack, h.goal, augment
+        )
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.train_set is None:
+            self.train_set = self._windows(self.hparams.train, self.hparams.augment)
+        if self.val_set is None and self.hparams.val:
+            self.val_set = self._windows(self.hparams.val, None)
+
+    @property
+    def train_store(self) -> TrajectoryStore:
+        self.setup()
+        return self.train_set.store
+
+    def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
+        workers = self.hparams.num_workers
+        return DataLoader(
+            dataset,
+            batch_size=self.hparams.batch_size,
+            shuffle=shuffle,
+            num_workers=workers,
+            persistent_workers=workers > 0,
+            collate_fn=already_batched,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, shuffle=True)
+
+    def val_dataloader(self) -> DataLoader | list:
+        return self._loader(self.val_set, shuffle=False) if self.val_set is not None else []

@@ -1,0 +1,131 @@
+"""Scoring a trained policy on train and test envs, and its cycle-consistency (section 4).
+
+Both the :class:`~arp_lightning.callbacks.rollout.RolloutEvaluation` callback and the
+``arp evaluate`` / ``arp cycle`` stages go through these functions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.encoder import RewardModel
+from arp_lightning.evaluation.cycle_consistency import Trajectory, cycle_consistency_table
+from arp_lightning.evaluation.rollout import (
+    EpisodeRecord,
+    decoded_attrs,
+    evaluation_levels,
+    reward_model_from_label,
+    rollout,
+    target_return,
+)
+from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
+
+
+@dataclass
+class Deployment:
+    """What a rollout needs beyond the policy: the online reward and the target return."""
+
+    reward_model: RewardModel | None
+    label_attrs: dict[str, Any] | None
+    initial_return: float
+
+    @classmethod
+    def from_store(cls, policy: Any, train_store: str, label: str | None,
+                   quantile: float) -> Deployment:
+        """The label's encoder, reward and normalization; R_0 = the returns' ``quantile``."""
+        if label is None:
+            return cls(None, None, 0.0)
+        store = TrajectoryStore(train_store)
+        attrs = decoded_attrs(store.label_attrs(label))
+        initial = target_return(store, label, quantile)
+        store.close()
+        return cls(reward_model_from_label(attrs, policy.device), attrs, initial)
+
+    def needs_goals(self, policy: Any) -> bool:
+        image_reward = self.reward_model is not None and self.reward_model.reward.target == "image"
+        return bool(policy.hparams.goal_conditioned) or image_reward
+
+    def play(self, policy: Any, env_id: str, levels, goal_frames, **kwargs) -> list[EpisodeRecord]:
+        return rollout(
+            policy, env_id, levels, self.reward_model, self.label_attrs, self.initial_return,
+            goal_frames if self.needs_goals(policy) else None, **kwargs,
+        )
+
+
+def evaluate_policy(
+    policy: Any,
+    deployment: Deployment,
+    envs: Mapping[str, str],
+    episodes: int = 100,
+    expert: str | Mapping[str, Any] = "maze_bfs",
+    batch_size: int = 64,
+    record: int = 2,
+    seed: int = 0,
+    cache_dir: str | None = None,
+    rank: int = 0,
+    world_size: int = 1,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
+    """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
+    ``{"<env>/success_rate", "<env>/expert_normalized_score", ...}`` and the episodes."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    metrics, played = {}, {}
+    for name, env_id in envs.items():
+        levels = evaluation_levels(env_id, episodes, seed, env_kwargs)
+        ref = expert_reference(env_id, levels, expert, cache_dir, env_kwargs)
+        mine = np.arange(rank, len(levels), world_size)
+        records = deployment.play(
+            policy, env_id, [levels[i] for i in mine], ref.goal_frames[mine],
+            batch_size=batch_size, record=record if rank == 0 else 0, seed=seed + rank,
+            env_kwargs=env_kwargs,
+        )
+        scores = aggregate(records, policy.device)
+        metrics.update({f"{name}/{k}": v for k, v in scores.items()})
+        metrics[f"{name}/expert_success_rate"] = ref.success_rate
+        metrics[f"{name}/expert_normalized_score"] = expert_normalized_score(
+            scores["success_rate"], ref.success_rate
+        )
+        played[name] = records
+    return metrics, played
+
+
+def policy_cycle_consistency(
+    policy: Any,
+    deployment: Deployment,
+    env_id: str,
+    levels: int = 10,
+    attempts: int = 8,
+    last_steps: int = 10,
+    expert: str | Mapping[str, Any] = "maze_bfs",
+    batch_size: int = 64,
+    seed: int = 0,
+    cache_dir: str | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, float]:
+    """Cycle-consistency of the policy's hidden states on ``levels`` test levels (appendix D).
+
+    Each level is played ``attempts`` times with sampled actions; its first success and
+    first failure (where they exist) enter the three pair types of the paper's Table 5.
+    """
+    level_ids = evaluation_levels(env_id, levels, seed, env_kwargs)
+    ref = expert_reference(env_id, level_ids, expert, cache_dir, env_kwargs)
+    repeated = [lv for lv in level_ids for _ in range(attempts)]
+    goals = np.repeat(ref.goal_frames, attempts, axis=0)
+    records = deployment.play(policy, env_id, repeated, goals, batch_size=batch_size,
+                              keep_hidden=True, seed=seed, env_kwargs=env_kwargs)
+    chosen: dict[tuple[int, bool], Trajectory] = {}
+    for r in records:
+        chosen.setdefault((r.level, r.success), Trajectory(torch.stack(r.hidden), r.level,
+                                                           r.success))
+    table = cycle_consistency_table(list(chosen.values()), last_steps)
+    table["levels_with_both"] = float(sum((lv, True) in chosen and (lv, False) in chosen
+                                          for lv in set(level_ids)))
+    table["success_rate"] = float(np.mean([r.success for r in records]))
+    return table

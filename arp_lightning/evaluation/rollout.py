@@ -1,0 +1,236 @@
+"""Deployment of a trained policy in batched vector envs (paper, section 3.2, "Deployment").
+
+The policy starts from a target return, a quantile of the dataset's returns (0.9 in the
+paper for Procgen), and after acting on o_t subtracts the reward measured online on that
+frame: R_{t+1} = R_t - r_t, with r_t normalized exactly as the labels were (the label's
+``reward_offset`` and ``return_scale``). Rewards come from the same
+:class:`~arp_lightning.encoder.RewardModel` path as ``arp label``, one batched call per
+step for all running envs; the policy is called once per step for all of them too.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+
+from arp_lightning.data.datamodule import stack_frames
+from arp_lightning.data.label import return_decrement
+from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluation episode; frames, rewards and hidden states only where recorded."""
+
+    level: int
+    success: bool = False
+    length: int = 0
+    frames: list[np.ndarray] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    returns: list[float] = field(default_factory=list)
+    hidden: list[torch.Tensor] = field(default_factory=list)
+
+
+def target_return(store: TrajectoryStore, label: str, quantile: float) -> float:
+    """The ``quantile`` of the dataset's episode returns R_0 (in the label's units)."""
+    if not 0.0 <= quantile <= 1.0:
+        raise ValueError(f"quantile must be in [0, 1], got {quantile}")
+    initial = store.read(f"labels/{label}/return")[store.offsets[:-1]]
+    return float(np.quantile(initial, quantile))
+
+
+def next_return(
+    current: torch.Tensor, reward: torch.Tensor, label_attrs: Mapping[str, Any]
+) -> torch.Tensor:
+    """R_{t+1} = R_t - (r_t - m) / scale: the online return update of deployment."""
+    return current - return_decrement(reward, label_attrs)
+
+
+def decoded_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
+    """Label attributes with their JSON-encoded specs (encoder, reward) decoded."""
+    out = dict(attrs)
+    for key in ("encoder", "reward"):
+        if isinstance(out.get(key), str):
+            out[key] = json.loads(out[key])
+    return out
+
+
+def reward_model_from_label(
+    attrs: Mapping[str, Any], device: str | torch.device = "cpu"
+) -> RewardModel:
+    """The encoder + reward + instruction that produced a label, rebuilt for online use.
+
+    An image reward (GC-DT) gets its goal per environment at rollout time instead.
+    """
+    attrs = decoded_attrs(attrs)
+    encoder = build_encoder({**attrs["encoder"], "device": str(device)})
+    reward = build_reward(attrs["reward"])
+    target = attrs["instruction"] if reward.target == "text" else None
+    return RewardModel(encoder, reward, target).to(device)
+
+
+def evaluation_levels(
+    env_id: str, episodes: int, seed: int, env_kwargs: Mapping[str, Any] | None = None
+) -> list[int]:
+    """The level seeds that ``reset(seed=seed + i)`` draws, i < episodes (Procgen style)."""
+    env = gymnasium.make(env_id, **dict(env_kwargs or {}))
+    try:
+        return [int(env.reset(seed=seed + i)[1]["level_seed"]) for i in range(episodes)]
+    finally:
+        env.close()
+
+
+class RolloutContext:
+    """The last S per-frame inputs and the last K encoded steps of every env, laid out as
+    the policy's training windows (zeros and mask False before the episode start)."""
+
+    def __init__(self, batch: int, context_length: int, frame_stack: int, device) -> None:
+        self.per_frame: torch.Tensor | None = None
+        self.frame_valid = torch.zeros(batch, frame_stack, dtype=torch.bool, device=device)
+        self.embeddings: torch.Tensor | None = None
+        self.mask = torch.zeros(batch, context_length, dtype=torch.bool, device=device)
+        self.returns = torch.zeros(batch, context_length, device=device)
+        self.actions = torch.zeros(batch, context_length, dtype=torch.long, device=device)
+        self.timesteps = torch.zeros(batch, context_length, dtype=torch.long, device=device)
+
+    def push_frame(self, inputs: torch.Tensor) -> torch.Tensor:
+        """Append o_t's per-frame inputs [B, ...]; returns the stacked last S [B, S, ...]."""
+        if self.per_frame is None:
+            self.per_frame = inputs.new_zeros((len(inputs), *self.frame_valid.shape[1:],
+                                               *inputs.shape[1:]))
+        self.per_frame, self.frame_valid = self.per_frame.roll(-1, 1), self.frame_valid.roll(-1, 1)
+        self.per_frame[:, -1], self.frame_valid[:, -1] = inputs, True
+        return stack_frames(self.per_frame, self.frame_valid, self.per_frame.shape[1])[:, 0]
+
+    def push_step(self, embedding: torch.Tensor, current_return: torch.Tensor, t: int) -> None:
+        """Append step t: its encoded observation [B, E] and R_t; its action comes later."""
+        if self.embeddings is None:
+            self.embeddings = embedding.new_zeros((len(embedding), self.mask.shape[1],
+                                                   embedding.shape[1]))
+        for name in ("embeddings", "mask", "returns", "actions", "timesteps"):
+            setattr(self, name, getattr(self, name).roll(-1, dims=1))
+        self.embeddings[:, -1], self.mask[:, -1] = embedding, True
+        self.returns[:, -1], self.actions[:, -1], self.timesteps[:, -1] = current_return, 0, t
+
+
+@torch.no_grad()
+def rollout(
+    policy: Any,
+    env_id: str,
+    levels: Sequence[int],
+    reward_model: RewardModel | None = None,
+    label_attrs: Mapping[str, Any] | None = None,
+    initial_return: float = 0.0,
+    goal_frames: np.ndarray | None = None,
+    batch_size: int = 64,
+    record: int = 0,
+    keep_hidden: bool = False,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> list[EpisodeRecord]:
+    """Play one episode per level with batched policy and reward calls.
+
+    ``policy`` is an :class:`~arp_lightning.models.arp_dt.ARPDecisionTransformer` (its
+    ``act``, ``obs_encoder`` and hyperparameters). ``reward_model`` and ``label_attrs``
+    give the online rewards and the return update; ``goal_frames`` [len(levels), H, W, 3]
+    are the goals of goal-conditioned policies and image rewards. The first ``record``
+    episodes keep their frames and reward curves; ``keep_hidden`` keeps hidden states.
+    """
+    h = policy.hparams
+    device = policy.device
+    generator = torch.Generator().manual_seed(seed)
+    records = [EpisodeRecord(level=int(lv)) for lv in levels]
+    for start in range(0, len(levels), batch_size):
+        chunk = records[start : start + batch_size]
+        goals = None if goal_frames is None else torch.as_tensor(
+            goal_frames[start : start + len(chunk)], device=device)
+        _rollout_batch(policy, env_id, chunk, start, reward_model, label_attrs,
+                       initial_return, goals, record, keep_hidden, generator, device,
+                       h.context_length, h.frame_stack, dict(env_kwargs or {}))
+    return records
+
+
+def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs,
+                   initial_return, goals, record, keep_hidden, generator, device,
+                   context_length, frame_stack, env_kwargs) -> None:
+    b = len(chunk)
+    envs = gymnasium.make_vec(env_id, num_envs=b, vectorization_mode="vector_entry_point",
+                              **env_kwargs)
+    try:
+        obs, _ = envs.reset(seed=first_index, options={"level": [r.level for r in chunk]})
+        context = RolloutContext(b, context_length, frame_stack, device)
+        goal_embedding = (
+            policy.embed_goal(policy.goal_inputs(goals)) if policy.hparams.goal_conditioned
+            else None
+        )
+        reward_targets = None
+        if reward_model is not None and reward_model.reward.target == "image":
+            if goals is None:
+                raise ValueError(f"{env_id}: an image reward needs goal frames for its levels")
+            reward_targets = reward_model.embed(goals)
+        shares_encoder = _shares_encoder(policy, reward_model)
+        current = torch.full((b,), float(initial_return), device=device)
+        done = np.zeros(b, bool)
+        t = 0
+        while not done.all():
+            active = torch.from_numpy(~done).to(device)
+            frames = torch.from_numpy(np.asarray(obs)).to(device)[active]
+            image_emb = reward_model.embed(frames) if reward_model is not None else None
+            inputs = image_emb if shares_encoder else policy.obs_encoder.frame_inputs(frames)
+            stacked = context.push_frame(_scatter(inputs, active))[active]
+            goal = goal_embedding[active] if goal_embedding is not None else None
+            embedding = policy.embed_observations(stacked[:, None], goal)[:, 0]
+            context.push_step(_scatter(embedding, active), current, t)
+            actions, hidden = policy.act(
+                context.embeddings, context.returns, context.actions, context.timesteps,
+                context.mask, generator,
+            )
+            context.actions[:, -1] = actions.to(device)
+            rewards = None
+            if reward_model is not None:
+                targets = None if reward_targets is None else reward_targets[active]
+                rewards = _scatter(reward_model.rewards_from_embeddings(image_emb, targets), active)
+                current = next_return(current, rewards, label_attrs)
+            for i in np.flatnonzero(~done):
+                r = chunk[i]
+                if first_index + i < record:
+                    r.frames.append(np.asarray(obs[i]).copy())
+                    if rewards is not None:
+                        r.rewards.append(float(rewards[i]))
+                    r.returns.append(float(context.returns[i, -1]))
+                if keep_hidden:
+                    r.hidden.append(hidden[i].cpu())
+            obs, _, terminated, truncated, info = envs.step(actions.numpy())
+            t += 1
+            finished = (terminated | truncated) & ~done
+            for i in np.flatnonzero(finished):
+                chunk[i].success, chunk[i].length = bool(info["success"][i]), t
+                if first_index + i < record:
+                    chunk[i].frames.append(np.asarray(obs[i]).copy())
+            done |= finished
+    finally:
+        envs.close()
+
+
+def _shares_encoder(policy: Any, reward_model: RewardModel | None) -> bool:
+    """Whether the policy's per-frame inputs are the reward encoder's image embeddings."""
+    encoder = getattr(policy.obs_encoder, "encoder", None)
+    return (
+        reward_model is not None and encoder is not None
+        and policy.input_key == "features"
+        and encoder.fingerprint == reward_model.encoder.fingerprint
+    )
+
+
+def _scatter(values: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
+    """Rows of running envs back into a full batch; finished envs get zeros."""
+    full = values.new_zeros((len(active), *values.shape[1:]))
+    full[active] = values
+    return full

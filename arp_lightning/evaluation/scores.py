@@ -1,0 +1,140 @@
+"""Scores of a policy on train and test envs: success rate, expert-normalized score, length.
+
+The expert-normalized score is the agent's success rate divided by the expert's success
+rate on the same levels (paper, section 4.1). The expert's rollouts on a set of levels are
+measured once and cached on disk with their final frames, which are also the goal images
+of the goal-conditioned baselines ("the last frame of a demonstration of the same level").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from torchmetrics import MeanMetric
+
+from arp_lightning.evaluation.rollout import EpisodeRecord
+from arp_lightning.expert import run_episode
+from arp_lightning.registry import EXPERTS
+
+
+@dataclass(frozen=True)
+class ExpertReference:
+    """The expert's outcome on each level, and each level's goal frame (its last frame)."""
+
+    success: np.ndarray
+    goal_frames: np.ndarray
+
+    @property
+    def success_rate(self) -> float:
+        return float(self.success.mean())
+
+
+def expert_reference(
+    env_id: str,
+    levels: Sequence[int],
+    expert: str | Mapping[str, Any],
+    cache_dir: str | os.PathLike | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> ExpertReference:
+    """Run the expert once per level (``reset(options={"level": ...})``), cached by inputs."""
+    key = json.dumps([env_id, [int(x) for x in levels], expert, dict(env_kwargs or {})],
+                     sort_keys=True)
+    path = None
+    if cache_dir is not None:
+        digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+        path = Path(cache_dir) / f"expert_{digest}.npz"
+        if path.exists():
+            cached = np.load(path)
+            return ExpertReference(cached["success"], cached["goal_frames"])
+    policy = EXPERTS.build(expert)
+    env = gymnasium.make(env_id, **dict(env_kwargs or {}))
+    try:
+        episodes = [run_episode(policy, env, options={"level": int(lv)}) for lv in levels]
+    finally:
+        env.close()
+    ref = ExpertReference(
+        np.array([e.success for e in episodes]), np.stack([e.frames[-1] for e in episodes])
+    )
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.stem}.{os.getpid()}.partial.npz")  # ranks may race
+        np.savez_compressed(partial, success=ref.success, goal_frames=ref.goal_frames)
+        os.replace(partial, path)
+    return ref
+
+
+def expert_normalized_score(success_rate: float, expert_success_rate: float) -> float:
+    """Agent success / expert success on the same levels (NaN if the expert never succeeds)."""
+    return success_rate / expert_success_rate if expert_success_rate > 0 else float("nan")
+
+
+def aggregate(records: Sequence[EpisodeRecord], device: torch.device | str = "cpu") -> dict:
+    """Success rate and mean episode length, reduced across ranks by torchmetrics."""
+    success, length = MeanMetric().to(device), MeanMetric().to(device)
+    success.update(torch.tensor([float(r.success) for r in records], device=device))
+    length.update(torch.tensor([float(r.length) for r in records], device=device))
+    return {"success_rate": float(success.compute()), "episode_length": float(length.compute())}
+
+
+def reward_curves_figure(records: Sequence[EpisodeRecord], title: str):
+    """Online reward r_t and conditioning return R_t along the recorded episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6, 5), dpi=100, sharex=True)
+    for r in records:
+        label = f"level {r.level} ({'success' if r.success else 'failure'})"
+        if r.rewards:
+            top.plot(r.rewards, label=label)
+        bottom.plot(r.returns, label=label)
+    top.set_ylabel("online reward r_t")
+    bottom.set_ylabel("return R_t")
+    bottom.set_xlabel("step t")
+    top.set_title(title, fontsize=9)
+    top.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def gif_bytes(frames: Sequence[np.ndarray], fps: int = 8) -> bytes:
+    """An animated GIF of uint8 RGB frames."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(1000 / fps), loop=0)
+    return buffer.getvalue()
+
+
+def log_video(writer: Any, tag: str, frames: Sequence[np.ndarray], step: int) -> None:
+    """A rollout video in TensorBoard's image tab (an animated GIF summary, what
+    ``add_video`` writes, without its moviepy dependency)."""
+    from tensorboard.compat.proto.summary_pb2 import Summary
+
+    h, w = frames[0].shape[:2]
+    image = Summary.Image(height=h, width=w, colorspace=3, encoded_image_string=gif_bytes(frames))
+    writer._get_file_writer().add_summary(Summary(value=[Summary.Value(tag=tag, image=image)]),
+                                          step)
+
+
+def log_rollouts(writer: Any, env_name: str, records: Sequence[EpisodeRecord], step: int) -> None:
+    """Videos and reward curves of the recorded episodes of one env."""
+    recorded = [r for r in records if r.frames]
+    for i, r in enumerate(recorded):
+        log_video(writer, f"rollout/{env_name}/video_{i}", r.frames, step)
+    if recorded:
+        writer.add_figure(f"rollout/{env_name}/reward_curves",
+                          reward_curves_figure(recorded, env_name), step)

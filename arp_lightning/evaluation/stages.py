@@ -1,0 +1,159 @@
+"""``arp evaluate`` and ``arp cycle``: score a checkpoint on train/test envs, or measure the
+cycle-consistency of its hidden states (paper, sections 4.1 and 4.5)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from arp_lightning.cli import stage
+from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy, policy_cycle_consistency
+
+MAZE_I_ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
+
+
+def load_policy(ckpt: str, device: str = "cpu"):
+    """The policy of a checkpoint and its DataModule settings (train store, label, ...)."""
+    from arp_lightning.models.arp_dt import ARPDecisionTransformer
+
+    path = Path(ckpt)
+    if not path.is_file():
+        raise FileNotFoundError(f"ckpt: checkpoint {ckpt} not found")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"ckpt: {ckpt} is not a readable Lightning checkpoint: {exc}") from None
+    if "datamodule_hyper_parameters" not in data:
+        raise ValueError(f"ckpt: {ckpt} holds no TrajectoryDataModule settings (train store)")
+    policy = ARPDecisionTransformer.load_from_checkpoint(path, map_location=device).eval()
+    return policy, dict(data["datamodule_hyper_parameters"])
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> Path:
+    """Write JSON atomically (temporary name, then rename); NaN becomes null."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in payload.items()}
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps(clean, indent=2, sort_keys=True) + "\n")
+    os.replace(partial, path)
+    return path
+
+
+def _run_dir(ckpt: str) -> Path:
+    """The run folder of a Lightning checkpoint (``<run>/checkpoints/x.ckpt``)."""
+    parent = Path(ckpt).resolve().parent
+    return parent.parent if parent.name == "checkpoints" else parent
+
+
+@stage("evaluate")
+def evaluate(
+    ckpt: str,
+    envs: dict[str, str] | None = None,
+    episodes: int = 100,
+    quantile: float = 0.9,
+    expert: str | dict[str, Any] = "maze_bfs",
+    batch_size: int = 64,
+    videos: int = 2,
+    seed: int = 0,
+    out: str | None = None,
+    cache_dir: str | None = "runs/cache/expert",
+    device: str = "cpu",
+    env_kwargs: dict[str, Any] | None = None,
+) -> None:
+    """Roll out a checkpoint on train and test envs: success, expert-normalized score, length.
+
+    Args:
+        ckpt: a checkpoint written by ``arp fit`` (its DataModule names the train store and
+            the return label, whose encoder, reward and normalization give the online rewards).
+        envs: name -> Gymnasium id (default: Maze I train and test).
+        episodes: levels per env (the paper: 100).
+        quantile: target return = this quantile of the dataset's returns (paper: 0.9).
+        expert: the expert whose success on the same levels normalizes the score.
+        batch_size: envs stepped together (one policy and one reward call per step).
+        videos: episodes per env logged as videos with their reward curves.
+        seed: seeds the levels (reset(seed=seed + i)) and the sampled actions.
+        out: results JSON (default: ``<run>/evaluation.json``); TensorBoard events and
+            reward-curve PNGs go beside it.
+        cache_dir: where the expert's results per level set are cached.
+        device: torch device of the policy and the reward encoder.
+        env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke runs).
+    """
+    policy, data = load_policy(ckpt, device)
+    deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
+    metrics, played = evaluate_policy(
+        policy, deployment, envs or MAZE_I_ENVS, episodes, expert, batch_size, videos, seed,
+        cache_dir, env_kwargs=env_kwargs,
+    )
+    out_path = Path(out) if out else _run_dir(ckpt) / "evaluation.json"
+    _log_evaluation(out_path.parent, played)
+    payload = {**metrics, "ckpt": str(ckpt), "episodes": episodes, "seed": seed,
+               "quantile": quantile, "initial_return": deployment.initial_return}
+    write_json(out_path, payload)
+    for name in (envs or MAZE_I_ENVS):
+        print(f"arp evaluate: {name}: success {metrics[f'{name}/success_rate']:.3f}, "
+              f"expert-normalized {metrics[f'{name}/expert_normalized_score']:.3f}, "
+              f"length {metrics[f'{name}/episode_length']:.1f}")
+    print(f"arp evaluate: wrote {out_path}")
+
+
+def _log_evaluation(folder: Path, played) -> None:
+    from torch.utils.tensorboard import SummaryWriter
+
+    from arp_lightning.evaluation.scores import log_rollouts, reward_curves_figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    with SummaryWriter(str(folder / "evaluation")) as writer:
+        for name, records in played.items():
+            log_rollouts(writer, name, records, 0)
+            recorded = [r for r in records if r.frames]
+            if recorded:
+                reward_curves_figure(recorded, name).savefig(folder / f"reward_curves_{name}.png")
+
+
+@stage("cycle")
+def cycle(
+    ckpt: str,
+    env: str = "arp/MazeI-test-v0",
+    levels: int = 10,
+    attempts: int = 8,
+    last_steps: int = 10,
+    quantile: float = 0.9,
+    expert: str | dict[str, Any] = "maze_bfs",
+    batch_size: int = 64,
+    seed: int = 0,
+    out: str | None = None,
+    cache_dir: str | None = "runs/cache/expert",
+    device: str = "cpu",
+    env_kwargs: dict[str, Any] | None = None,
+) -> None:
+    """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5).
+
+    Args:
+        ckpt: a checkpoint written by ``arp fit``.
+        env: the Gymnasium id to play (the paper: the test env).
+        levels: how many levels (the paper: 10).
+        attempts: sampled rollouts per level, to find a success and a failure on each.
+        last_steps: steps at the end of each trajectory that are compared (the paper: 10).
+        quantile: target return quantile, as in ``arp evaluate``.
+        expert: gives the goal frames of goal-conditioned policies.
+        batch_size: envs stepped together.
+        seed: seeds the levels and the sampled actions.
+        out: results JSON (default: ``<run>/cycle_consistency.json``).
+        cache_dir: where the expert's results are cached.
+        device: torch device.
+        env_kwargs: keyword arguments of the envs.
+    """
+    policy, data = load_policy(ckpt, device)
+    deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
+    table = policy_cycle_consistency(policy, deployment, env, levels, attempts, last_steps,
+                                     expert, batch_size, seed, cache_dir, env_kwargs)
+    out_path = Path(out) if out else _run_dir(ckpt) / "cycle_consistency.json"
+    write_json(out_path, {**table, "ckpt": str(ckpt), "env": env, "seed": seed})
+    for key, value in table.items():
+        print(f"arp cycle: {key}: {value:.1f}")
+    print(f"arp cycle: wrote {out_path}")

@@ -1,0 +1,194 @@
+"""``arp quickstart``: Maze I end to end at a small CPU scale, every stage cached.
+
+collect -> pretrain mini-CLIP (once) -> label -> fit ARP-DT and InstructRL-style -> evaluate
+both on train and test levels -> results table and Markdown report. A stage is skipped
+when a marker beside its outputs records the same fingerprint of its inputs, so a second
+run only prints the table again. The settings below are those of configs/quickstart.yaml.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from arp_lightning.cli import stage
+
+DEFAULT_METHODS = {"ARP-DT": "configs/maze_i/arp_dt.yaml",
+                   "InstructRL": "configs/maze_i/instructrl.yaml"}
+DEFAULT_SPLITS = {
+    "train": {"episodes": 300, "seed": 0},
+    "val": {"episodes": 20, "seed": 1, "start_level": 500, "num_levels": 500},
+    "test": {"env": "arp/MazeI-test-v0", "episodes": 20, "seed": 2},
+}
+
+
+def fingerprint(*parts: Any) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def file_digest(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def cached(marker: Path, key: str, run: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``run()`` unless ``marker`` records ``key`` and every output it lists still exists."""
+    if marker.is_file():
+        saved = json.loads(marker.read_text())
+        outputs = [Path(p) for p in saved.get("outputs", [])]
+        if saved.get("key") == key and all(p.exists() for p in outputs):
+            print(f"arp quickstart: {marker.parent.name}/{marker.stem}: up to date, skipped")
+            return saved["result"]
+    result = run()
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    partial = marker.with_name(marker.name + ".partial")
+    partial.write_text(json.dumps({"key": key, "outputs": result.get("outputs", []),
+                                   "result": result}, indent=2, default=str))
+    partial.replace(marker)
+    return result
+
+
+def _collect(data_dir: Path, env: str, splits: dict[str, Any]) -> dict[str, Any]:
+    from arp_lightning.data.collect import Split, collect
+
+    collect(env=env, expert="maze_bfs", out_dir=str(data_dir),
+            splits={k: Split(**v) for k, v in splits.items()},
+            env_kwargs={"frame_size": 64}, overwrite=True)
+    return {"outputs": [str(data_dir / f"{k}.h5") for k in splits]}
+
+
+def _fit(method_config: str, run_dir: Path, name: str, seed: int, data_dir: Path,
+         max_epochs: int, num_workers: int, mini_clip: Path) -> dict[str, Any]:
+    from arp_lightning.cli import ArpLightningCLI
+
+    model_args = yaml.safe_load(Path(method_config).read_text())["model"]["init_args"]
+    args = [
+        "fit", "--config", method_config,
+        f"--seed_everything={seed}",
+        f"--trainer.max_epochs={max_epochs}",
+        "--trainer.callbacks=[]",
+        f"--trainer.logger.init_args.save_dir={run_dir.parent.parent}",
+        f"--trainer.logger.init_args.name={name}",
+        f"--trainer.logger.init_args.version={run_dir.name}",
+        f"--data.init_args.train={data_dir / 'train.h5'}",
+        f"--data.init_args.val={data_dir / 'val.h5'}",
+        f"--data.init_args.num_workers={num_workers}",
+    ]
+    for key in ("obs_encoder", "text_encoder"):
+        if key in model_args:
+            spec = _with_mini_clip(model_args[key], mini_clip)
+            args.append(f"--model.init_args.{key}={json.dumps(spec)}")
+    cli = ArpLightningCLI.run(args)
+    ckpt = cli.trainer.checkpoint_callback.best_model_path
+    return {"ckpt": ckpt, "outputs": [ckpt]}
+
+
+def _evaluate(evaluate: Callable[..., None], ckpt: str, result: Path, episodes: int,
+              batch_size: int, seed: int) -> dict[str, Any]:
+    evaluate(ckpt=ckpt, episodes=episodes, batch_size=batch_size, seed=seed, out=str(result))
+    return {"outputs": [str(result)]}
+
+
+def _with_mini_clip(spec: dict[str, Any], checkpoint: Path) -> dict[str, Any]:
+    """An encoder spec (or a policy spec holding one) pointed at the given mini-CLIP weights."""
+    if spec.get("name") == "mini_clip":
+        return {**spec, "checkpoint": str(checkpoint)}
+    if isinstance(spec.get("encoder"), dict):
+        return {**spec, "encoder": _with_mini_clip(spec["encoder"], checkpoint)}
+    return spec
+
+
+@stage("quickstart")
+def quickstart(
+    out_dir: str = "runs/quickstart",
+    data_dir: str = "data/quickstart",
+    env: str = "arp/MazeI-train-v0",
+    splits: dict[str, dict[str, Any]] | None = None,
+    mini_clip_checkpoint: str | None = None,
+    methods: dict[str, str] | None = None,
+    seeds: list[int] | None = None,
+    max_epochs: int = 15,
+    num_workers: int = 0,
+    eval_episodes: int = 50,
+    eval_batch_size: int = 50,
+    torch_threads: int = 1,
+) -> None:
+    """Maze I end to end on CPU: collect, label, train ARP-DT and InstructRL, evaluate, report.
+
+    Args:
+        out_dir: TensorBoard runs, evaluations and ``report.md`` go here.
+        data_dir: the trajectory stores (train, val, test).
+        env: the training env.
+        splits: episodes per split (default: 300 train, 20 val, 20 test demonstrations).
+        mini_clip_checkpoint: a mini-CLIP checkpoint; null builds (once) and caches one.
+        methods: method name -> its ``arp fit`` config (default: ARP-DT and InstructRL).
+        seeds: training and evaluation seeds (default: [0, 1]).
+        max_epochs: training epochs per method (the paper: 50 at full scale).
+        num_workers: DataLoader workers; on 2 cores, loading in the training process is
+            fastest (workers compete with training for the cores).
+        eval_episodes: levels per env in the evaluation (the paper: 100).
+        eval_batch_size: envs stepped together in the evaluation.
+        torch_threads: intra-op threads. These models are small: one thread per process
+            avoids the stalls that two threads suffer when anything else runs on 2 cores.
+    """
+    import torch
+
+    from arp_lightning.data.label import label
+    from arp_lightning.data.store import TrajectoryStore
+    from arp_lightning.evaluation.stages import evaluate
+    from arp_lightning.models.clip_pretrain import ensure_mini_clip_checkpoint
+    from arp_lightning.report import report
+
+    torch.set_num_threads(torch_threads)
+    started = time.time()
+    out, data = Path(out_dir), Path(data_dir)
+    splits = splits or DEFAULT_SPLITS
+    methods = methods or DEFAULT_METHODS
+    seeds = seeds if seeds is not None else [0, 1]
+    for name, config in methods.items():
+        if not Path(config).is_file():
+            raise FileNotFoundError(f"methods.{name}: config {config} not found")
+
+    print("arp quickstart [1/5] collect expert demonstrations")
+    cached(data / ".quickstart_collect.json", fingerprint(env, splits),
+           lambda: _collect(data, env, splits))
+    print("arp quickstart [2/5] mini-CLIP checkpoint")
+    mini_clip = ensure_mini_clip_checkpoint(mini_clip_checkpoint)
+    print("arp quickstart [3/5] label rewards and returns (and cache policy features)")
+    stores = [str(data / f"{k}.h5") for k in splits]
+    label(stores=stores, name="arp", encoder={"name": "mini_clip", "checkpoint": str(mini_clip)},
+          features="mini_clip", report_dir=str(out / "label"))
+    label_key = TrajectoryStore(stores[0]).label_attrs("arp")["fingerprint"]
+    evaluations: dict[str, list[str]] = {}
+    for step, what in ((4, "fit"), (5, "evaluate")):
+        print(f"arp quickstart [{step}/5] {what} " + ", ".join(methods))
+        for name, config in methods.items():
+            slug = name.lower().replace("-", "_")
+            for seed in seeds:
+                run = out / slug / f"seed_{seed}"
+                fit_key = fingerprint(file_digest(config), label_key, seed, max_epochs,
+                                      num_workers, file_digest(mini_clip))
+                if what == "fit":
+                    cached(run / "quickstart_fit.json", fit_key,
+                           lambda c=config, r=run, s=slug, sd=seed: _fit(
+                               c, r, s, sd, data, max_epochs, num_workers, mini_clip))
+                    continue
+                ckpt = json.loads((run / "quickstart_fit.json").read_text())["result"]["ckpt"]
+                result = run / "evaluation.json"
+                cached(run / "quickstart_evaluate.json",
+                       fingerprint(fit_key, eval_episodes, file_digest(ckpt)),
+                       lambda c=ckpt, r=result, sd=seed: _evaluate(
+                           evaluate, c, r, eval_episodes, eval_batch_size, sd))
+                evaluations.setdefault(name, []).append(str(result))
+    report(evaluations, out=str(out / "report.md"))
+    print(f"arp quickstart: done in {time.time() - started:.0f} s; report {out / 'report.md'}, "
+          f"TensorBoard: tensorboard --logdir {out}")

@@ -1,0 +1,37 @@
+# ARP-DT+ on Maze I (section 3.3): ARP-DT trained on returns from the fine-tuned encoder.
+#   arp fit --config configs/maze_i/finetune.yaml
+#   arp label --config configs/maze_i/label.yaml --config configs/maze_i/label_plus.yaml
+#   arp fit --config configs/maze_i/arp_dt_plus.yaml
+# Only the reward changes: the label `arp_plus` (whose attributes name the adapter encoder,
+# so evaluation measures online rewards with it too); the policy's inputs are as ARP-DT's.
+seed_everything: 0
+trainer: trainer.yaml
+model:
+  class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
+  init_args:
+    obs_encoder:
+      name: frozen_features
+      encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+      hidden_dim: 256
+      out_dim: 128
+    conditioning: return
+    context_length: 4
+    frame_stack: 1
+    width: 128
+    layers: 2
+    heads: 4
+    return_weight: 0.001
+    lr: 0.0005
+    weight_decay: 0.00005
+    warmup_steps: 200
+data:
+  class_path: arp_lightning.data.datamodule.TrajectoryDataModule
+  init_args:
+    train: data/maze_i/train.h5
+    val: data/maze_i/val.h5
+    label: arp_plus
+    features: mini_clip
+    context_length: 4
+    frame_stack: 1
+    batch_size: 64
+    num_workers: 2

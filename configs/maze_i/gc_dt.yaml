@@ -1,0 +1,35 @@
+# GC-DT on Maze I (paper, appendix B): ARP-DT whose returns come from the goal_image reward
+# (minus the distance of CLIP image embeddings to the episode's goal frame).
+#   arp label --config configs/maze_i/label.yaml --name goal_image --reward '{name: goal_image}'
+#   arp fit --config configs/maze_i/gc_dt.yaml
+seed_everything: 0
+trainer: trainer.yaml
+model:
+  class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
+  init_args:
+    obs_encoder:
+      name: frozen_features
+      encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+      hidden_dim: 256
+      out_dim: 128
+    conditioning: return
+    context_length: 4
+    frame_stack: 1
+    width: 128
+    layers: 2
+    heads: 4
+    return_weight: 0.001
+    lr: 0.0005
+    weight_decay: 0.00005
+    warmup_steps: 200
+data:
+  class_path: arp_lightning.data.datamodule.TrajectoryDataModule
+  init_args:
+    train: data/maze_i/train.h5
+    val: data/maze_i/val.h5
+    label: goal_image
+    features: mini_clip
+    context_length: 4
+    frame_stack: 1
+    batch_size: 64
+    num_workers: 2

@@ -1,0 +1,39 @@
+# GC-InstructRL on Maze I (paper, appendix B): InstructRL with the goal frame's features
+# beside every observation; the goal is the last frame of a demonstration of the same level
+# (at test time: the expert's demonstration of the evaluated level).
+#   arp fit --config configs/maze_i/gc_instructrl.yaml
+seed_everything: 0
+trainer: trainer.yaml
+model:
+  class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
+  init_args:
+    obs_encoder:
+      name: frozen_features
+      encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+      hidden_dim: 256
+      out_dim: 128
+    conditioning: text
+    goal_conditioned: true
+    instruction: Navigate a maze to collect the yellow cheese.
+    text_encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+    context_length: 4
+    frame_stack: 1
+    width: 128
+    layers: 2
+    heads: 4
+    return_weight: 0.0
+    lr: 0.0005
+    weight_decay: 0.00005
+    warmup_steps: 200
+data:
+  class_path: arp_lightning.data.datamodule.TrajectoryDataModule
+  init_args:
+    train: data/maze_i/train.h5
+    val: data/maze_i/val.h5
+    label: arp
+    features: mini_clip
+    context_length: 4
+    frame_stack: 1
+    goal: true
+    batch_size: 64
+    num_workers: 2

@@ -1,0 +1,130 @@
+import lightning.pytorch as pl
+import pytest
+import torch
+
+from arp_lightning.data.datamodule import TrajectoryDataModule
+from arp_lightning.losses import arp_dt_loss
+from arp_lightning.models.arp_dt import ARPDecisionTransformer, warmup_cosine
+from tests.tiny_store import write_tiny_store
+
+CNN = {"name": "impala_cnn", "channels": [4, 4], "out_dim": 16, "pooled_size": 2}
+
+
+def tiny_model(**kwargs) -> ARPDecisionTransformer:
+    torch.manual_seed(0)
+    settings = dict(obs_encoder=CNN, width=16, heads=2, dropout=0.0, context_length=4)
+    return ARPDecisionTransformer(**{**settings, **kwargs}).eval()
+
+
+def inputs(b=2, k=4, s=1, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return dict(
+        observations=torch.randint(0, 256, (b, k, s, 16, 16, 3), generator=g, dtype=torch.uint8),
+        returns=torch.rand(b, k, generator=g) * 10,
+        actions=torch.randint(0, 15, (b, k), generator=g),
+        timesteps=torch.arange(k).repeat(b, 1),
+        mask=torch.ones(b, k, dtype=torch.bool),
+    )
+
+
+def test_action_at_t_cannot_see_a_t_or_later():
+    model = tiny_model()
+    x = inputs()
+    base = model(**x)["action_logits"]
+    t = 1
+    changed = dict(x)
+    changed["actions"] = x["actions"].clone()
+    changed["actions"][:, t:] = (x["actions"][:, t:] + 3) % 15
+    changed["observations"] = x["observations"].clone()
+    changed["observations"][:, t + 1 :] = 255 - x["observations"][:, t + 1 :]
+    changed["returns"] = x["returns"].clone()
+    changed["returns"][:, t + 1 :] += 5.0
+    out = model(**changed)["action_logits"]
+    assert torch.allclose(out[:, : t + 1], base[:, : t + 1], atol=1e-5)
+    assert not torch.allclose(out[:, t + 1 :], base[:, t + 1 :], atol=1e-3)
+
+
+def test_action_sees_current_return_but_return_head_does_not():
+    model = tiny_model()
+    x = inputs()
+    base = model(**x)
+    t = 2
+    changed = dict(x, returns=x["returns"].clone())
+    changed["returns"][:, t] += 7.0
+    out = model(**changed)
+    assert torch.allclose(out["return_pred"][:, : t + 1], base["return_pred"][:, : t + 1])
+    assert not torch.allclose(out["return_pred"][:, t + 1], base["return_pred"][:, t + 1])
+    assert not torch.allclose(out["action_logits"][:, t], base["action_logits"][:, t])
+
+
+def test_padded_steps_are_invisible():
+    model = tiny_model()
+    x = inputs()
+    x["mask"][:, :2] = False
+    base = model(**x)["action_logits"]
+    changed = dict(x, observations=x["observations"].clone(), returns=x["returns"].clone())
+    changed["observations"][:, :2] = 7
+    changed["returns"][:, :2] = -3.0
+    out = model(**changed)["action_logits"]
+    assert torch.isfinite(out).all()
+    assert torch.allclose(out[:, 2:], base[:, 2:], atol=1e-5)
+
+
+def test_loss_equals_direct_computation():
+    g = torch.Generator().manual_seed(1)
+    logits = torch.randn(2, 3, 5, generator=g)
+    actions = torch.randint(0, 5, (2, 3), generator=g)
+    pred, ret = torch.randn(2, 3, generator=g), torch.randn(2, 3, generator=g)
+    mask = torch.tensor([[False, True, True], [True, True, True]])
+    loss, parts = arp_dt_loss(logits, actions, pred, ret, mask, return_weight=0.5)
+    ce = sum(-logits[b, t].log_softmax(-1)[actions[b, t]] for b, t in mask.nonzero()) / 5
+    mse = sum((pred[b, t] - ret[b, t]) ** 2 for b, t in mask.nonzero()) / 5
+    assert torch.allclose(parts["action_ce"], ce)
+    assert torch.allclose(loss, ce + 0.5 * mse)
+    no_return, _ = arp_dt_loss(logits, actions, pred, ret, mask, return_weight=0.0)
+    assert torch.allclose(no_return, ce)
+
+
+def test_return_weight_zero_removes_the_return_head():
+    assert tiny_model(return_weight=0.0).return_head is None
+    assert tiny_model(return_weight=0.001).return_head is not None
+
+
+def test_warmup_then_cosine():
+    assert warmup_cosine(0, 10, 100) == pytest.approx(0.1)
+    assert warmup_cosine(9, 10, 100) == pytest.approx(1.0)
+    assert warmup_cosine(55, 10, 100) == pytest.approx(0.5)
+    assert warmup_cosine(100, 10, 100) == pytest.approx(0.0)
+
+
+def test_fit_reduces_loss_and_reloads(tmp_path):
+    store = str(write_tiny_store(tmp_path / "train.h5"))
+    dm = TrajectoryDataModule(store, store, batch_size=8, num_workers=0)
+    model = tiny_model(lr=3e-3, warmup_steps=2).train()
+    dm.setup("fit")
+    batch = next(iter(dm.val_dataloader()))
+    before = model.loss(batch)[0].item()
+    pl.seed_everything(0)
+    trainer = pl.Trainer(
+        max_epochs=15, logger=False, enable_progress_bar=False, default_root_dir=tmp_path,
+        enable_model_summary=False,
+    )
+    trainer.fit(model, datamodule=dm)
+    model.eval()
+    assert model.loss(batch)[0].item() < before
+    ckpt = trainer.checkpoint_callback.best_model_path
+    again = ARPDecisionTransformer.load_from_checkpoint(ckpt).eval()
+    assert torch.allclose(again.loss(batch)[0], model.loss(batch)[0])
+
+
+def test_mismatched_context_length_is_one_clear_error(tmp_path):
+    store = str(write_tiny_store(tmp_path / "train.h5"))
+    dm = TrajectoryDataModule(store, context_length=3, num_workers=0)
+    trainer = pl.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False)
+    with pytest.raises(ValueError, match=r"data.context_length \(3\) must equal model"):
+        trainer.fit(tiny_model(), datamodule=dm)
+
+
+def test_unknown_conditioning():
+    with pytest.raises(ValueError, match="model.conditioning"):
+        tiny_model(conditioning="goal")

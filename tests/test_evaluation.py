@@ -1,0 +1,153 @@
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.evaluation import scores
+from arp_lightning.evaluation.rollout import (
+    EpisodeRecord,
+    RolloutContext,
+    next_return,
+    reward_model_from_label,
+    rollout,
+    target_return,
+)
+from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
+from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from tests.tiny_store import write_tiny_store
+
+ENV = "arp/MazeI-test-v0"
+LABEL = {
+    "encoder": '{"name": "mini_clip", "checkpoint": null}',
+    "reward": '{"name": "cosine", "scale": 100.0}',
+    "instruction": "Navigate a maze to collect the yellow cheese.",
+    "reward_offset": 2.0,
+    "return_scale": 10.0,
+}
+
+
+def test_online_return_update_subtracts_the_normalized_reward():
+    current = torch.tensor([1.0, 0.5])
+    reward = torch.tensor([4.0, 2.0])
+    # R_{t+1} = R_t - (r_t - m) / scale with m = 2, scale = 10
+    assert torch.allclose(next_return(current, reward, LABEL), torch.tensor([0.8, 0.5]))
+
+
+def test_target_return_is_a_quantile_of_episode_returns(tmp_path):
+    store = TrajectoryStore(write_tiny_store(tmp_path / "s.h5"))  # R_0 = lengths 3, 6, 2, 5
+    assert target_return(store, "arp", 0.5) == pytest.approx(4.0)
+    assert target_return(store, "arp", 1.0) == pytest.approx(6.0)
+    with pytest.raises(ValueError, match="quantile"):
+        target_return(store, "arp", 1.5)
+
+
+def test_expert_normalized_score():
+    assert expert_normalized_score(0.5, 0.8) == pytest.approx(0.625)
+    assert math.isnan(expert_normalized_score(0.5, 0.0))
+
+
+def test_expert_reference_is_measured_once_and_cached(tmp_path, monkeypatch):
+    kwargs = {"max_episode_steps": 200}
+    first = expert_reference(ENV, [100001, 100002], "maze_bfs", tmp_path, kwargs)
+    assert first.success.tolist() == [True, True]
+    assert first.goal_frames.shape == (2, 64, 64, 3)
+
+    def no_expert(spec):
+        raise AssertionError("the expert ran again")
+
+    monkeypatch.setattr(scores.EXPERTS, "build", no_expert)
+    again = expert_reference(ENV, [100001, 100002], "maze_bfs", tmp_path, kwargs)
+    assert np.array_equal(again.goal_frames, first.goal_frames)
+
+
+def test_aggregate():
+    records = [EpisodeRecord(0, True, 10), EpisodeRecord(1, False, 30)]
+    assert aggregate(records) == {"success_rate": 0.5, "episode_length": 20.0}
+
+
+def test_rollout_context_matches_training_windows():
+    ctx = RolloutContext(batch=1, context_length=3, frame_stack=2, device="cpu")
+    for t in range(2):
+        stacked = ctx.push_frame(torch.tensor([[float(t + 1)]]))
+        ctx.push_step(stacked.reshape(1, -1), torch.tensor([5.0 - t]), t)
+    assert ctx.mask.tolist() == [[False, True, True]]
+    assert ctx.timesteps.tolist() == [[0, 0, 1]]
+    assert ctx.returns.tolist() == [[0.0, 5.0, 4.0]]
+    assert ctx.embeddings[0].tolist() == [[0.0, 0.0], [0.0, 1.0], [1.0, 2.0]]
+
+
+def test_batched_rollout_equals_one_env_at_a_time():
+    torch.manual_seed(0)
+    policy = ARPDecisionTransformer(
+        obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
+        width=16, heads=2, sample_actions=False,
+    ).eval()
+    reward_model = reward_model_from_label(LABEL)
+    levels = [100003, 100004, 100005]
+    kwargs = dict(reward_model=reward_model, label_attrs=LABEL, initial_return=1.0, record=3,
+                  env_kwargs={"max_episode_steps": 12})
+    batched = rollout(policy, ENV, levels, batch_size=3, **kwargs)
+    single = rollout(policy, ENV, levels, batch_size=1, **kwargs)
+    for a, b in zip(batched, single, strict=True):
+        assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
+        assert a.length == len(a.rewards) == len(a.frames) - 1
+        assert np.allclose(a.rewards, b.rewards, atol=1e-4)
+        assert a.returns[0] == 1.0
+        # R_{t+1} = R_t - (r_t - m) / scale along the whole episode
+        expected = 1.0 - np.cumsum((np.array(a.rewards[:-1]) - 2.0) / 10.0)
+        assert np.allclose(a.returns[1:], expected, atol=1e-4)
+
+
+def test_callbacks_log_scores_videos_and_cycle_consistency(tmp_path):
+    import lightning.pytorch as pl
+    from lightning.pytorch.loggers import TensorBoardLogger
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from arp_lightning.callbacks.rollout import CycleConsistencyEvaluation, RolloutEvaluation
+    from arp_lightning.data.datamodule import TrajectoryDataModule
+    from arp_lightning.data.store import write_step_group
+
+    store = write_tiny_store(tmp_path / "train.h5", size=64)
+    returns = TrajectoryStore(store).read("labels/arp/return")
+    write_step_group(store, "labels", "arp", {"reward": returns, "return": returns}, LABEL)
+    small = {"max_episode_steps": 6}
+    rollouts = RolloutEvaluation({"test": ENV}, episodes=2, videos=1, cache_dir=str(tmp_path),
+                                 env_kwargs=small)
+    cycle = CycleConsistencyEvaluation(ENV, levels=2, attempts=2, cache_dir=str(tmp_path),
+                                       env_kwargs=small)
+    torch.manual_seed(0)
+    policy = ARPDecisionTransformer(
+        obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
+        width=16, heads=2,
+    )
+    trainer = pl.Trainer(max_epochs=1, logger=TensorBoardLogger(tmp_path, name="tb"),
+                         callbacks=[rollouts, cycle], enable_progress_bar=False,
+                         enable_checkpointing=False, enable_model_summary=False)
+    trainer.fit(policy, datamodule=TrajectoryDataModule(str(store), num_workers=0))
+    assert rollouts.last_metrics["test/expert_success_rate"] == 0.0  # 6 steps are too few
+    assert "eval/test/success_rate" in trainer.callback_metrics
+    assert "cycle/succ_fail_within_level" in trainer.callback_metrics
+    events = EventAccumulator(str(tmp_path / "tb" / "version_0")).Reload()
+    assert "rollout/test/video_0" in events.Tags()["images"]
+
+
+def test_goal_conditioned_rollout_with_goal_image_reward(tmp_path):
+    label = {**LABEL, "reward": '{"name": "goal_image"}'}
+    reward_model = reward_model_from_label(label)
+    levels = [100006, 100007]
+    goals = expert_reference(ENV, levels, "maze_bfs", tmp_path).goal_frames
+    torch.manual_seed(0)
+    policy = ARPDecisionTransformer(
+        obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
+        width=16, heads=2, conditioning="text", goal_conditioned=True, return_weight=0.0,
+        instruction="collect the cheese", text_encoder={"name": "mini_clip", "checkpoint": None},
+    ).eval()
+    records = rollout(policy, ENV, levels, reward_model, label, 0.0, goal_frames=goals,
+                      record=2, env_kwargs={"max_episode_steps": 4})
+    for r, goal in zip(records, goals, strict=True):
+        first = reward_model.rewards_from_embeddings(
+            reward_model.embed(r.frames[0][None]), reward_model.embed(goal[None]))
+        assert r.rewards[0] == pytest.approx(float(first[0]), abs=1e-4)
+        assert r.rewards[0] <= 0.0  # minus a distance to the goal frame

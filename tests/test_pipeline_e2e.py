@@ -1,0 +1,58 @@
+"""One tiny pipeline through the CLI: collect -> label -> fit -> evaluate -> cycle -> report."""
+
+import json
+from pathlib import Path
+
+import yaml
+
+from arp_lightning.cli import main
+
+ROOT = Path(__file__).parent.parent
+TINY_POLICY = {"name": "frozen_features", "encoder": {"name": "mini_clip", "checkpoint": None},
+               "hidden_dim": 16, "out_dim": 16}
+
+
+def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "collect.yaml").write_text(yaml.safe_dump({
+        "env": "arp/MazeI-train-v0", "expert": "maze_bfs", "out_dir": "data",
+        "splits": {"train": {"episodes": 4, "seed": 0},
+                   "val": {"episodes": 2, "seed": 1, "start_level": 500, "num_levels": 500}},
+    }))
+    main(["collect", "--config", "collect.yaml"])
+    main(["label", "--stores", "[data/train.h5, data/val.h5]",
+          "--encoder", "{name: mini_clip, checkpoint: null}", "--features", "mini_clip"])
+    main([
+        "fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+        "--trainer.max_epochs=1", "--trainer.callbacks=[]", "--trainer.enable_progress_bar=false",
+        "--trainer.logger.init_args.save_dir=runs", "--trainer.logger.init_args.version=tiny",
+        "--data.init_args.train=data/train.h5", "--data.init_args.val=data/val.h5",
+        "--data.init_args.num_workers=0", "--model.init_args.width=16",
+        f"--model.init_args.obs_encoder={json.dumps(TINY_POLICY)}",
+    ])
+    (ckpt,) = (tmp_path / "runs/tensorboard/tiny/checkpoints").glob("*.ckpt")
+    common = ["--ckpt", str(ckpt), "--env_kwargs", "{max_episode_steps: 10}",
+              "--cache_dir", "cache"]
+    main(["evaluate", *common, "--episodes", "2", "--out", "runs/eval/evaluation.json"])
+    result = json.loads((tmp_path / "runs/eval/evaluation.json").read_text())
+    for env in ("train", "test"):
+        assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
+        assert result[f"{env}/episode_length"] <= 10
+        assert (tmp_path / f"runs/eval/reward_curves_{env}.png").is_file()
+    main(["cycle", *common, "--levels", "2", "--attempts", "2", "--out", "runs/eval/cycle.json"])
+    assert "succ_fail_within_level" in json.loads((tmp_path / "runs/eval/cycle.json").read_text())
+    main(["report", "--evaluations", "{ARP-DT: [runs/eval/evaluation.json]}",
+          "--out", "runs/report.md"])
+    text = (tmp_path / "runs/report.md").read_text()
+    assert "| ARP-DT | 0 |" in text and (tmp_path / "runs/scores.png").is_file()
+
+
+def test_quickstart_yaml_is_the_stage_default():
+    import inspect
+
+    from arp_lightning.quickstart import DEFAULT_METHODS, DEFAULT_SPLITS, quickstart
+
+    shipped = yaml.safe_load((ROOT / "configs/quickstart.yaml").read_text())
+    defaults = {k: p.default for k, p in inspect.signature(quickstart).parameters.items()}
+    defaults.update(splits=DEFAULT_SPLITS, methods=DEFAULT_METHODS, seeds=[0, 1])
+    assert shipped == defaults
