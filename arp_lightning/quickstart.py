@@ -1,7 +1,8 @@
 """``arp quickstart``: Maze I end to end at a small CPU scale, every stage cached.
 
-collect -> pretrain mini-CLIP (once) -> label -> fit ARP-DT and InstructRL-style -> evaluate
-both on train and test levels -> results table and Markdown report. A stage is skipped
+collect -> pretrain mini-CLIP (once) -> label -> fine-tune CLIP-Adapters and relabel
+(ARP-DT+) -> fit ARP-DT, ARP-DT+ and InstructRL-style -> evaluate each on train and test
+levels -> results table and Markdown report. A stage is skipped
 when a marker beside its outputs records the same fingerprint of its inputs, so a second
 run only prints the table again. The settings below are those of configs/quickstart.yaml.
 """
@@ -20,7 +21,10 @@ import yaml
 from arp_lightning.cli import stage
 
 DEFAULT_METHODS = {"ARP-DT": "configs/maze_i/arp_dt.yaml",
+                   "ARP-DT+": "configs/maze_i/arp_dt_plus.yaml",
                    "InstructRL": "configs/maze_i/instructrl.yaml"}
+DEFAULT_FINETUNE = "configs/maze_i/finetune.yaml"
+PLUS_LABEL = "arp_plus"
 DEFAULT_SPLITS = {
     "train": {"episodes": 300, "seed": 0},
     "val": {"episodes": 20, "seed": 1, "start_level": 500, "num_levels": 500},
@@ -92,6 +96,37 @@ def _fit(method_config: str, run_dir: Path, name: str, seed: int, data_dir: Path
     return {"ckpt": ckpt, "outputs": [ckpt]}
 
 
+def _finetune(config: str, run_dir: Path, data_dir: Path, epochs: int,
+              mini_clip: Path) -> dict[str, Any]:
+    """ARP-DT+'s encoder: CLIP-Adapters trained with L_VIP + beta * L_IDM (section 3.3)."""
+    from arp_lightning.cli import ArpLightningCLI
+
+    checkpoint = {
+        "class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+        "init_args": {"dirpath": str(run_dir / "checkpoints"), "monitor": "val/loss",
+                      "mode": "min", "filename": "best", "enable_version_counter": False},
+    }
+    cli = ArpLightningCLI.run([
+        "fit", "--config", config,
+        f"--trainer.max_epochs={epochs}",
+        f"--trainer.default_root_dir={run_dir}",
+        f"--trainer.callbacks={json.dumps([checkpoint])}",
+        f"--trainer.logger.init_args.save_dir={run_dir.parent}",
+        f"--trainer.logger.init_args.name={run_dir.name}",
+        "--trainer.logger.init_args.version=tensorboard",
+        "--model.init_args.encoder="
+        + json.dumps({"name": "mini_clip", "checkpoint": str(mini_clip)}),
+        f"--data.init_args.train_store={data_dir / 'train.h5'}",
+        f"--data.init_args.val_store={data_dir / 'val.h5'}",
+    ])
+    ckpt = cli.trainer.checkpoint_callback.best_model_path
+    return {"ckpt": ckpt, "outputs": [ckpt]}
+
+
+def _method_label(config: str) -> str:
+    return yaml.safe_load(Path(config).read_text())["data"]["init_args"].get("label") or "arp"
+
+
 def _evaluate(evaluate: Callable[..., None], ckpt: str, result: Path, episodes: int,
               batch_size: int, seed: int) -> dict[str, Any]:
     evaluate(ckpt=ckpt, episodes=episodes, batch_size=batch_size, seed=seed, out=str(result))
@@ -115,6 +150,8 @@ def quickstart(
     splits: dict[str, dict[str, Any]] | None = None,
     mini_clip_checkpoint: str | None = None,
     methods: dict[str, str] | None = None,
+    finetune: str | None = DEFAULT_FINETUNE,
+    finetune_epochs: int = 3,
     seeds: list[int] | None = None,
     max_epochs: int = 15,
     num_workers: int = 0,
@@ -122,7 +159,7 @@ def quickstart(
     eval_batch_size: int = 50,
     torch_threads: int = 1,
 ) -> None:
-    """Maze I end to end on CPU: collect, label, train ARP-DT and InstructRL, evaluate, report.
+    """Maze I end to end on CPU: collect, label, fine-tune, train ARP-DT(+) and InstructRL, report.
 
     Args:
         out_dir: TensorBoard runs, evaluations and ``report.md`` go here.
@@ -130,7 +167,12 @@ def quickstart(
         env: the training env.
         splits: episodes per split (default: 300 train, 20 val, 20 test demonstrations).
         mini_clip_checkpoint: a mini-CLIP checkpoint; null builds (once) and caches one.
-        methods: method name -> its ``arp fit`` config (default: ARP-DT and InstructRL).
+        methods: method name -> its ``arp fit`` config (default: ARP-DT, ARP-DT+ and
+            InstructRL); a method whose config trains on the ``arp_plus`` label needs
+            ``finetune``.
+        finetune: the ``arp fit`` config of the ARP-DT+ encoder fine-tuning; its adapters
+            relabel the stores as ``arp_plus``. Null skips the stage.
+        finetune_epochs: fine-tuning epochs (the paper: 20 at full scale).
         seeds: training and evaluation seeds (default: [0, 1]).
         max_epochs: training epochs per method (the paper: 50 at full scale).
         num_workers: DataLoader workers; on 2 cores, loading in the training process is
@@ -157,22 +199,46 @@ def quickstart(
     for name, config in methods.items():
         if not Path(config).is_file():
             raise FileNotFoundError(f"methods.{name}: config {config} not found")
+    made = {"arp", PLUS_LABEL} if finetune else {"arp"}
+    method_labels = {name: _method_label(config) for name, config in methods.items()}
+    for name, wanted in method_labels.items():
+        if wanted not in made:
+            raise ValueError(f"methods.{name}: {methods[name]} trains on label '{wanted}', which "
+                             f"the quickstart does not make (it makes {sorted(made)}; "
+                             f"'{PLUS_LABEL}' needs finetune)")
 
-    print("arp quickstart [1/5] collect expert demonstrations")
+    total = 6 if finetune else 5  # collect, mini-CLIP, label, [fine-tune], fit, evaluate
+    steps = iter(range(1, total + 1))
+
+    def announce(what: str) -> None:
+        print(f"arp quickstart [{next(steps)}/{total}] {what}")
+
+    announce("collect expert demonstrations")
     cached(data / ".quickstart_collect.json", fingerprint(env, splits),
            lambda: _collect(data, env, splits))
-    print("arp quickstart [2/5] mini-CLIP checkpoint")
+    announce("mini-CLIP checkpoint")
     mini_clip = ensure_mini_clip_checkpoint(mini_clip_checkpoint)
-    print("arp quickstart [3/5] label rewards and returns (and cache policy features)")
+    announce("label rewards and returns (and cache policy features)")
     stores = [str(data / f"{k}.h5") for k in splits]
     label(stores=stores, name="arp", encoder={"name": "mini_clip", "checkpoint": str(mini_clip)},
           features="mini_clip", report_dir=str(out / "label"))
-    label_key = TrajectoryStore(stores[0]).label_attrs("arp")["fingerprint"]
+    if finetune:
+        announce("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)")
+        run = out / "finetune"
+        key = fingerprint(file_digest(finetune), TrajectoryStore(stores[0]).label_attrs("arp")[
+            "fingerprint"], finetune_epochs, file_digest(mini_clip))
+        adapters = cached(run / "quickstart_finetune.json", key,
+                          lambda: _finetune(finetune, run, data, finetune_epochs, mini_clip))
+        label(stores=stores, name=PLUS_LABEL,
+              encoder={"name": "adapter", "checkpoint": adapters["ckpt"]},
+              report_dir=str(out / "label_plus"))
+    labels = TrajectoryStore(stores[0]).labels()
     evaluations: dict[str, list[str]] = {}
-    for step, what in ((4, "fit"), (5, "evaluate")):
-        print(f"arp quickstart [{step}/5] {what} " + ", ".join(methods))
+    for what in ("fit", "evaluate"):
+        announce(f"{what} " + ", ".join(methods))
         for name, config in methods.items():
-            slug = name.lower().replace("-", "_")
+            slug = name.lower().replace("-", "_").replace("+", "_plus")
+            label_key = labels[method_labels[name]]["fingerprint"]
             for seed in seeds:
                 run = out / slug / f"seed_{seed}"
                 fit_key = fingerprint(file_digest(config), label_key, seed, max_epochs,

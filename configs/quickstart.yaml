@@ -11,7 +11,10 @@ splits:
 mini_clip_checkpoint: null      # null: pretrain once, cached at runs/pretrain/mini_clip/
 methods:
   ARP-DT: configs/maze_i/arp_dt.yaml
+  ARP-DT+: configs/maze_i/arp_dt_plus.yaml     # trains on the fine-tuned encoder's label
   InstructRL: configs/maze_i/instructrl.yaml
+finetune: configs/maze_i/finetune.yaml      # ARP-DT+'s encoder (VIP + IDM); null skips it
+finetune_epochs: 3                          # the paper: 20 at full scale
 seeds: [0, 1]
 max_epochs: 15
 num_workers: 0                  # on 2 cores loading in the training process is fastest

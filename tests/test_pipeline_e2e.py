@@ -56,3 +56,14 @@ def test_quickstart_yaml_is_the_stage_default():
     defaults = {k: p.default for k, p in inspect.signature(quickstart).parameters.items()}
     defaults.update(splits=DEFAULT_SPLITS, methods=DEFAULT_METHODS, seeds=[0, 1])
     assert shipped == defaults
+
+
+def test_quickstart_refuses_an_arp_dt_plus_method_without_fine_tuning(tmp_path):
+    import pytest
+
+    from arp_lightning.quickstart import quickstart
+
+    with pytest.raises(ValueError, match=r"methods.ARP-DT\+: .* trains on label 'arp_plus'"):
+        quickstart(out_dir=str(tmp_path), data_dir=str(tmp_path / "data"), finetune=None,
+                   methods={"ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml")})
+    assert not (tmp_path / "data").exists()  # refused before any work
