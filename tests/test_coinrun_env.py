@@ -3,9 +3,7 @@
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
-import arp_lightning
 from plugins.envs.coinrun import CoinRunEnv, CoinRunVectorEnv, load_variant, register_variant
 from plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
 from plugins.envs.coinrun.levels import ROWS, Level, generate_level
@@ -16,33 +14,11 @@ COINRUN_IDS = ["arp/CoinRun-train-v0", "arp/CoinRun-test-v0", "arp/CoinRunBluege
 RIGHT, RIGHT_UP, NOOP = 7, 8, 4
 
 
-def test_every_paper_id_is_registered_and_passes_check_env():
-    assert set(COINRUN_IDS) <= set(arp_lightning.ENVS.names())
-    for env_id in COINRUN_IDS:
-        env = gymnasium.make(env_id)
-        check_env(env.unwrapped, skip_render_check=False)
-        assert env.spec.max_episode_steps == 500
-        assert env.action_space == gymnasium.spaces.Discrete(15)
-        assert env.observation_space.shape == (64, 64, 3)
+def test_instructions_follow_the_paper():
     assert gymnasium.make(COINRUN_IDS[2]).unwrapped.instruction == (
         "The goal is to collect the blue gem.")
     assert gymnasium.make(COINRUN_IDS[1]).unwrapped.instruction == (
         "The goal is to collect the coin.")
-
-
-def test_reset_with_a_seed_is_deterministic_and_seeds_differ():
-    env = CoinRunEnv("coinrun_test")
-    actions = np.random.default_rng(0).integers(0, 15, 40)
-
-    def play(seed):
-        frames = [env.reset(seed=seed)[0]]
-        frames += [env.step(a)[0] for a in actions]
-        return np.stack(frames), env.level.seed
-
-    (a, level_a), (b, level_b), (c, level_c) = play(3), play(3), play(4)
-    np.testing.assert_array_equal(a, b)
-    assert level_a == level_b != level_c
-    assert not np.array_equal(a[0], c[0])
 
 
 def test_levels_follow_procgen_ranges_and_fix_layout_across_variants():

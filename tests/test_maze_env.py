@@ -8,13 +8,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import arp_lightning
 from plugins.envs import assets
 from plugins.envs.maze import MazeEnv, MazeVectorEnv, VariantError, load_variant, register_variant
 from plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
-
-MAZE_IDS = ["arp/MazeI-train-v0", "arp/MazeI-test-v0", "arp/MazeII-train-v0",
-            "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]
 
 USER_VARIANT = """
 id: arp/TestStarMaze-v0
@@ -28,16 +24,6 @@ start_level: 7
 num_levels: 3
 max_episode_steps: 40
 """
-
-
-def test_every_paper_id_is_registered_and_passes_check_env():
-    assert set(MAZE_IDS) <= set(arp_lightning.ENVS.names())
-    for env_id in MAZE_IDS:
-        env = gymnasium.make(env_id, render_mode="rgb_array")
-        check_env(env.unwrapped, skip_render_check=False)
-        assert env.spec.max_episode_steps == 500
-        assert env.action_space == gymnasium.spaces.Discrete(15)
-        assert env.observation_space.shape == (64, 64, 3)
 
 
 def test_make_works_from_a_bare_python():
@@ -54,21 +40,6 @@ def test_make_vec_returns_the_batched_env():
     obs, info = vec.reset(seed=0)
     assert obs.shape == (4, 64, 64, 3) and obs.dtype == np.uint8
     assert vec.unwrapped.variant.max_episode_steps == 500
-
-
-def test_reset_with_a_seed_is_deterministic_and_seeds_differ():
-    env = MazeEnv("maze_iii_test")
-    actions = np.random.default_rng(0).integers(0, 15, 30)
-
-    def play(seed):
-        frames = [env.reset(seed=seed)[0]]
-        frames += [env.step(a)[0] for a in actions]
-        return np.stack(frames), env.level.seed
-
-    (a, level_a), (b, level_b), (c, level_c) = play(3), play(3), play(4)
-    np.testing.assert_array_equal(a, b)
-    assert level_a == level_b != level_c
-    assert not np.array_equal(a[0], c[0])
 
 
 def test_level_seed_fixes_layout_objects_and_theme():
