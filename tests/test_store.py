@@ -185,3 +185,10 @@ def test_labels_can_be_written_while_this_process_reads_the_store(tmp_path):
     reader.window(0, 0, 2)
     write_step_group(path, "labels", "x", {"reward": np.zeros(15, np.float32)}, {"a": 1})
     assert reader.labels() == {"x": {"a": 1}}  # the reader reopened its handle
+
+
+def test_each_step_knows_its_episode_and_index_within_it(tmp_path):
+    write_store(tmp_path / "s.h5", lengths=(2, 3))
+    store = TrajectoryStore(tmp_path / "s.h5")
+    assert store.episode_of_step.tolist() == [0, 0, 1, 1, 1]
+    assert store.step_in_episode.tolist() == [0, 1, 0, 1, 2]

@@ -98,11 +98,6 @@ class TrajectoryWindows(Dataset):
         self.returns = self.store.read(f"labels/{label}/return") if label else None
         # GC-InstructRL's goal image (appendix B): each demonstration's final frame o_T
         self.goal_frames = self.store.read("final_frames") if goal else None
-        lengths = self.store.lengths
-        self.episode_of = np.repeat(np.arange(len(lengths), dtype=np.int64), lengths)
-        self.step_of = np.arange(self.store.num_steps, dtype=np.int64) - np.repeat(
-            self.store.offsets[:-1], lengths
-        )
 
     def __len__(self) -> int:
         return self.store.num_steps
@@ -115,7 +110,7 @@ class TrajectoryWindows(Dataset):
         k, s = self.context_length, self.frame_stack
         span = k + s - 1
         index = np.asarray(indices, np.int64)
-        episodes, steps = self.episode_of[index], self.step_of[index]
+        episodes, steps = self.store.episode_of_step[index], self.store.step_in_episode[index]
         starts = np.maximum(0, steps - span + 1)
         pads = span - (steps - starts + 1)
         windows = [

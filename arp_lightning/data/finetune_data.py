@@ -29,9 +29,8 @@ class TransitionIndex:
 
     def __init__(self, store: TrajectoryStore) -> None:
         n = store.num_steps
-        episode = np.repeat(np.arange(store.num_episodes), store.lengths)
-        step = np.arange(n) - store.offsets[episode]
-        last = step == store.lengths[episode] - 1
+        episode = store.episode_of_step
+        last = store.step_in_episode == store.lengths[episode] - 1
         self.episode = episode
         self.first = store.offsets[episode]
         self.obs = np.arange(n)

@@ -91,7 +91,7 @@ def compute_rewards(
         goal_emb = torch.cat([
             model.embed(finals[a : a + batch_size]) for a in range(0, len(finals), batch_size)
         ])
-        goals = goal_emb[np.repeat(np.arange(store.num_episodes), store.lengths)]
+        goals = goal_emb[store.episode_of_step]
     rewards, features = [], []
     for start, frames in store.iter_frames(batch_size):
         emb = model.embed(frames)

@@ -22,6 +22,7 @@ A paper trajectory (o_0, a_0, ..., o_T) of T actions is T steps plus one final f
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import weakref
@@ -279,6 +280,16 @@ class TrajectoryStore:
     @property
     def num_steps(self) -> int:
         return int(self.offsets[-1])
+
+    @functools.cached_property
+    def episode_of_step(self) -> np.ndarray:
+        """[N] int64: the episode each global step belongs to."""
+        return np.repeat(np.arange(self.num_episodes, dtype=np.int64), self.lengths)
+
+    @functools.cached_property
+    def step_in_episode(self) -> np.ndarray:
+        """[N] int64: each global step's index t within its episode."""
+        return np.arange(self.num_steps, dtype=np.int64) - self.offsets[self.episode_of_step]
 
     def episode_slice(self, episode: int) -> slice:
         return slice(int(self.offsets[episode]), int(self.offsets[episode + 1]))
