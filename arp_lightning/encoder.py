@@ -125,6 +125,12 @@ class Encoder(torch.nn.Module):
         """What identifies the model and its weights besides their values (name, tag, path)."""
         raise NotImplementedError
 
+    def forward_pixels_with_bases(self, pixels: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Image embeddings [B, D] of preprocessed pixels keyed by fingerprint: this encoder's
+        and those of the encoders it is built on, from one pass of the tower they share.
+        An encoder built on none gives its own only."""
+        return {self.fingerprint: self.forward_pixels(pixels)}
+
     # --- preprocessing -----------------------------------------------------------------
     def check_frames(self, frames: Frames) -> torch.Tensor:
         """``frames`` as a uint8 [B, H, W, 3] tensor, or one clear error about its layout."""
@@ -188,6 +194,18 @@ class Encoder(torch.nn.Module):
             for a in range(0, len(frames), self.batch_size)
         ]
         return torch.cat(out) if out else torch.zeros(0, self.embed_dim, device=self.device)
+
+    def encode_images_with_bases(self, frames: Frames) -> dict[str, torch.Tensor]:
+        """:meth:`encode_images` of this encoder and of the encoders it is built on, keyed by
+        fingerprint, with one vision-tower pass per batch (:meth:`forward_pixels_with_bases`)."""
+        frames = self.check_frames(frames)
+        if not len(frames):
+            raise EncoderError("frames must hold at least one frame, got an empty batch")
+        batches = [
+            self.forward_pixels_with_bases(self.preprocess(frames[a : a + self.batch_size]))
+            for a in range(0, len(frames), self.batch_size)
+        ]
+        return {key: torch.cat([b[key].float() for b in batches]) for key in batches[0]}
 
     def encode_text(self, texts: Sequence[str]) -> torch.Tensor:
         """Text embeddings float32 [B, D] of a list of strings."""
@@ -308,6 +326,12 @@ class RewardModel(torch.nn.Module):
     def embed(self, frames: Frames) -> torch.Tensor:
         """Image embeddings float32 [B, D] (what ``arp label`` can cache as features)."""
         return self.encoder.encode_images(frames)
+
+    @torch.no_grad()
+    def embed_with_bases(self, frames: Frames) -> dict[str, torch.Tensor]:
+        """:meth:`embed` keyed by the encoder's fingerprint, together with the embeddings of
+        the encoders it is built on, from the same vision-tower pass."""
+        return self.encoder.encode_images_with_bases(frames)
 
     @torch.no_grad()
     def rewards_from_embeddings(

@@ -13,6 +13,8 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,20 +46,33 @@ def file_digest(path: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
-def cached(marker: Path, key: str, run: Callable[[], dict[str, Any]]) -> dict[str, Any]:
-    """``run()`` unless ``marker`` records ``key`` and every output it lists still exists."""
-    if marker.is_file():
-        saved = json.loads(marker.read_text())
-        outputs = [Path(p) for p in saved.get("outputs", [])]
-        if saved.get("key") == key and all(p.exists() for p in outputs):
-            print(f"arp quickstart: {marker.parent.name}/{marker.stem}: up to date, skipped")
-            return saved["result"]
-    result = run()
+def up_to_date(marker: Path, key: str) -> dict[str, Any] | None:
+    """The result ``marker`` records if its key is ``key`` and every output it lists exists."""
+    if not marker.is_file():
+        return None
+    saved = json.loads(marker.read_text())
+    outputs = [Path(p) for p in saved.get("outputs", [])]
+    if saved.get("key") == key and all(p.exists() for p in outputs):
+        return saved["result"]
+    return None
+
+
+def write_marker(marker: Path, key: str, result: dict[str, Any]) -> None:
     marker.parent.mkdir(parents=True, exist_ok=True)
     partial = marker.with_name(marker.name + ".partial")
     partial.write_text(json.dumps({"key": key, "outputs": result.get("outputs", []),
                                    "result": result}, indent=2, default=str))
     partial.replace(marker)
+
+
+def cached(marker: Path, key: str, run: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``run()`` unless ``marker`` records ``key`` and every output it lists still exists."""
+    saved = up_to_date(marker, key)
+    if saved is not None:
+        print(f"arp quickstart: {marker.parent.name}/{marker.stem}: up to date, skipped")
+        return saved
+    result = run()
+    write_marker(marker, key, result)
     return result
 
 
@@ -127,10 +142,79 @@ def _method_label(config: str) -> str:
     return yaml.safe_load(Path(config).read_text())["data"]["init_args"].get("label") or "arp"
 
 
-def _evaluate(evaluate: Callable[..., None], ckpt: str, result: Path, episodes: int,
-              batch_size: int, seed: int) -> dict[str, Any]:
+def _evaluate(ckpt: str, result: Path, episodes: int, batch_size: int,
+              seed: int) -> dict[str, Any]:
+    from arp_lightning.evaluation.stages import evaluate
+
     evaluate(ckpt=ckpt, episodes=episodes, batch_size=batch_size, seed=seed, out=str(result))
-    return {"outputs": [str(result)]}
+    return {"outputs": [str(result)], "scores": json.loads(result.read_text())}
+
+
+@dataclass(frozen=True)
+class MethodRun:
+    """One method trained with one seed: ``<out>/<slug>/seed_<seed>``."""
+
+    name: str
+    config: str
+    seed: int
+    dir: Path
+    fit_key: str
+
+
+def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
+                      fit_args: tuple, eval_args: tuple) -> None:
+    """Fit every run, then evaluate it, ``jobs`` at a time; each job logs to its run folder.
+
+    A job whose marker is up to date is skipped; a finished job writes its marker at once,
+    so an interrupted quickstart resumes with the jobs that had not finished.
+    """
+    from arp_lightning.jobs import JobPool
+
+    with JobPool(jobs, torch_threads) as pool:
+        pending: dict[Future, tuple[MethodRun, str, str, float]] = {}
+
+        def start(run: MethodRun, what: str) -> None:
+            marker = run.dir / f"quickstart_{what}.json"
+            if what == "fit":
+                key, fn, args = run.fit_key, _fit, (run.config, run.dir, run.dir.parent.name,
+                                                    run.seed, *fit_args)
+            else:
+                ckpt = json.loads((run.dir / "quickstart_fit.json").read_text())["result"]["ckpt"]
+                key = fingerprint(run.fit_key, eval_args, file_digest(ckpt))
+                fn, args = _evaluate, (ckpt, run.dir / "evaluation.json", *eval_args, run.seed)
+            saved = up_to_date(marker, key)
+            if saved is not None:
+                print(f"arp quickstart:   {what} {run.name} seed {run.seed}: up to date, skipped")
+                if what == "fit":
+                    start(run, "evaluate")
+                return
+            future = pool.submit(run.dir / f"{what}.log", fn, *args)
+            pending[future] = (run, what, key, time.time())
+
+        for run in runs:
+            start(run, "fit")
+        while pending:
+            for future in wait(pending, return_when=FIRST_COMPLETED).done:
+                run, what, key, began = pending.pop(future)
+                log = run.dir / f"{what}.log"
+                try:
+                    result = future.result()
+                except Exception as exc:
+                    raise RuntimeError(f"arp quickstart: {what} {run.name} seed {run.seed} "
+                                       f"failed: {exc} (log: {log})") from exc
+                write_marker(run.dir / f"quickstart_{what}.json", key, result)
+                scores = result.get("scores")
+                summary = "" if scores is None else (
+                    f": train {scores['train/expert_normalized_score']:.3f}, "
+                    f"test {scores['test/expert_normalized_score']:.3f}")
+                print(f"arp quickstart:   {what} {run.name} seed {run.seed} done in "
+                      f"{time.time() - began:.0f} s{summary} (log: {log})")
+                if what == "fit":
+                    start(run, "evaluate")
+
+
+def _slug(method: str) -> str:
+    return method.lower().replace("-", "_").replace("+", "_plus")
 
 
 def _with_mini_clip(spec: dict[str, Any], checkpoint: Path) -> dict[str, Any]:
@@ -157,6 +241,7 @@ def quickstart(
     num_workers: int = 0,
     eval_episodes: int = 50,
     eval_batch_size: int = 50,
+    jobs: int = 2,
     torch_threads: int = 1,
 ) -> None:
     """Maze I end to end on CPU: collect, label, fine-tune, train ARP-DT(+) and InstructRL, report.
@@ -179,6 +264,8 @@ def quickstart(
             fastest (workers compete with training for the cores).
         eval_episodes: levels per env in the evaluation (the paper: 100).
         eval_batch_size: envs stepped together in the evaluation.
+        jobs: fit and evaluate runs going on at once, each in its own process (logs in
+            its run folder); on 2 cores, 2 runs of one thread each use both.
         torch_threads: intra-op threads. These models are small: one thread per process
             avoids the stalls that two threads suffer when anything else runs on 2 cores.
     """
@@ -186,7 +273,6 @@ def quickstart(
 
     from arp_lightning.data.label import label
     from arp_lightning.data.store import TrajectoryStore
-    from arp_lightning.evaluation.stages import evaluate
     from arp_lightning.models.clip_pretrain import ensure_mini_clip_checkpoint
     from arp_lightning.report import report
 
@@ -207,7 +293,7 @@ def quickstart(
                              f"the quickstart does not make (it makes {sorted(made)}; "
                              f"'{PLUS_LABEL}' needs finetune)")
 
-    total = 6 if finetune else 5  # collect, mini-CLIP, label, [fine-tune], fit, evaluate
+    total = 6 if finetune else 5  # collect, mini-CLIP, label, [fine-tune], runs, results
     steps = iter(range(1, total + 1))
 
     def announce(what: str) -> None:
@@ -233,28 +319,21 @@ def quickstart(
               encoder={"name": "adapter", "checkpoint": adapters["ckpt"]},
               report_dir=str(out / "label_plus"))
     labels = TrajectoryStore(stores[0]).labels()
+    runs = [
+        MethodRun(name, config, seed, out / _slug(name) / f"seed_{seed}",
+                  fingerprint(file_digest(config), labels[method_labels[name]]["fingerprint"],
+                              seed, max_epochs, num_workers, file_digest(mini_clip)))
+        for name, config in methods.items() for seed in seeds
+    ]
+    announce(f"fit and evaluate {', '.join(methods)} (seeds {', '.join(map(str, seeds))}; "
+             f"{jobs} at a time)")
+    _fit_and_evaluate(runs, jobs, torch_threads,
+                      fit_args=(data, max_epochs, num_workers, mini_clip),
+                      eval_args=(eval_episodes, eval_batch_size))
+    announce("results")
     evaluations: dict[str, list[str]] = {}
-    for what in ("fit", "evaluate"):
-        announce(f"{what} " + ", ".join(methods))
-        for name, config in methods.items():
-            slug = name.lower().replace("-", "_").replace("+", "_plus")
-            label_key = labels[method_labels[name]]["fingerprint"]
-            for seed in seeds:
-                run = out / slug / f"seed_{seed}"
-                fit_key = fingerprint(file_digest(config), label_key, seed, max_epochs,
-                                      num_workers, file_digest(mini_clip))
-                if what == "fit":
-                    cached(run / "quickstart_fit.json", fit_key,
-                           lambda c=config, r=run, s=slug, sd=seed: _fit(
-                               c, r, s, sd, data, max_epochs, num_workers, mini_clip))
-                    continue
-                ckpt = json.loads((run / "quickstart_fit.json").read_text())["result"]["ckpt"]
-                result = run / "evaluation.json"
-                cached(run / "quickstart_evaluate.json",
-                       fingerprint(fit_key, eval_episodes, file_digest(ckpt)),
-                       lambda c=ckpt, r=result, sd=seed: _evaluate(
-                           evaluate, c, r, eval_episodes, eval_batch_size, sd))
-                evaluations.setdefault(name, []).append(str(result))
+    for run in runs:
+        evaluations.setdefault(run.name, []).append(str(run.dir / "evaluation.json"))
     report(evaluations, out=str(out / "report.md"))
     print(f"arp quickstart: done in {time.time() - started:.0f} s; report {out / 'report.md'}, "
           f"TensorBoard: tensorboard --logdir {out}")

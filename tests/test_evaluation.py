@@ -1,10 +1,13 @@
+import json
 import math
+from unittest.mock import Mock
 
 import numpy as np
 import pytest
 import torch
 
 from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.encoder import Encoder, EncoderError, RewardModel, build_reward
 from arp_lightning.evaluation import scores
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
@@ -15,6 +18,7 @@ from arp_lightning.evaluation.rollout import (
     target_return,
 )
 from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
+from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from tests.tiny_store import write_tiny_store
 
@@ -151,3 +155,48 @@ def test_goal_conditioned_rollout_with_goal_image_reward(tmp_path):
             reward_model.embed(r.frames[0][None]), reward_model.embed(goal[None]))
         assert r.rewards[0] == pytest.approx(float(first[0]), abs=1e-4)
         assert r.rewards[0] <= 0.0  # minus a distance to the goal frame
+
+
+def _tiny_arp_dt_plus(batch_size=256):
+    """A frozen-features policy on a random mini-CLIP and a reward from adapters over it."""
+    torch.manual_seed(0)
+    base = json.loads(LABEL["encoder"])
+    policy = ARPDecisionTransformer(
+        obs_encoder={"name": "frozen_features", "encoder": base, "hidden_dim": 16, "out_dim": 8},
+        width=16, heads=2, sample_actions=False,
+    ).eval()
+    encoder = AdaptedEncoder(base, hidden=16, batch_size=batch_size)
+    return policy, RewardModel(encoder, build_reward(json.loads(LABEL["reward"])),
+                               LABEL["instruction"])
+
+
+def test_one_pass_gives_the_adapted_and_the_base_embeddings():
+    policy, reward_model = _tiny_arp_dt_plus(batch_size=2)
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (5, 64, 64, 3), np.uint8))
+    base = policy.obs_encoder.encoder
+    both = reward_model.embed_with_bases(frames)
+    assert list(both) == [reward_model.encoder.fingerprint, base.fingerprint]
+    assert torch.equal(both[reward_model.encoder.fingerprint], reward_model.embed(frames))
+    assert torch.allclose(both[base.fingerprint], base.encode_images(frames), rtol=0, atol=1e-6)
+    assert list(base.encode_images_with_bases(frames)) == [base.fingerprint]
+    with pytest.raises(EncoderError, match="empty"):
+        reward_model.embed_with_bases(frames[:0])
+
+
+def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
+    policy, reward_model = _tiny_arp_dt_plus()
+    kwargs = dict(reward_model=reward_model, label_attrs=LABEL, initial_return=1.0, record=3,
+                  env_kwargs={"max_episode_steps": 12})
+    levels = [100003, 100004, 100005]
+    policy_pixels = Mock(wraps=policy.obs_encoder.encoder.forward_pixels)
+    monkeypatch.setattr(policy.obs_encoder.encoder, "forward_pixels", policy_pixels)
+    shared = rollout(policy, ENV, levels, **kwargs)
+    assert not policy_pixels.called
+    # the two-pass path: an adapted encoder that does not offer its base's embeddings
+    monkeypatch.setattr(AdaptedEncoder, "forward_pixels_with_bases",
+                        Encoder.forward_pixels_with_bases)
+    two_pass = rollout(policy, ENV, levels, **kwargs)
+    assert policy_pixels.call_count == max(r.length for r in two_pass)
+    for a, b in zip(shared, two_pass, strict=True):
+        assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
+        assert a.rewards == b.rewards and a.returns == b.returns

@@ -6,6 +6,8 @@ frame: R_{t+1} = R_t - r_t, with r_t normalized exactly as the labels were (the 
 ``reward_offset`` and ``return_scale``). Rewards come from the same
 :class:`~arp_lightning.encoder.RewardModel` path as ``arp label``, one batched call per
 step for all running envs; the policy is called once per step for all of them too.
+When the policy's frozen encoder is the reward encoder or the base it is built on (ARP-DT+'s
+adapters over the policy's CLIP), that one reward pass also gives the policy's inputs.
 """
 
 from __future__ import annotations
@@ -175,15 +177,17 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             if goals is None:
                 raise ValueError(f"{env_id}: an image reward needs goal frames for its levels")
             reward_targets = reward_model.embed(goals)
-        shares_encoder = _shares_encoder(policy, reward_model)
+        policy_encoder = _frozen_encoder_fingerprint(policy)
         current = torch.full((b,), float(initial_return), device=device)
         done = np.zeros(b, bool)
         t = 0
         while not done.all():
             active = torch.from_numpy(~done).to(device)
             frames = torch.from_numpy(np.asarray(obs)).to(device)[active]
-            image_emb = reward_model.embed(frames) if reward_model is not None else None
-            inputs = image_emb if shares_encoder else policy.obs_encoder.frame_inputs(frames)
+            embeddings = reward_model.embed_with_bases(frames) if reward_model is not None else {}
+            inputs = embeddings.get(policy_encoder)
+            if inputs is None:
+                inputs = policy.obs_encoder.frame_inputs(frames)
             stacked = context.push_frame(_scatter(inputs, active))[active]
             goal = goal_embedding[active] if goal_embedding is not None else None
             embedding = policy.embed_observations(stacked[:, None], goal)[:, 0]
@@ -196,6 +200,7 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             rewards = None
             if reward_model is not None:
                 targets = None if reward_targets is None else reward_targets[active]
+                image_emb = embeddings[reward_model.encoder.fingerprint]
                 rewards = _scatter(reward_model.rewards_from_embeddings(image_emb, targets), active)
                 current = next_return(current, rewards, label_attrs)
             for i in np.flatnonzero(~done):
@@ -219,14 +224,11 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
         envs.close()
 
 
-def _shares_encoder(policy: Any, reward_model: RewardModel | None) -> bool:
-    """Whether the policy's per-frame inputs are the reward encoder's image embeddings."""
+def _frozen_encoder_fingerprint(policy: Any) -> str | None:
+    """The fingerprint of the frozen encoder whose image embeddings are the policy's per-frame
+    inputs; None when they are something else (e.g. raw frames for a CNN)."""
     encoder = getattr(policy.obs_encoder, "encoder", None)
-    return (
-        reward_model is not None and encoder is not None
-        and policy.input_key == "features"
-        and encoder.fingerprint == reward_model.encoder.fingerprint
-    )
+    return encoder.fingerprint if encoder is not None and policy.input_key == "features" else None
 
 
 def _scatter(values: torch.Tensor, active: torch.Tensor) -> torch.Tensor:

@@ -90,6 +90,12 @@ class AdaptedEncoder(Encoder):
     def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
         return self.image_adapter(self.base.multiscale_pixels(pixels).flat())
 
+    def forward_pixels_with_bases(self, pixels: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The adapted embedding and the base's, whose final embedding the adapter reads anyway."""
+        features = self.base.multiscale_pixels(pixels)
+        return {self.fingerprint: self.image_adapter(features.flat()),
+                self.base.fingerprint: features.final}
+
     def tokenize(self, texts):
         return self.base.tokenize(texts)
 
@@ -242,7 +248,7 @@ class AdapterFinetuner(pl.LightningModule):
     def configure_optimizers(self):
         params = [p for p in self.parameters() if p.requires_grad]
         return torch.optim.AdamW(params, lr=self.hparams.lr,
-                                 weight_decay=self.hparams.weight_decay)
+                                 weight_decay=self.hparams.weight_decay, fused=True)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         state = checkpoint["state_dict"]

@@ -286,7 +286,7 @@ class ARPDecisionTransformer(pl.LightningModule):
     def configure_optimizers(self) -> dict[str, Any]:
         h = self.hparams
         params = [p for p in self.parameters() if p.requires_grad]
-        optimizer = torch.optim.AdamW(params, lr=h.lr, weight_decay=h.weight_decay)
+        optimizer = torch.optim.AdamW(params, lr=h.lr, weight_decay=h.weight_decay, fused=True)
         total = max(1, int(self.trainer.estimated_stepping_batches))
         schedule = torch.optim.lr_scheduler.LambdaLR(
             optimizer, lambda step: warmup_cosine(step, min(h.warmup_steps, total), total)

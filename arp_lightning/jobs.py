@@ -1,0 +1,66 @@
+"""Independent stage runs side by side: a pool of worker processes, one log file per job.
+
+On a few CPU cores the quickstart's small models are fastest with one torch thread each,
+which leaves the other cores idle unless runs go side by side. Workers are spawned (no
+forked torch state) and reused across jobs; a job's stdout and stderr, Lightning's
+progress bars included, go to its own log so runs do not interleave on the terminal.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+
+def _set_torch_threads(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+
+
+def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> Any:
+    """``fn(*args, **kwargs)`` with this process's file descriptors 1 and 2 sent to ``log``."""
+    path = Path(log)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with open(path, "w") as out:
+        os.dup2(out.fileno(), 1)
+        os.dup2(out.fileno(), 2)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            for fd, original in zip((1, 2), saved, strict=True):
+                os.dup2(original, fd)
+                os.close(original)
+
+
+class JobPool:
+    """``jobs`` spawned worker processes with ``torch_threads`` intra-op threads each."""
+
+    def __init__(self, jobs: int, torch_threads: int = 1) -> None:
+        if jobs < 1:
+            raise ValueError(f"jobs must be at least 1, got {jobs}")
+        self._pool = ProcessPoolExecutor(
+            jobs, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_set_torch_threads, initargs=(torch_threads,),
+        )
+
+    def submit(self, log: str | os.PathLike, fn: Callable[..., Any], *args: Any,
+               **kwargs: Any) -> Future:
+        """Run a module-level function in a worker; its output goes to ``log``."""
+        return self._pool.submit(_logged, str(log), fn, args, kwargs)
+
+    def __enter__(self) -> JobPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pool.shutdown(wait=exc[0] is None, cancel_futures=exc[0] is not None)

@@ -1,0 +1,44 @@
+"""The worker pool the quickstart runs its fit and evaluate jobs in."""
+
+import os
+
+import pytest
+
+from arp_lightning.jobs import JobPool
+
+
+def say_and_return(text: str) -> tuple[str, int]:
+    import torch
+
+    print(text)
+    os.write(2, b"from C-level stderr\n")
+    return text.upper(), torch.get_num_threads()
+
+
+def fail(message: str) -> None:
+    print("about to fail")
+    raise ValueError(message)
+
+
+def test_jobs_run_in_other_processes_with_their_output_in_their_logs(tmp_path, capfd):
+    with JobPool(2, torch_threads=1) as pool:
+        futures = [pool.submit(tmp_path / f"job{i}" / "out.log", say_and_return, f"job {i}")
+                   for i in range(3)]
+        results = [f.result() for f in futures]
+    assert results == [("JOB 0", 1), ("JOB 1", 1), ("JOB 2", 1)]
+    for i in range(3):
+        assert (tmp_path / f"job{i}/out.log").read_text() == f"job {i}\nfrom C-level stderr\n"
+    assert "job 0" not in capfd.readouterr().out  # nothing reached this terminal
+
+
+def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
+    with JobPool(1) as pool:
+        future = pool.submit(tmp_path / "fail.log", fail, "broken input")
+        with pytest.raises(ValueError, match="broken input"):
+            future.result()
+    assert (tmp_path / "fail.log").read_text().startswith("about to fail")
+
+
+def test_jobs_must_be_positive():
+    with pytest.raises(ValueError, match="jobs must be at least 1, got 0"):
+        JobPool(0)
