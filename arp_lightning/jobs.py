@@ -11,6 +11,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
@@ -23,8 +24,9 @@ def _set_torch_threads(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> Any:
-    """``fn(*args, **kwargs)`` with this process's file descriptors 1 and 2 sent to ``log``."""
+def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> tuple[Any, float]:
+    """``fn(*args, **kwargs)`` and the seconds it ran, with this process's file descriptors 1
+    and 2 sent to ``log``."""
     path = Path(log)
     path.parent.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
@@ -33,8 +35,9 @@ def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> Any:
     with open(path, "w") as out:
         os.dup2(out.fileno(), 1)
         os.dup2(out.fileno(), 2)
+        began = time.perf_counter()
         try:
-            return fn(*args, **kwargs)
+            return fn(*args, **kwargs), time.perf_counter() - began
         finally:
             sys.stdout.flush()
             sys.stderr.flush()
@@ -56,7 +59,8 @@ class JobPool:
 
     def submit(self, log: str | os.PathLike, fn: Callable[..., Any], *args: Any,
                **kwargs: Any) -> Future:
-        """Run a module-level function in a worker; its output goes to ``log``."""
+        """Run a module-level function in a worker; its output goes to ``log``. The future
+        gives ``(result, seconds)``: the job's own run time, not counting its wait in the queue."""
         return self._pool.submit(_logged, str(log), fn, args, kwargs)
 
     def __enter__(self) -> JobPool:

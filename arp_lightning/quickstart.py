@@ -171,7 +171,7 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
     from arp_lightning.jobs import JobPool
 
     with JobPool(jobs, torch_threads) as pool:
-        pending: dict[Future, tuple[MethodRun, str, str, float]] = {}
+        pending: dict[Future, tuple[MethodRun, str, str]] = {}
 
         def start(run: MethodRun, what: str) -> None:
             marker = run.dir / f"quickstart_{what}.json"
@@ -189,16 +189,16 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
                     start(run, "evaluate")
                 return
             future = pool.submit(run.dir / f"{what}.log", fn, *args)
-            pending[future] = (run, what, key, time.time())
+            pending[future] = (run, what, key)
 
         for run in runs:
             start(run, "fit")
         while pending:
             for future in wait(pending, return_when=FIRST_COMPLETED).done:
-                run, what, key, began = pending.pop(future)
+                run, what, key = pending.pop(future)
                 log = run.dir / f"{what}.log"
                 try:
-                    result = future.result()
+                    result, seconds = future.result()
                 except Exception as exc:
                     raise RuntimeError(f"arp quickstart: {what} {run.name} seed {run.seed} "
                                        f"failed: {exc} (log: {log})") from exc
@@ -208,7 +208,7 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
                     f": train {scores['train/expert_normalized_score']:.3f}, "
                     f"test {scores['test/expert_normalized_score']:.3f}")
                 print(f"arp quickstart:   {what} {run.name} seed {run.seed} done in "
-                      f"{time.time() - began:.0f} s{summary} (log: {log})")
+                      f"{seconds:.0f} s{summary} (log: {log})")
                 if what == "fit":
                     start(run, "evaluate")
 
@@ -266,8 +266,9 @@ def quickstart(
         eval_batch_size: envs stepped together in the evaluation.
         jobs: fit and evaluate runs going on at once, each in its own process (logs in
             its run folder); on 2 cores, 2 runs of one thread each use both.
-        torch_threads: intra-op threads. These models are small: one thread per process
-            avoids the stalls that two threads suffer when anything else runs on 2 cores.
+        torch_threads: intra-op threads per fit or evaluate job. These models are small: one
+            thread per job beats two. The stages before them run alone and use
+            ``jobs * torch_threads`` threads (the mini-CLIP pretraining gains most).
     """
     import torch
 
@@ -276,7 +277,10 @@ def quickstart(
     from arp_lightning.models.clip_pretrain import ensure_mini_clip_checkpoint
     from arp_lightning.report import report
 
-    torch.set_num_threads(torch_threads)
+    for field, value in (("jobs", jobs), ("torch_threads", torch_threads)):
+        if value < 1:
+            raise ValueError(f"{field} must be at least 1, got {value}")
+    torch.set_num_threads(jobs * torch_threads)
     started = time.time()
     out, data = Path(out_dir), Path(data_dir)
     splits = splits or DEFAULT_SPLITS

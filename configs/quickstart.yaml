@@ -21,4 +21,4 @@ num_workers: 0                  # on 2 cores loading in the training process is 
 eval_episodes: 50               # the paper: 100 per env (arp evaluate --episodes 100)
 eval_batch_size: 50
 jobs: 2                         # fit/evaluate runs at once, each its own process and log
-torch_threads: 1                # small models: one thread per process avoids contention stalls
+torch_threads: 1                # per job; the stages before the jobs use jobs * torch_threads

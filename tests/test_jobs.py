@@ -24,8 +24,9 @@ def test_jobs_run_in_other_processes_with_their_output_in_their_logs(tmp_path, c
     with JobPool(2, torch_threads=1) as pool:
         futures = [pool.submit(tmp_path / f"job{i}" / "out.log", say_and_return, f"job {i}")
                    for i in range(3)]
-        results = [f.result() for f in futures]
-    assert results == [("JOB 0", 1), ("JOB 1", 1), ("JOB 2", 1)]
+        results, seconds = zip(*(f.result() for f in futures), strict=True)
+    assert results == (("JOB 0", 1), ("JOB 1", 1), ("JOB 2", 1))
+    assert all(0 < s < 60 for s in seconds)
     for i in range(3):
         assert (tmp_path / f"job{i}/out.log").read_text() == f"job {i}\nfrom C-level stderr\n"
     assert "job 0" not in capfd.readouterr().out  # nothing reached this terminal
