@@ -125,6 +125,15 @@ def test_mismatched_context_length_is_one_clear_error(tmp_path):
         trainer.fit(tiny_model(), datamodule=dm)
 
 
+def test_an_action_space_the_model_cannot_predict_is_one_clear_error(tmp_path):
+    store = str(write_tiny_store(tmp_path / "train.h5"))
+    dm = TrajectoryDataModule(store, num_workers=0)
+    trainer = pl.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False)
+    with pytest.raises(ValueError, match=r"data.train: .*train.h5 has actions Discrete\(15\), "
+                                         r"but the model predicts Discrete\(7\)"):
+        trainer.fit(tiny_model(num_actions=7), datamodule=dm)
+
+
 def test_unknown_conditioning():
     with pytest.raises(ValueError, match="model.conditioning"):
         tiny_model(conditioning="goal")

@@ -267,6 +267,13 @@ class ARPDecisionTransformer(pl.LightningModule):
             raise ValueError("model.goal_conditioned and data.goal must agree")
         if self.hparams.conditioning == "return" and dm.hparams.label is None:
             raise ValueError("model.conditioning 'return' needs data.label (a return label)")
+        space = dm.train_store.action_space
+        if getattr(space, "n", None) != self.hparams.num_actions:
+            raise ValueError(
+                f"data.train: {dm.hparams.train} has actions {space}, but the model predicts "
+                f"Discrete({self.hparams.num_actions}) (model.num_actions; continuous actions "
+                "need an action head ARP-DT does not have yet)"
+            )
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         loss, parts, _ = self.loss(batch)
