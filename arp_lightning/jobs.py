@@ -12,6 +12,7 @@ import multiprocessing
 import os
 import sys
 import time
+import traceback
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
@@ -38,6 +39,9 @@ def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> tupl
         began = time.perf_counter()
         try:
             return fn(*args, **kwargs), time.perf_counter() - began
+        except BaseException:
+            traceback.print_exc()  # the whole error stays in the log; the caller gets it too
+            raise
         finally:
             sys.stdout.flush()
             sys.stderr.flush()

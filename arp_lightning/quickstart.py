@@ -165,11 +165,13 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
                       fit_args: tuple, eval_args: tuple) -> None:
     """Fit every run, then evaluate it, ``jobs`` at a time; each job logs to its run folder.
 
-    A job whose marker is up to date is skipped; a finished job writes its marker at once,
-    so an interrupted quickstart resumes with the jobs that had not finished.
+    A job whose marker is up to date is skipped; a finished job writes its marker at once.
+    After a failure no job starts, the running ones finish and keep their markers, and the
+    failures are raised together, so the next quickstart resumes with the unfinished jobs.
     """
     from arp_lightning.jobs import JobPool
 
+    failures: list[str] = []
     with JobPool(jobs, torch_threads) as pool:
         pending: dict[Future, tuple[MethodRun, str, str]] = {}
 
@@ -196,21 +198,28 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
         while pending:
             for future in wait(pending, return_when=FIRST_COMPLETED).done:
                 run, what, key = pending.pop(future)
-                log = run.dir / f"{what}.log"
+                if future.cancelled():
+                    continue
+                job, log = f"{what} {run.name} seed {run.seed}", run.dir / f"{what}.log"
                 try:
                     result, seconds = future.result()
-                except Exception as exc:
-                    raise RuntimeError(f"arp quickstart: {what} {run.name} seed {run.seed} "
-                                       f"failed: {exc} (log: {log})") from exc
+                except BaseException as exc:  # the worker's, e.g. SystemExit from a bad config
+                    first_line = (str(exc).strip().splitlines() or [""])[0]
+                    failures.append(f"{job} failed with {type(exc).__name__}: {first_line} "
+                                    f"(all of it in {log})")
+                    for queued in pending:
+                        queued.cancel()
+                    continue
                 write_marker(run.dir / f"quickstart_{what}.json", key, result)
                 scores = result.get("scores")
                 summary = "" if scores is None else (
                     f": train {scores['train/expert_normalized_score']:.3f}, "
                     f"test {scores['test/expert_normalized_score']:.3f}")
-                print(f"arp quickstart:   {what} {run.name} seed {run.seed} done in "
-                      f"{seconds:.0f} s{summary} (log: {log})")
-                if what == "fit":
+                print(f"arp quickstart:   {job} done in {seconds:.0f} s{summary} (log: {log})")
+                if what == "fit" and not failures:
                     start(run, "evaluate")
+    if failures:
+        raise RuntimeError("arp quickstart: " + "; ".join(failures))
 
 
 def _slug(method: str) -> str:

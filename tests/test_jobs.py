@@ -37,7 +37,8 @@ def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
         future = pool.submit(tmp_path / "fail.log", fail, "broken input")
         with pytest.raises(ValueError, match="broken input"):
             future.result()
-    assert (tmp_path / "fail.log").read_text().startswith("about to fail")
+    log = (tmp_path / "fail.log").read_text()
+    assert log.startswith("about to fail") and "Traceback" in log and "broken input" in log
 
 
 def test_jobs_must_be_positive():

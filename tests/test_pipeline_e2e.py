@@ -69,38 +69,56 @@ def test_quickstart_refuses_an_arp_dt_plus_method_without_fine_tuning(tmp_path):
     assert not (tmp_path / "data").exists()  # refused before any work
 
 
-def test_quickstart_end_to_end_at_a_tiny_scale_then_fully_cached(tmp_path, capsys):
+def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cached(
+        tmp_path, capsys):
+    import pytest
+
     from arp_lightning.models.clip_pretrain import export_open_clip_weights
     from plugins.encoders.mini_clip import mini_clip
 
     checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
+    methods = {"ARP-DT": str(ROOT / "configs/maze_i/arp_dt.yaml"),
+               "ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
+               "InstructRL": str(ROOT / "configs/maze_i/instructrl.yaml")}
+    broken = yaml.safe_load(Path(methods["ARP-DT"]).read_text())
+    broken["trainer"] = str(ROOT / "configs/maze_i/trainer.yaml")
+    broken["model"]["init_args"]["heads"] = 5  # width 128 is not divisible by 5
     settings = dict(
         out_dir=str(tmp_path / "runs"), data_dir=str(tmp_path / "data"),
         splits={"train": {"episodes": 4, "seed": 0},
                 "val": {"episodes": 2, "seed": 1, "start_level": 500, "num_levels": 500},
                 "test": {"env": "arp/MazeI-test-v0", "episodes": 2, "seed": 2}},
         mini_clip_checkpoint=str(checkpoint),
-        methods={"ARP-DT": str(ROOT / "configs/maze_i/arp_dt.yaml"),
-                 "ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
-                 "InstructRL": str(ROOT / "configs/maze_i/instructrl.yaml")},
+        methods={"Broken": _yaml(tmp_path / "broken.yaml", broken), "ARP-DT": methods["ARP-DT"]},
         finetune=str(ROOT / "configs/maze_i/finetune.yaml"), finetune_epochs=1,
         seeds=[0], max_epochs=1, eval_episodes=2, eval_batch_size=2, jobs=2,
     )
-    main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", settings)])
-    first = capsys.readouterr().out
     runs = tmp_path / "runs"
+    with pytest.raises(RuntimeError, match=r"fit Broken seed 0 failed with \w+: .+ \(all of it "
+                                           r"in .*broken/seed_0/fit.log\)$"):
+        main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", settings)])
+    log = (runs / "broken/seed_0/fit.log").read_text()
+    assert "Traceback" in log and "model.width (128) must be divisible by model.heads (5)" in log
+    assert (runs / "arp_dt/seed_0/quickstart_fit.json").is_file()  # ran beside it, kept
+    assert not (runs / "arp_dt/seed_0/quickstart_evaluate.json").exists()  # none started
+    capsys.readouterr()
+
+    main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "methods": methods})])
+    first = capsys.readouterr().out
+    assert "fit ARP-DT seed 0: up to date, skipped" in first
+    assert first.count(" done in ") == 5 + 1  # 2 fits, 3 evaluations, the whole quickstart
+    assert "Epoch 0" not in first  # Lightning's bars went to the job logs
     for slug in ("arp_dt", "arp_dt_plus", "instructrl"):
         run = runs / slug / "seed_0"
-        assert "Epoch 0" in (run / "fit.log").read_text()  # the job's own output, in its log
+        assert "Epoch 0" in (run / "fit.log").read_text()
         assert "arp evaluate: test: success" in (run / "evaluate.log").read_text()
-        assert f"fit {slug}" not in first
-    assert first.count(" done in ") == 6 + 1  # 3 fits, 3 evaluations, the whole quickstart
     report = (runs / "report.md").read_text()
-    for method in ("ARP-DT", "ARP-DT+", "InstructRL"):
+    for method in methods:
         assert f"| {method} | 0 |" in report
+
     main(["quickstart", "--config", str(tmp_path / "qs.yaml")])
     second = capsys.readouterr().out
-    for method in ("ARP-DT", "ARP-DT+", "InstructRL"):
+    for method in methods:
         for job in ("fit", "evaluate"):
             assert f"{job} {method} seed 0: up to date, skipped" in second
     assert " done in " not in second.replace("arp quickstart: done in", "")  # no job ran again
