@@ -2,7 +2,8 @@
 
 The quality number is the Spearman rank correlation, per successful episode, between the
 reward r_t and minus the steps left to the goal, -(T - t), averaged over episodes: 1 means
-the reward rises exactly as the agent nears the goal.
+the reward rises exactly as the agent nears the goal. Beside it, the lift before the goal
+says where the reward moves: r_{T-k} minus its episode's mean reward, for the last steps.
 """
 
 from __future__ import annotations
@@ -27,19 +28,28 @@ def episode_spearman(rewards: np.ndarray) -> float:
     return float(spearman_corrcoef(r, progress))
 
 
-def reward_quality(store: TrajectoryStore, label: str) -> dict[str, Any]:
-    """Mean per-episode Spearman correlation over the store's successful episodes."""
+def lift_before_goal(episodes: list[np.ndarray], steps: int) -> list[float]:
+    """Mean over episodes of r_{T-k} - mean(r), k = 1..steps (k = 1: the last step's reward,
+    on the frame from which the goal is reached); episodes shorter than k are left out."""
+    lift = []
+    for k in range(1, steps + 1):
+        values = [r[-k] - r.mean() for r in episodes if len(r) >= k]
+        lift.append(float(np.mean(values)) if values else float("nan"))
+    return lift
+
+
+def reward_quality(store: TrajectoryStore, label: str, lift_steps: int = 10) -> dict[str, Any]:
+    """Over the store's successful episodes: the mean per-episode Spearman correlation and
+    the reward's lift over the last ``lift_steps`` steps (:func:`lift_before_goal`)."""
     rewards = store.read(f"labels/{label}/reward")
-    values = [
-        episode_spearman(rewards[store.episode_slice(e)])
-        for e in range(store.num_episodes)
-        if store.success[e]
-    ]
-    valid = [v for v in values if not np.isnan(v)]
+    episodes = [rewards[store.episode_slice(e)] for e in range(store.num_episodes)
+                if store.success[e]]
+    valid = [v for v in map(episode_spearman, episodes) if not np.isnan(v)]
     return {
         "env_id": store.env_id,
         "episodes": len(valid),
         "spearman": float(np.mean(valid)) if valid else float("nan"),
+        "lift_before_goal": lift_before_goal(episodes, lift_steps),
     }
 
 
@@ -82,8 +92,10 @@ def write_reward_report(
             plt.close(fig)
             quality[str(store.path)] = q = reward_quality(store, label)
             writer.add_scalar(f"reward_quality/{stem}", q["spearman"])
+            last = ", ".join(f"{v:+.3f}" for v in q["lift_before_goal"][:3])
             print(f"arp label: {store.path} ({q['env_id']}): reward-quality Spearman "
-                  f"{q['spearman']:.3f} over {q['episodes']} successful episodes")
+                  f"{q['spearman']:.3f} over {q['episodes']} successful episodes; reward over "
+                  f"its episode mean on the last 3 steps: {last}")
     tmp = out / "reward_quality.json.partial"
     tmp.write_text(json.dumps(quality, indent=2))
     tmp.replace(out / "reward_quality.json")

@@ -128,8 +128,18 @@ def test_report_writes_curves_and_reward_quality(stores, tmp_path):
     quality = json.loads((report / "reward_quality.json").read_text())
     assert set(quality) == set(stores)
     assert all(-1.0 <= q["spearman"] <= 1.0 for q in quality.values())
+    assert all(len(q["lift_before_goal"]) == 10 for q in quality.values())
     assert (report / "reward_curves_train.png").stat().st_size > 1000
     assert any((report / "tensorboard").iterdir())
+
+
+def test_lift_before_goal_is_the_last_rewards_above_their_episode_mean():
+    from arp_lightning.reward_curves import lift_before_goal
+
+    episodes = [np.array([0.0, 0.0, 0.0, 4.0]), np.array([1.0, 3.0])]  # means 1 and 2
+    lift = lift_before_goal(episodes, steps=4)
+    assert lift[:2] == [pytest.approx((3.0 + 1.0) / 2), pytest.approx((-1.0 - 1.0) / 2)]
+    assert lift[2:] == [pytest.approx(-1.0), pytest.approx(-1.0)]  # only the longer episode
 
 
 def test_episode_spearman_is_one_for_a_reward_rising_to_the_goal():
