@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -190,36 +191,48 @@ def _fit_and_evaluate(runs: list[MethodRun], jobs: int, torch_threads: int,
                 if what == "fit":
                     start(run, "evaluate")
                 return
+            if what == "fit" and run.dir.exists():
+                shutil.rmtree(run.dir)  # an unfinished or outdated run: start it afresh
             future = pool.submit(run.dir / f"{what}.log", fn, *args)
             pending[future] = (run, what, key)
 
         for run in runs:
             start(run, "fit")
-        while pending:
-            for future in wait(pending, return_when=FIRST_COMPLETED).done:
-                run, what, key = pending.pop(future)
-                if future.cancelled():
-                    continue
-                job, log = f"{what} {run.name} seed {run.seed}", run.dir / f"{what}.log"
-                try:
-                    result, seconds = future.result()
-                except BaseException as exc:  # the worker's, e.g. SystemExit from a bad config
-                    first_line = (str(exc).strip().splitlines() or [""])[0]
-                    failures.append(f"{job} failed with {type(exc).__name__}: {first_line} "
-                                    f"(all of it in {log})")
-                    for queued in pending:
-                        queued.cancel()
-                    continue
-                write_marker(run.dir / f"quickstart_{what}.json", key, result)
-                scores = result.get("scores")
-                summary = "" if scores is None else (
-                    f": train {scores['train/expert_normalized_score']:.3f}, "
-                    f"test {scores['test/expert_normalized_score']:.3f}")
-                print(f"arp quickstart:   {job} done in {seconds:.0f} s{summary} (log: {log})")
-                if what == "fit" and not failures:
-                    start(run, "evaluate")
+        try:
+            _collect_jobs(pending, failures, start)
+        except KeyboardInterrupt:
+            raise SystemExit("arp quickstart: interrupted; finished jobs are kept, run it again "
+                             "to resume") from None
     if failures:
         raise RuntimeError("arp quickstart: " + "; ".join(failures))
+
+
+def _collect_jobs(pending: dict[Future, tuple[MethodRun, str, str]], failures: list[str],
+                  start: Callable[[MethodRun, str], None]) -> None:
+    """Record each job as it ends: its marker and line, or its failure; then what follows."""
+    while pending:
+        for future in wait(pending, return_when=FIRST_COMPLETED).done:
+            run, what, key = pending.pop(future)
+            if future.cancelled():
+                continue
+            job, log = f"{what} {run.name} seed {run.seed}", run.dir / f"{what}.log"
+            try:
+                result, seconds = future.result()
+            except BaseException as exc:  # the worker's, e.g. SystemExit from a bad config
+                first_line = (str(exc).strip().splitlines() or [""])[0]
+                failures.append(f"{job} failed with {type(exc).__name__}: {first_line} "
+                                f"(all of it in {log})")
+                for queued in pending:
+                    queued.cancel()
+                continue
+            write_marker(run.dir / f"quickstart_{what}.json", key, result)
+            scores = result.get("scores")
+            summary = "" if scores is None else (
+                f": train {scores['train/expert_normalized_score']:.3f}, "
+                f"test {scores['test/expert_normalized_score']:.3f}")
+            print(f"arp quickstart:   {job} done in {seconds:.0f} s{summary} (log: {log})")
+            if what == "fit" and not failures:
+                start(run, "evaluate")
 
 
 def _slug(method: str) -> str:

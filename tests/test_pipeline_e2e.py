@@ -102,9 +102,13 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     assert (runs / "arp_dt/seed_0/quickstart_fit.json").is_file()  # ran beside it, kept
     assert not (runs / "arp_dt/seed_0/quickstart_evaluate.json").exists()  # none started
     capsys.readouterr()
+    stale = runs / "arp_dt_plus/seed_0/checkpoints/epoch=3-step=9.ckpt"  # an unfinished attempt
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"partial")
 
     main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "methods": methods})])
     first = capsys.readouterr().out
+    assert not stale.exists()  # a run without a finished marker starts afresh
     assert "fit ARP-DT seed 0: up to date, skipped" in first
     assert first.count(" done in ") == 5 + 1  # 2 fits, 3 evaluations, the whole quickstart
     assert "Epoch 0" not in first  # Lightning's bars went to the job logs
