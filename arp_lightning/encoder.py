@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -186,25 +186,23 @@ class Encoder(torch.nn.Module):
         first = next(self.parameters(), None)
         return first.device if first is not None else torch.device(self.device_name)
 
+    def _per_batch(self, frames: Frames, forward: Callable[[torch.Tensor], Any]) -> list[Any]:
+        """``forward`` on the preprocessed pixels of each ``batch_size`` slice of the frames."""
+        frames = self.check_frames(frames)
+        return [forward(self.preprocess(frames[a : a + self.batch_size]))
+                for a in range(0, len(frames), self.batch_size)]
+
     def encode_images(self, frames: Frames) -> torch.Tensor:
         """Image embeddings float32 [B, D] of uint8 frames [B, H, W, 3], batched."""
-        frames = self.check_frames(frames)
-        out = [
-            self.forward_pixels(self.preprocess(frames[a : a + self.batch_size])).float()
-            for a in range(0, len(frames), self.batch_size)
-        ]
+        out = [x.float() for x in self._per_batch(frames, self.forward_pixels)]
         return torch.cat(out) if out else torch.zeros(0, self.embed_dim, device=self.device)
 
     def encode_images_with_bases(self, frames: Frames) -> dict[str, torch.Tensor]:
         """:meth:`encode_images` of this encoder and of the encoders it is built on, keyed by
         fingerprint, with one vision-tower pass per batch (:meth:`forward_pixels_with_bases`)."""
-        frames = self.check_frames(frames)
-        if not len(frames):
+        batches = self._per_batch(frames, self.forward_pixels_with_bases)
+        if not batches:
             raise EncoderError("frames must hold at least one frame, got an empty batch")
-        batches = [
-            self.forward_pixels_with_bases(self.preprocess(frames[a : a + self.batch_size]))
-            for a in range(0, len(frames), self.batch_size)
-        ]
         return {key: torch.cat([b[key].float() for b in batches]) for key in batches[0]}
 
     def encode_text(self, texts: Sequence[str]) -> torch.Tensor:
