@@ -94,12 +94,14 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
         seeds=[0], max_epochs=1, eval_episodes=2, eval_batch_size=2, jobs=2,
     )
     runs = tmp_path / "runs"
+    # One worker makes the order certain: Broken fails first while ARP-DT's fit is already
+    # handed to the worker (the pool queues one job ahead), so that fit still runs and is kept.
     with pytest.raises(RuntimeError, match=r"fit Broken seed 0 failed with \w+: .+ \(all of it "
                                            r"in .*broken/seed_0/fit.log\)$"):
-        main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", settings)])
+        main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "jobs": 1})])
     log = (runs / "broken/seed_0/fit.log").read_text()
     assert "Traceback" in log and "model.width (128) must be divisible by model.heads (5)" in log
-    assert (runs / "arp_dt/seed_0/quickstart_fit.json").is_file()  # ran beside it, kept
+    assert (runs / "arp_dt/seed_0/quickstart_fit.json").is_file()  # already running, kept
     assert not (runs / "arp_dt/seed_0/quickstart_evaluate.json").exists()  # none started
     capsys.readouterr()
     stale = runs / "arp_dt_plus/seed_0/checkpoints/epoch=3-step=9.ckpt"  # an unfinished attempt
@@ -130,5 +132,5 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
 
 
 def _yaml(path: Path, payload: dict) -> str:
-    path.write_text(yaml.safe_dump(payload))
+    path.write_text(yaml.safe_dump(payload, sort_keys=False))  # methods run in the given order
     return str(path)
