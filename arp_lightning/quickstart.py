@@ -1,6 +1,6 @@
 """``arp quickstart``: Maze I end to end at a small CPU scale, every stage cached.
 
-collect -> pretrain mini-CLIP (once) -> label -> fine-tune CLIP-Adapters and relabel
+collect -> label with the shipped mini-CLIP -> fine-tune CLIP-Adapters and relabel
 (ARP-DT+) -> fit ARP-DT, ARP-DT+ and InstructRL-style -> evaluate each on train and test
 levels -> results table and Markdown report. A stage is skipped
 when a marker beside its outputs records the same fingerprint of its inputs, so a second
@@ -22,6 +22,7 @@ from typing import Any
 import yaml
 
 from arp_lightning.cli import stage
+from arp_lightning.report import rate_text
 
 DEFAULT_METHODS = {"ARP-DT": "configs/maze_i/arp_dt.yaml",
                    "ARP-DT+": "configs/maze_i/arp_dt_plus.yaml",
@@ -87,7 +88,7 @@ def _collect(data_dir: Path, env: str, splits: dict[str, Any]) -> dict[str, Any]
 
 
 def _fit(method_config: str, run_dir: Path, name: str, seed: int, data_dir: Path,
-         max_epochs: int, num_workers: int, mini_clip: Path) -> dict[str, Any]:
+         max_epochs: int, num_workers: int, mini_clip: str | None) -> dict[str, Any]:
     from arp_lightning.cli import ArpLightningCLI
 
     model_args = yaml.safe_load(Path(method_config).read_text())["model"]["init_args"]
@@ -113,7 +114,7 @@ def _fit(method_config: str, run_dir: Path, name: str, seed: int, data_dir: Path
 
 
 def _finetune(config: str, run_dir: Path, data_dir: Path, epochs: int,
-              mini_clip: Path) -> dict[str, Any]:
+              mini_clip: str | None) -> dict[str, Any]:
     """ARP-DT+'s encoder: CLIP-Adapters trained with L_VIP + beta * L_IDM (section 3.3)."""
     from arp_lightning.cli import ArpLightningCLI
 
@@ -122,6 +123,8 @@ def _finetune(config: str, run_dir: Path, data_dir: Path, epochs: int,
         "init_args": {"dirpath": str(run_dir / "checkpoints"), "monitor": "val/loss",
                       "mode": "min", "filename": "best", "enable_version_counter": False},
     }
+    encoder = [] if mini_clip is None else [
+        "--model.init_args.encoder=" + json.dumps({"name": "mini_clip", "checkpoint": mini_clip})]
     cli = ArpLightningCLI.run([
         "fit", "--config", config,
         f"--trainer.max_epochs={epochs}",
@@ -130,8 +133,7 @@ def _finetune(config: str, run_dir: Path, data_dir: Path, epochs: int,
         f"--trainer.logger.init_args.save_dir={run_dir.parent}",
         f"--trainer.logger.init_args.name={run_dir.name}",
         "--trainer.logger.init_args.version=tensorboard",
-        "--model.init_args.encoder="
-        + json.dumps({"name": "mini_clip", "checkpoint": str(mini_clip)}),
+        *encoder,
         f"--data.init_args.train_store={data_dir / 'train.h5'}",
         f"--data.init_args.val_store={data_dir / 'val.h5'}",
     ])
@@ -229,7 +231,8 @@ def _collect_jobs(pending: dict[Future, tuple[MethodRun, str, str]], failures: l
             scores = result.get("scores")
             summary = "" if scores is None else (
                 f": train {scores['train/expert_normalized_score']:.3f}, "
-                f"test {scores['test/expert_normalized_score']:.3f}")
+                f"test {scores['test/expert_normalized_score']:.3f} (goal misgeneralization "
+                f"{rate_text(scores.get('test/goal_misgeneralization'))})")
             print(f"arp quickstart:   {job} done in {seconds:.0f} s{summary} (log: {log})")
             if what == "fit" and not failures:
                 start(run, "evaluate")
@@ -239,8 +242,11 @@ def _slug(method: str) -> str:
     return method.lower().replace("-", "_").replace("+", "_plus")
 
 
-def _with_mini_clip(spec: dict[str, Any], checkpoint: Path) -> dict[str, Any]:
-    """An encoder spec (or a policy spec holding one) pointed at the given mini-CLIP weights."""
+def _with_mini_clip(spec: dict[str, Any], checkpoint: str | None) -> dict[str, Any]:
+    """An encoder spec (or a policy spec holding one) pointed at the given mini-CLIP weights
+    (None: as the config has it, the shipped weights by default)."""
+    if checkpoint is None:
+        return spec
     if spec.get("name") == "mini_clip":
         return {**spec, "checkpoint": str(checkpoint)}
     if isinstance(spec.get("encoder"), dict):
@@ -273,7 +279,7 @@ def quickstart(
         data_dir: the trajectory stores (train, val, test).
         env: the training env.
         splits: episodes per split (default: 300 train, 20 val, 20 test demonstrations).
-        mini_clip_checkpoint: a mini-CLIP checkpoint; null builds (once) and caches one.
+        mini_clip_checkpoint: other mini-CLIP weights for every stage; null: the shipped ones.
         methods: method name -> its ``arp fit`` config (default: ARP-DT, ARP-DT+ and
             InstructRL); a method whose config trains on the ``arp_plus`` label needs
             ``finetune``.
@@ -290,13 +296,13 @@ def quickstart(
             its run folder); on 2 cores, 2 runs of one thread each use both.
         torch_threads: intra-op threads per fit or evaluate job. These models are small: one
             thread per job beats two. The stages before them run alone and use
-            ``jobs * torch_threads`` threads (the mini-CLIP pretraining gains most).
+            ``jobs * torch_threads`` threads.
     """
     import torch
 
     from arp_lightning.data.label import label
     from arp_lightning.data.store import TrajectoryStore
-    from arp_lightning.models.clip_pretrain import ensure_mini_clip_checkpoint
+    from arp_lightning.encoder import build_encoder
     from arp_lightning.report import report
 
     for field, value in (("jobs", jobs), ("torch_threads", torch_threads)):
@@ -319,7 +325,7 @@ def quickstart(
                              f"the quickstart does not make (it makes {sorted(made)}; "
                              f"'{PLUS_LABEL}' needs finetune)")
 
-    total = 6 if finetune else 5  # collect, mini-CLIP, label, [fine-tune], runs, results
+    total = 5 if finetune else 4  # collect, label, [fine-tune], runs, results
     steps = iter(range(1, total + 1))
 
     def announce(what: str) -> None:
@@ -328,17 +334,18 @@ def quickstart(
     announce("collect expert demonstrations")
     cached(data / ".quickstart_collect.json", fingerprint(env, splits),
            lambda: _collect(data, env, splits))
-    announce("mini-CLIP checkpoint")
-    mini_clip = ensure_mini_clip_checkpoint(mini_clip_checkpoint)
+    mini_clip = mini_clip_checkpoint
+    encoder = {"name": "mini_clip", **({} if mini_clip is None else {"checkpoint": mini_clip})}
+    encoder_fingerprint = build_encoder(encoder).fingerprint
     announce("label rewards and returns (and cache policy features)")
     stores = [str(data / f"{k}.h5") for k in splits]
-    label(stores=stores, name="arp", encoder={"name": "mini_clip", "checkpoint": str(mini_clip)},
-          features="mini_clip", report_dir=str(out / "label"))
+    label(stores=stores, name="arp", encoder=encoder, features="mini_clip",
+          report_dir=str(out / "label"))
     if finetune:
         announce("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)")
         run = out / "finetune"
         key = fingerprint(file_digest(finetune), TrajectoryStore(stores[0]).label_attrs("arp")[
-            "fingerprint"], finetune_epochs, file_digest(mini_clip))
+            "fingerprint"], finetune_epochs, encoder_fingerprint)
         adapters = cached(run / "quickstart_finetune.json", key,
                           lambda: _finetune(finetune, run, data, finetune_epochs, mini_clip))
         label(stores=stores, name=PLUS_LABEL,
@@ -348,7 +355,7 @@ def quickstart(
     runs = [
         MethodRun(name, config, seed, out / _slug(name) / f"seed_{seed}",
                   fingerprint(file_digest(config), labels[method_labels[name]]["fingerprint"],
-                              seed, max_epochs, num_workers, file_digest(mini_clip)))
+                              seed, max_epochs, num_workers, encoder_fingerprint))
         for name, config in methods.items() for seed in seeds
     ]
     announce(f"fit and evaluate {', '.join(methods)} (seeds {', '.join(map(str, seeds))}; "

@@ -14,8 +14,14 @@ from arp_lightning.cli import stage
 
 COLUMNS = (
     ("train", "expert_normalized_score"), ("test", "expert_normalized_score"),
-    ("train", "success_rate"), ("test", "success_rate"), ("test", "episode_length"),
+    ("train", "success_rate"), ("test", "success_rate"), ("test", "goal_misgeneralization"),
+    ("test", "episode_length"),
 )
+
+
+def rate_text(value: float | None) -> str:
+    """A rate with three decimals, or "n/a" for NaN / None (nothing to measure)."""
+    return "n/a" if value is None or math.isnan(value) else f"{value:.3f}"
 
 
 def _mean_std(values: list[float]) -> str:
@@ -100,6 +106,8 @@ def report(evaluations: dict[str, list[str]], out: str = "runs/report.md") -> No
     text = "\n\n".join([
         "# Results",
         f"Expert-normalized score = agent success / expert success on the same levels; "
+        f"goal misgeneralization = the fraction of episodes that reached the training goal's "
+        f"place without success (n/a where the env declares none); "
         f"{', '.join(map(str, episodes))} episodes per env and seed (mean ± std over seeds).",
         table,
         "![expert-normalized scores](scores.png)",

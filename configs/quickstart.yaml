@@ -1,5 +1,5 @@
 # arp quickstart (make quickstart): Maze I end to end at a small CPU scale, well under 15 minutes
-# on 2 cores once the mini-CLIP is cached. These are the stage's built-in defaults; copy and
+# on 2 cores with the shipped mini-CLIP. These are the stage's built-in defaults; copy and
 # edit this file to change them: arp quickstart --config my_quickstart.yaml
 out_dir: runs/quickstart        # TensorBoard runs, evaluations, report.md
 data_dir: data/quickstart       # trajectory stores
@@ -8,7 +8,7 @@ splits:
   train: {episodes: 300, seed: 0}
   val: {episodes: 20, seed: 1, start_level: 500, num_levels: 500}
   test: {env: arp/MazeI-test-v0, episodes: 20, seed: 2}
-mini_clip_checkpoint: null      # null: pretrain once, cached at runs/pretrain/mini_clip/
+mini_clip_checkpoint: null      # null: the shipped mini-CLIP (plugins/encoders/weights/)
 methods:
   ARP-DT: configs/maze_i/arp_dt.yaml
   ARP-DT+: configs/maze_i/arp_dt_plus.yaml     # trains on the fine-tuned encoder's label

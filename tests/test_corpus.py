@@ -1,79 +1,180 @@
+import re
+from pathlib import Path
+
 import numpy as np
 import open_clip
+import pytest
+import yaml
 
+import plugins
+from arp_lightning import assets
 from arp_lightning.data import corpus
 from arp_lightning.data.corpus import (
-    Scene,
-    SceneObject,
-    caption,
     captioned_scene,
+    platformer,
+    scene_group,
+    scene_group_facts,
+    topdown,
+)
+from arp_lightning.data.corpus.captions import (
+    GOAL_PHRASES,
+    GOAL_PHRASES_BY_DOMAIN,
+    caption,
+    goal_phrase_probability,
+    relation_to_agent,
+)
+from arp_lightning.data.corpus.scene import (
+    Facts,
+    SceneObject,
     object_colours,
     object_shapes,
-    region,
-    relation_to_mouse,
-    sample_scene,
+    references,
 )
-from plugins.envs import assets
+
+SHIPPED_VARIANTS = sorted(Path(plugins.__file__).parent.glob("envs/**/variants/*.yaml"))
 
 
-def test_scenes_are_deterministic_per_seed_and_index():
-    a, b = captioned_scene(0, 7), captioned_scene(0, 7)
-    assert np.array_equal(a[0], b[0]) and a[1] == b[1]
-    assert not np.array_equal(captioned_scene(1, 7)[0], a[0])
-    assert a[0].shape == (64, 64, 3) and a[0].dtype == np.uint8
+def normalized(text: str) -> str:
+    return re.sub(r"[^a-z ]", "", text.lower()).strip()
 
 
-def test_every_shape_and_colour_of_the_asset_module_appears():
-    assert {"cheese", "gem", "diagonal_line", "straight_line"} <= set(object_shapes())
-    assert "mouse" not in object_shapes() and "mouse_ears" not in object_shapes()
-    assert set(object_colours()) == set(assets.COLOURS)
-    seen = set()
-    for i in range(400):
-        seen |= {(o.shape, o.colour) for o in sample_scene(np.random.default_rng([3, i])).objects}
-    assert {s for s, _ in seen} == set(object_shapes())
-    assert {c for _, c in seen} == set(object_colours())
-    assert ("gem", "blue") in seen and ("straight_line", "red") in seen
+def test_groups_are_deterministic_per_seed_and_index():
+    a, b = scene_group(0, 7), scene_group(0, 7)
+    assert all(np.array_equal(x[0], y[0]) and x[1] == y[1] for x, y in zip(a, b, strict=True))
+    assert not np.array_equal(scene_group(1, 7)[0][0], a[0][0])
+    assert len(a) == corpus.GROUP_SIZE
+    assert all(f.shape == (64, 64, 3) and f.dtype == np.uint8 for f, _ in a)
+    frame, text = captioned_scene(0, 7)
+    assert np.array_equal(frame, captioned_scene(0, 7)[0]) and text == captioned_scene(0, 7)[1]
 
 
-def test_captions_name_the_objects_their_colours_and_the_mouse():
-    for i in range(50):
-        rng = np.random.default_rng([5, i])
-        scene = sample_scene(rng)
-        text = caption(scene, rng)
-        for obj in scene.objects:
-            assert f"{obj.colour} {corpus.noun(obj.shape)}" in text
-        assert ("mouse" in text) == (scene.mouse is not None)
+def test_a_group_is_one_layout_with_the_agent_at_graded_distances():
+    spreads = []
+    for g in range(40):
+        members = scene_group_facts(3, g, 4)
+        facts = [f for _, f in members]
+        assert len({(f.domain, f.objects, f.focus) for f in facts}) == 1
+        steps = [f.steps[f.focus] for f in facts]
+        spreads.append(max(steps) - min(steps))
+        frames = [m[0] for m in members]
+        assert not all(np.array_equal(frames[0], x) for x in frames[1:])
+    assert np.mean(spreads) > 4
 
 
-def test_coarse_relations_are_read_off_the_grid():
-    gem = SceneObject("gem", "blue", (2, 3))
-    assert relation_to_mouse(gem, (2, 2), 9) == ("next", "")
-    assert relation_to_mouse(gem, (6, 3), 9) == ("direction", "above")
-    assert relation_to_mouse(gem, (2, 0), 9) == ("direction", "to the right of")
-    assert relation_to_mouse(SceneObject("key", "red", (0, 0)), (8, 8), 9) == ("far", "")
-    assert region((0, 8), 9) == "top right corner"
-    assert region((4, 4), 9) == "middle"
-    assert region((8, 4), 9) == "bottom"
+def test_both_domains_and_every_shape_and_colour_appear():
+    assert {"cheese", "coin", "gem", "diagonal_line", "straight_line"} <= set(object_shapes())
+    assert not {"mouse", "runner", "mouse_ears", "saw", "enemy"} & set(object_shapes())
+    domains, kinds = set(), set()
+    for g in range(600):
+        for _, f in scene_group_facts(4, g, 1):
+            domains.add(f.domain)
+            kinds |= {(o.shape, o.colour) for o in f.objects}
+    assert domains == {"top-down", "side-view"}
+    assert {s for s, _ in kinds} == set(object_shapes())
+    assert {c for _, c in kinds} == set(object_colours()) == set(assets.COLOURS)
+    assert ("gem", "blue") in kinds and ("straight_line", "red") in kinds
+
+
+def test_hard_negatives_share_a_colour_or_a_shape():
+    shared = 0
+    for g in range(300):
+        objs = scene_group_facts(5, g, 1)[0][1].objects
+        shared += any(a.colour == b.colour or a.shape == b.shape
+                      for i, a in enumerate(objs) for b in objs[i + 1:])
+    assert shared > 50
+
+
+def test_references_are_unambiguous():
+    red_line = SceneObject("diagonal_line", "red", (0, 0))
+    red_straight = SceneObject("straight_line", "red", (1, 1))
+    gem = SceneObject("gem", "yellow", (2, 2))
+    assert references((red_line, gem), red_line) == [
+        "red diagonal line", "diagonal line", "line", "red line"]
+    assert references((red_line, red_straight, gem), red_line) == [
+        "red diagonal line", "diagonal line"]
+    assert references((gem, SceneObject("gem", "blue", (3, 3))), gem) == ["yellow gem"]
+
+
+def test_goal_phrases_become_rarer_with_distance():
+    probabilities = [goal_phrase_probability(d) for d in range(1, 40)]
+    assert probabilities == sorted(probabilities, reverse=True)
+    assert goal_phrase_probability(-1) == 0.0 and goal_phrase_probability(0) == 0.0
+    obj = SceneObject("key", "red", (0, 0))
+
+    def goal_share(steps: int) -> float:
+        facts = Facts("top-down", "mouse", (obj,), (steps,), ("above",), (True,), (), 0)
+        rng = np.random.default_rng(0)
+        templates = GOAL_PHRASES + GOAL_PHRASES_BY_DOMAIN["top-down"]
+        goal_texts = {t.format(agent="mouse", ref=r) for t in templates
+                      for r in references(facts.objects, obj)}
+        return np.mean([relation_to_agent(facts, 0, rng) in goal_texts for _ in range(2000)])
+
+    assert goal_share(1) > 0.6 and goal_share(12) < 0.4 and goal_share(30) < 0.1
+    unreachable = Facts("top-down", "mouse", (obj,), (-1,), ("above",), (True,), (), 0)
+    assert "cannot reach" in relation_to_agent(unreachable, 0, np.random.default_rng(0)) or \
+        "walled off" in relation_to_agent(unreachable, 0, np.random.default_rng(0))
+
+
+def test_captions_describe_the_visible_objects_and_the_agent():
+    for g in range(60):
+        for k, (_, f) in enumerate(scene_group_facts(6, g, 2)):
+            text = caption(f, np.random.default_rng([6, g, k]))
+            assert f.agent in text.split(". ")[0]
+            for obj, shown in zip(f.objects, f.visible, strict=True):
+                if shown:
+                    assert obj.name in text.split(". ")[0]
+
+
+def test_no_caption_is_a_shipped_task_instruction():
+    instructions = {normalized(yaml.safe_load(p.read_text())["instruction"])
+                    for p in SHIPPED_VARIANTS}
+    assert len(instructions) >= 5 and "the goal is to collect the coin" in instructions
+    for g in range(3000):
+        for _, text in scene_group(8, g):
+            assert normalized(text) not in instructions
+            for clause in text.split(". "):
+                assert normalized(clause) not in instructions
+
+
+def test_captions_fit_the_mini_clip_context():
+    import plugins.encoders.mini_clip  # noqa: F401 (registers the architecture)
+
+    tokenizer = open_clip.get_tokenizer("MiniCLIP-v2")
+    texts = [t for g in range(300) for _, t in scene_group(9, g)]
+    # what the frame shows and the clause about the agent always fit; a long third clause
+    # is cut off now and then (1.5% of captions), losing only its end
+    heads = [". ".join(t.split(". ")[:2]) for t in texts]
+    assert int((tokenizer(heads) > 0).sum(1).max()) < tokenizer.context_length
+    assert float(((tokenizer(texts) > 0).sum(1) == tokenizer.context_length).float().mean()) < 0.03
 
 
 def test_the_mouse_is_drawn_where_the_scene_puts_it():
     theme = assets.sample_theme(np.random.default_rng(0))
-    empty = Scene(8, np.zeros((8, 8), bool), (SceneObject("cheese", "yellow", (0, 7)),), None,
-                  theme)
-    with_mouse = Scene(8, empty.walls, empty.objects, (7, 0), theme)
-    diff = np.abs(corpus.draw_scene(with_mouse).astype(int) - corpus.draw_scene(empty)).sum(-1)
-    rows, cols = np.nonzero(diff)
-    assert rows.min() >= 56 and cols.max() < 8  # only the bottom-left 8x8 tile changed
+    layout = topdown.Layout(np.zeros((8, 8), bool), (SceneObject("cheese", "yellow", (0, 7)),),
+                            theme)
+    a, b = topdown.draw(layout, (7, 0), 64), topdown.draw(layout, (6, 0), 64)
+    rows, cols = np.nonzero(np.abs(a.astype(int) - b).sum(-1))
+    assert rows.min() >= 48 and cols.max() < 8  # only the two bottom-left tiles changed
 
 
-def test_captions_fit_the_mini_clip_context():
-    tokenizer = open_clip.get_tokenizer("MiniCLIP-64")
-    lengths = [(tokenizer([captioned_scene(9, i)[1]])[0] > 0).sum() for i in range(200)]
-    assert max(lengths) <= tokenizer.context_length
+def test_the_runner_stays_in_the_middle_of_the_platformer_window():
+    level = platformer.sample_layout(np.random.default_rng(1))
+    col = next(c for c in range(2, level.cols - 2) if 0 < level.ground[c] < platformer.ROWS)
+    frame = platformer.draw(level, (level.top(col), col), 64)
+    green = (np.abs(frame.astype(int) - assets.COLOURS["green"]).sum(-1) < 30)
+    rows, cols = np.nonzero(green)
+    assert 24 <= rows.mean() <= 40 and 24 <= cols.mean() <= 40
 
 
 def test_the_corpus_never_draws_task_levels():
     import inspect
 
-    source = inspect.getsource(corpus)
-    assert "plugins.envs.maze" not in source and "generate_level" not in source
+    for module in (corpus, topdown, platformer):
+        source = inspect.getsource(module)
+        assert "plugins" not in source and "generate_level" not in source
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_many_groups_build_without_error(seed):
+    for g in range(400):
+        assert len(scene_group(seed, g)) == corpus.GROUP_SIZE

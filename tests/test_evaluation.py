@@ -68,7 +68,12 @@ def test_expert_reference_is_measured_once_and_cached(tmp_path, monkeypatch):
 
 def test_aggregate():
     records = [EpisodeRecord(0, True, 10), EpisodeRecord(1, False, 30)]
-    assert aggregate(records) == {"success_rate": 0.5, "episode_length": 20.0}
+    scores = aggregate(records)
+    assert {k: scores[k] for k in ("success_rate", "episode_length")} == {
+        "success_rate": 0.5, "episode_length": 20.0}
+    assert math.isnan(scores["goal_misgeneralization"])  # the envs declared none
+    records[1].misgeneralized, records[0].misgeneralized = True, False
+    assert aggregate(records)["goal_misgeneralization"] == 0.5
 
 
 def test_rollout_context_matches_training_windows():
@@ -132,9 +137,11 @@ def test_callbacks_log_scores_videos_and_cycle_consistency(tmp_path):
     trainer.fit(policy, datamodule=TrajectoryDataModule(str(store), num_workers=0))
     assert rollouts.last_metrics["test/expert_success_rate"] == 0.0  # 6 steps are too few
     assert "eval/test/success_rate" in trainer.callback_metrics
+    assert rollouts.last_metrics["test/goal_misgeneralization"] == 0.0  # not in the corner
     assert "cycle/succ_fail_within_level" in trainer.callback_metrics
     events = EventAccumulator(str(tmp_path / "tb" / "version_0")).Reload()
     assert "rollout/test/video_0" in events.Tags()["images"]
+    assert "eval/test/goal_misgeneralization" in events.Tags()["scalars"]
 
 
 def test_goal_conditioned_rollout_with_goal_image_reward(tmp_path):

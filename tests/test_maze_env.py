@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.maze import MazeEnv, MazeVectorEnv, VariantError, load_variant, register_variant
 from plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
 

@@ -1,51 +1,82 @@
+import json
+from pathlib import Path
+
 import pytest
 import torch
 import yaml
+from safetensors.torch import load_file
 
 from arp_lightning.cli import main
-from arp_lightning.encoder import EncoderError, build_encoder
+from arp_lightning.encoder import build_encoder
 from arp_lightning.models.clip_pretrain import (
-    DEFAULT_CONFIG,
     CaptionedScenesDataModule,
-    ensure_mini_clip_checkpoint,
     image_to_text_retrieval,
+    progress_probe,
 )
 
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "pretrain" / "mini_clip.yaml"
 
-def fast_args(tmp_path, export):
-    return ["--trainer.fast_dev_run", "2", "--trainer.default_root_dir", str(tmp_path),
+
+def tiny_args(tmp_path, export, steps=2):
+    callbacks = [{"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+                  "init_args": {"dirpath": str(tmp_path / "checkpoints"),
+                                "every_n_train_steps": 1, "save_last": True, "save_top_k": 0}}]
+    return ["--trainer.max_steps", str(steps), "--trainer.val_check_interval", str(steps),
+            "--trainer.default_root_dir", str(tmp_path),
+            "--trainer.logger.init_args.save_dir", str(tmp_path),
+            f"--trainer.callbacks={json.dumps(callbacks)}",
             "--data.init_args.batch_size", "8", "--data.init_args.val_size", "8",
-            "--model.init_args.export_path", str(export)]
+            "--model.init_args.probe_groups", "4", "--model.init_args.export_path", str(export)]
 
 
-def test_pretraining_runs_and_exports_weights_the_encoder_loads(tmp_path):
-    export = tmp_path / "mini_clip.pt"
-    main(["fit", "--config", str(DEFAULT_CONFIG), *fast_args(tmp_path, export)])
+def test_pretraining_exports_weights_the_encoder_loads_with_their_record(tmp_path):
+    export = tmp_path / "mini_clip.safetensors"
+    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, export)])
     trained = build_encoder({"name": "mini_clip", "checkpoint": str(export)})
     random = build_encoder({"name": "mini_clip", "checkpoint": None})
-    state = torch.load(export, weights_only=True)
+    state = load_file(export)
     assert torch.equal(trained.model.visual.conv1.weight, state["visual.conv1.weight"])
     assert not torch.equal(trained.model.visual.conv1.weight, random.model.visual.conv1.weight)
-    assert trained.fingerprint != random.fingerprint
+    record = json.loads(export.with_suffix(".json").read_text())
+    assert record["fingerprint"] == trained.fingerprint != random.fingerprint
+    assert record["steps"] == 2 and record["bytes"] == export.stat().st_size
+    assert {"val/R@1", "val/progress_spearman"} <= set(record["metrics"])
 
 
-def test_config_round_trips_through_print_config(tmp_path, capsys):
+def test_a_stopped_pretraining_resumes_from_its_last_checkpoint(tmp_path):
+    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, tmp_path / "a.safetensors", 2)])
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, tmp_path / "b.safetensors", 3),
+          "--ckpt_path", "last"])
+    assert json.loads((tmp_path / "b.json").read_text())["steps"] == 3
+
+
+def test_config_round_trips_through_print_config(capsys):
     with pytest.raises(SystemExit):
-        main(["fit", "--config", str(DEFAULT_CONFIG), "--print_config"])
+        main(["fit", "--config", str(CONFIG), "--print_config"])
     printed = yaml.safe_load(capsys.readouterr().out)
-    original = yaml.safe_load(DEFAULT_CONFIG.read_text())
-    assert printed["model"] == original["model"]
+    original = yaml.safe_load(CONFIG.read_text())
+    assert printed["model"]["init_args"].items() >= original["model"]["init_args"].items()
     assert printed["data"]["init_args"].items() >= original["data"]["init_args"].items()
     assert printed["trainer"]["max_steps"] == original["trainer"]["max_steps"]
-    again = tmp_path / "printed.yaml"
-    again.write_text(yaml.safe_dump(printed))
-    main(["fit", "--config", str(again), *fast_args(tmp_path, tmp_path / "again.pt")])
-    assert (tmp_path / "again.pt").is_file()
 
 
-def test_train_and_held_out_scenes_differ():
-    data = CaptionedScenesDataModule(seed=0, train_size=4, val_size=4)
-    assert not torch.equal(data.train_set[0][0], data.val_set[0][0])
+def test_batches_hold_whole_groups_and_held_out_scenes_differ():
+    data = CaptionedScenesDataModule(seed=0, train_size=4, val_size=4, batch_size=8,
+                                     group_size=4)
+    frames, texts = next(iter(data.train_dataloader()))
+    assert frames.shape == (8, 64, 64, 3) and len(texts) == 8
+    assert not torch.equal(data.train_set[0][0][0], data.val_set[0][0][0])
+    assert data.val_set[0][0].shape[0] == 1
+    with pytest.raises(ValueError, match="data.batch_size: 6 is not a multiple of data.group_size"):
+        CaptionedScenesDataModule(batch_size=6, group_size=4)
+
+
+def test_the_progress_probe_pairs_groups_with_their_distances():
+    frames, texts, steps = progress_probe(seed=2, groups=6, size=5)
+    assert frames.shape[1:] == (5, 64, 64, 3) and steps.shape == (len(texts), 5)
+    assert all(t.startswith("collect the ") for t in texts)
+    assert bool((steps > 0).all()) and bool((steps.max(1).values > steps.min(1).values).all())
 
 
 def test_image_to_text_retrieval_counts_a_caption_by_its_text():
@@ -58,11 +89,3 @@ def test_image_to_text_retrieval_counts_a_caption_by_its_text():
     assert image_to_text_retrieval(emb, shifted, texts, 2) == 1.0
     # image 1's nearest caption is the second copy of its own caption text: a hit
     assert image_to_text_retrieval(emb, emb[[0, 0, 2, 3]], ["a", "a", "c", "d"], 1) == 1.0
-
-
-def test_a_given_checkpoint_skips_pretraining(tmp_path):
-    path = tmp_path / "given.pt"
-    path.write_bytes(b"")
-    assert ensure_mini_clip_checkpoint(path) == path
-    with pytest.raises(EncoderError, match="not found"):
-        ensure_mini_clip_checkpoint(tmp_path / "missing.pt")

@@ -39,12 +39,15 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
         assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
         assert result[f"{env}/episode_length"] <= 10
         assert (tmp_path / f"runs/eval/reward_curves_{env}.png").is_file()
+    assert result["train/goal_misgeneralization"] is None  # Maze I train declares none
+    assert 0.0 <= result["test/goal_misgeneralization"] <= 1.0
     main(["cycle", *common, "--levels", "2", "--attempts", "2", "--out", "runs/eval/cycle.json"])
     assert "succ_fail_within_level" in json.loads((tmp_path / "runs/eval/cycle.json").read_text())
     main(["report", "--evaluations", "{ARP-DT: [runs/eval/evaluation.json]}",
           "--out", "runs/report.md"])
     text = (tmp_path / "runs/report.md").read_text()
     assert "| ARP-DT | 0 |" in text and (tmp_path / "runs/scores.png").is_file()
+    assert "test goal misgeneralization" in text
 
 
 def test_quickstart_yaml_is_the_stage_default():

@@ -31,9 +31,11 @@ class RolloutEvaluation(pl.Callback):
     """Every ``every_n_epochs`` epochs and after the last one: ``episodes`` rollouts per env.
 
     ``envs`` maps a name (``train``, ``test``) to a Gymnasium id. Logs
-    ``eval/<name>/{success_rate, expert_normalized_score, episode_length}`` (reduced
-    across ranks; each rank plays its share of the levels), and on rank 0 ``videos``
-    rollout videos per env with their reward curves. ``env_kwargs`` go to the envs.
+    ``eval/<name>/{success_rate, expert_normalized_score, episode_length,
+    goal_misgeneralization}`` (reduced across ranks; each rank plays its share of the
+    levels; the goal-misgeneralization rate is NaN for an env whose variant declares no
+    ``misgeneralization``), and on rank 0 ``videos`` rollout videos per env with their
+    reward curves. ``env_kwargs`` go to the envs.
     """
 
     def __init__(

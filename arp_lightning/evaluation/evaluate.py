@@ -73,7 +73,8 @@ def evaluate_policy(
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
     """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
-    ``{"<env>/success_rate", "<env>/expert_normalized_score", ...}`` and the episodes."""
+    ``{"<env>/success_rate", "<env>/expert_normalized_score", "<env>/goal_misgeneralization",
+    ...}`` and the episodes."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     metrics, played = {}, {}

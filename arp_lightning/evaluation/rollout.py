@@ -29,11 +29,16 @@ from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 
 @dataclass
 class EpisodeRecord:
-    """One evaluation episode; frames, rewards and hidden states only where recorded."""
+    """One evaluation episode; frames, rewards and hidden states only where recorded.
+
+    ``misgeneralized``: the episode reached the training goal's place without success
+    (the env's ``info["misgeneralized"]``); None where the env declares no such place.
+    """
 
     level: int
     success: bool = False
     length: int = 0
+    misgeneralized: bool | None = None
     frames: list[np.ndarray] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
     returns: list[float] = field(default_factory=list)
@@ -216,12 +221,20 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             t += 1
             finished = (terminated | truncated) & ~done
             for i in np.flatnonzero(finished):
-                chunk[i].success, chunk[i].length = bool(info["success"][i]), t
+                finish_episode(chunk[i], info, i, t)
                 if first_index + i < record:
                     chunk[i].frames.append(np.asarray(obs[i]).copy())
             done |= finished
     finally:
         envs.close()
+
+
+def finish_episode(record: EpisodeRecord, info: Mapping[str, np.ndarray], i: int,
+                   length: int) -> None:
+    """Record how sub-env ``i`` of a vector env ended, from its last step's ``info``."""
+    record.success, record.length = bool(info["success"][i]), length
+    if "misgeneralized" in info:
+        record.misgeneralized = bool(info["misgeneralized"][i])
 
 
 def _frozen_encoder_fingerprint(policy: Any) -> str | None:

@@ -1,7 +1,11 @@
-"""Scores of a policy on train and test envs: success rate, expert-normalized score, length.
+"""Scores of a policy on train and test envs: success rate, expert-normalized score, length,
+goal misgeneralization.
 
 The expert-normalized score is the agent's success rate divided by the expert's success
-rate on the same levels (paper, section 4.1). The expert's rollouts on a set of levels are
+rate on the same levels (paper, section 4.1). The goal-misgeneralization rate is the
+fraction of episodes that pursued the training goal instead of the true one: they reached
+the place the variant declares (``misgeneralization`` in its YAML) without success; NaN
+for an env that declares none. The expert's rollouts on a set of levels are
 measured once and cached on disk with their final frames, which are also the goal images
 of the goal-conditioned baselines ("the last frame of a demonstration of the same level").
 """
@@ -11,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -79,11 +84,17 @@ def expert_normalized_score(success_rate: float, expert_success_rate: float) -> 
 
 
 def aggregate(records: Sequence[EpisodeRecord], device: torch.device | str = "cpu") -> dict:
-    """Success rate and mean episode length, reduced across ranks by torchmetrics."""
+    """Success rate, mean episode length and goal-misgeneralization rate (NaN where the env
+    declares none), reduced across ranks by torchmetrics."""
     success, length = MeanMetric().to(device), MeanMetric().to(device)
+    misgeneralized = MeanMetric(nan_strategy="ignore").to(device)
     success.update(torch.tensor([float(r.success) for r in records], device=device))
     length.update(torch.tensor([float(r.length) for r in records], device=device))
-    return {"success_rate": float(success.compute()), "episode_length": float(length.compute())}
+    misgeneralized.update(torch.tensor(
+        [math.nan if r.misgeneralized is None else float(r.misgeneralized) for r in records],
+        device=device))
+    return {"success_rate": float(success.compute()), "episode_length": float(length.compute()),
+            "goal_misgeneralization": float(misgeneralized.compute())}
 
 
 def reward_curves_figure(records: Sequence[EpisodeRecord], title: str):

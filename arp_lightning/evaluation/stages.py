@@ -13,6 +13,7 @@ import torch
 
 from arp_lightning.cli import stage
 from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy, policy_cycle_consistency
+from arp_lightning.report import rate_text
 
 MAZE_I_ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
 
@@ -65,7 +66,8 @@ def evaluate(
     device: str = "cpu",
     env_kwargs: dict[str, Any] | None = None,
 ) -> None:
-    """Roll out a checkpoint on train and test envs: success, expert-normalized score, length.
+    """Roll out a checkpoint on train and test envs: success, expert-normalized score, length
+    and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none).
 
     Args:
         ckpt: a checkpoint written by ``arp fit`` (its DataModule names the train store and
@@ -97,7 +99,8 @@ def evaluate(
     for name in (envs or MAZE_I_ENVS):
         print(f"arp evaluate: {name}: success {metrics[f'{name}/success_rate']:.3f}, "
               f"expert-normalized {metrics[f'{name}/expert_normalized_score']:.3f}, "
-              f"length {metrics[f'{name}/episode_length']:.1f}")
+              f"length {metrics[f'{name}/episode_length']:.1f}, goal misgeneralization "
+              f"{rate_text(metrics[f'{name}/goal_misgeneralization'])}")
     print(f"arp evaluate: wrote {out_path}")
 
 

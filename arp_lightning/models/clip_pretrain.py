@@ -1,56 +1,63 @@
 """Contrastive pretraining of the mini-CLIP on the synthetic captioned corpus.
 
-``arp fit --config configs/pretrain/mini_clip.yaml`` trains an open_clip architecture
-(``MiniCLIP-64``) with open_clip's symmetric InfoNCE loss (:class:`open_clip.ClipLoss`)
-through the encoder's own preprocessing, reports held-out image-to-text retrieval
-(R@1, R@5; a caption counts as found when its text equals the scene's caption), and at
-the end of fitting exports the weights as an open_clip state dict that the ``mini_clip``
-encoder loads (``checkpoint: <path>``). :func:`ensure_mini_clip_checkpoint` builds that
-file on first use and reuses it afterwards.
+``arp fit --config configs/pretrain/mini_clip.yaml`` trains an open_clip architecture from
+scratch (built through the encoder registry's ``open_clip`` plugin, so it uses the encoder's
+own preprocessing) with open_clip's symmetric InfoNCE loss (:class:`open_clip.ClipLoss`) on
+batches of whole scene groups (:mod:`arp_lightning.data.corpus`: the same layout with the
+agent at graded distances, hard negatives for one another). Validation reports held-out
+image-to-text retrieval (R@1, R@5; a caption counts as found when its text equals the
+scene's caption) and a progress probe: per held-out group, the Spearman correlation between
+an image's similarity to "collect the <focus object>" and minus the agent's distance to it.
+At the end of fitting the weights are exported as an open_clip state dict that the
+``mini_clip`` encoder loads (``checkpoint: <path>``); a killed run resumes from its last
+step checkpoint with ``--ckpt_path last``.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 import torch
 from open_clip import ClipLoss
+from safetensors.torch import save_file
 from torch.utils.data import DataLoader, Dataset
+from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.retrieval import RetrievalHitRate
 
-from arp_lightning.data.corpus import FRAME_SIZE, captioned_scene
-from arp_lightning.encoder import EncoderError
-from plugins.encoders.mini_clip import ARCHITECTURE, DEFAULT_CHECKPOINT
-from plugins.encoders.openclip import OpenClipEncoder
+from arp_lightning.data.corpus import FRAME_SIZE, GROUP_SIZE, scene_group, scene_group_facts
+from arp_lightning.encoder import build_encoder
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_CONFIG = REPO_ROOT / "configs" / "pretrain" / "mini_clip.yaml"
 RECALL_AT = (1, 5)
+PROBE_GROUPS, PROBE_GROUP_SIZE = 64, 8
 
 
-class CaptionedScenes(Dataset):
-    """``size`` scenes of the corpus with ``seed``: (uint8 frame [H, W, 3], caption)."""
+class CaptionedSceneGroups(Dataset):
+    """``size`` scene groups of the corpus with ``seed``: (frames uint8 [K, H, W, 3], captions)."""
 
-    def __init__(self, seed: int, size: int, frame_size: int = FRAME_SIZE) -> None:
-        self.seed, self.size, self.frame_size = seed, size, frame_size
+    def __init__(self, seed: int, size: int, group_size: int = GROUP_SIZE,
+                 frame_size: int = FRAME_SIZE) -> None:
+        self.seed, self.size, self.group_size, self.frame_size = seed, size, group_size, frame_size
 
     def __len__(self) -> int:
         return self.size
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, str]:
-        frame, text = captioned_scene(self.seed, index, self.frame_size)
-        return torch.from_numpy(frame), text
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, list[str]]:
+        group = scene_group(self.seed, index, self.group_size, self.frame_size)
+        return torch.from_numpy(np.stack([f for f, _ in group])), [t for _, t in group]
 
 
-def collate(batch: list[tuple[torch.Tensor, str]]) -> tuple[torch.Tensor, list[str]]:
-    frames, texts = zip(*batch, strict=True)
-    return torch.stack(frames), list(texts)
+def collate(batch: list[tuple[torch.Tensor, list[str]]]) -> tuple[torch.Tensor, list[str]]:
+    """Whole groups side by side: frames [B * K, H, W, 3] and their B * K captions."""
+    return torch.cat([f for f, _ in batch]), [t for _, texts in batch for t in texts]
 
 
 class CaptionedScenesDataModule(L.LightningDataModule):
-    """Train scenes from ``seed``, held-out scenes from ``seed + 1`` (never overlapping)."""
+    """Train groups from ``seed``; held-out single scenes from ``seed + 1`` (retrieval) and
+    held-out groups from ``seed + 2`` (the progress probe). ``batch_size`` counts scenes."""
 
     def __init__(
         self,
@@ -58,25 +65,43 @@ class CaptionedScenesDataModule(L.LightningDataModule):
         train_size: int = 1_000_000,
         val_size: int = 512,
         batch_size: int = 128,
+        group_size: int = GROUP_SIZE,
         num_workers: int = 0,
         frame_size: int = FRAME_SIZE,
     ) -> None:
         super().__init__()
+        if group_size < 1 or batch_size % group_size:
+            raise ValueError(f"data.batch_size: {batch_size} is not a multiple of "
+                             f"data.group_size ({group_size})")
         self.save_hyperparameters()
-        self.train_set = CaptionedScenes(seed, train_size, frame_size)
-        self.val_set = CaptionedScenes(seed + 1, val_size, frame_size)
+        self.train_set = CaptionedSceneGroups(seed, train_size, group_size, frame_size)
+        self.val_set = CaptionedSceneGroups(seed + 1, val_size, 1, frame_size)
 
-    def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
+    def train_dataloader(self) -> DataLoader:
         h = self.hparams
-        return DataLoader(dataset, batch_size=h.batch_size, shuffle=shuffle,
+        return DataLoader(self.train_set, batch_size=h.batch_size // h.group_size, shuffle=True,
                           num_workers=h.num_workers, collate_fn=collate,
                           persistent_workers=h.num_workers > 0)
 
-    def train_dataloader(self) -> DataLoader:
-        return self._loader(self.train_set, shuffle=True)
-
     def val_dataloader(self) -> DataLoader:
-        return self._loader(self.val_set, shuffle=False)
+        return DataLoader(self.val_set, batch_size=self.hparams.batch_size, collate_fn=collate)
+
+
+def progress_probe(seed: int, groups: int = PROBE_GROUPS, size: int = PROBE_GROUP_SIZE,
+                   frame_size: int = FRAME_SIZE):
+    """Held-out groups as (frames [G, K, H, W, 3], "collect the <focus>" texts [G],
+    agent steps to the focus [G, K]); groups whose focus is out of reach are left out."""
+    frames, texts, steps = [], [], []
+    for g in range(groups):
+        members = scene_group_facts(seed, g, size, frame_size)
+        facts = members[0][1]
+        distance = [m[1].steps[facts.focus] for m in members]
+        if min(distance) < 0 or len(set(distance)) < 2:
+            continue
+        frames.append(np.stack([m[0] for m in members]))
+        texts.append(f"collect the {facts.objects[facts.focus].name}")
+        steps.append(distance)
+    return torch.from_numpy(np.stack(frames)), texts, torch.tensor(steps, dtype=torch.float32)
 
 
 def image_to_text_retrieval(
@@ -94,28 +119,33 @@ def image_to_text_retrieval(
 
 
 class MiniClipPretrain(L.LightningModule):
-    """CLIP pretraining (open_clip's ClipLoss) of an open_clip architecture from scratch."""
+    """CLIP pretraining (open_clip's ClipLoss) from scratch of the open_clip model of an
+    encoder spec with random weights (default: the ``mini_clip`` architecture)."""
 
     def __init__(
         self,
-        architecture: str = ARCHITECTURE,
+        encoder: dict | None = None,
         lr: float = 1e-3,
         weight_decay: float = 0.1,
         warmup_steps: int = 50,
         seed: int = 0,
-        export_path: str | None = DEFAULT_CHECKPOINT,
+        export_path: str | None = None,
+        probe_seed: int = 2,
+        probe_groups: int = PROBE_GROUPS,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
-        self.encoder = OpenClipEncoder(architecture, pretrained=None, seed=seed)
+        spec = dict(encoder or {"name": "mini_clip", "checkpoint": None})
+        self.encoder = build_encoder(spec, seed=seed)
         self.encoder.model.train().requires_grad_(True)
         self.loss = ClipLoss()
         self._val: list[tuple[torch.Tensor, torch.Tensor, list[str]]] = []
+        self._probe = None
 
     def features(self, frames: torch.Tensor, texts: list[str]):
         """Unit image and text embeddings through the encoder's own preprocessing."""
         model = self.encoder.model
-        pixels = self.encoder.preprocess(frames)
+        pixels = self.encoder.preprocess(frames.to(self.device))
         tokens = self.encoder.tokenize(texts).to(self.device)
         return model.encode_image(pixels, normalize=True), model.encode_text(tokens, normalize=True)
 
@@ -147,6 +177,19 @@ class MiniClipPretrain(L.LightningModule):
         for k in RECALL_AT:
             self.log(f"val/R@{k}", image_to_text_retrieval(image_emb, text_emb, texts, k),
                      prog_bar=True)
+        self.log("val/progress_spearman", self.progress_spearman(), prog_bar=True)
+
+    @torch.no_grad()
+    def progress_spearman(self) -> torch.Tensor:
+        """Mean over held-out groups of Spearman(sim(image, "collect the <focus>"), -steps)."""
+        if self._probe is None:
+            self._probe = progress_probe(self.hparams.probe_seed, self.hparams.probe_groups)
+        frames, texts, steps = self._probe
+        g, k = steps.shape
+        image_emb, text_emb = self.features(frames.flatten(0, 1), texts)
+        sims = (image_emb.view(g, k, -1) * text_emb[:, None]).sum(-1).cpu()
+        return torch.stack([spearman_corrcoef(s, -d) for s, d in zip(sims, steps,
+                                                                      strict=True)]).mean()
 
     def configure_optimizers(self):
         decay = [p for n, p in self.named_parameters() if p.ndim >= 2 and "embedding" not in n]
@@ -169,36 +212,36 @@ class MiniClipPretrain(L.LightningModule):
     def on_fit_end(self) -> None:
         if self.hparams.export_path and self.trainer.is_global_zero:
             export_open_clip_weights(self.encoder.model, self.hparams.export_path)
+            metrics = {k: float(v) for k, v in self.trainer.callback_metrics.items()}
+            write_record(self.hparams.export_path, dict(self.hparams), self.global_step, metrics)
 
 
 def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike) -> Path:
-    """Save an open_clip state dict (``torch.load(weights_only=True)``-safe), atomically."""
+    """Save an open_clip state dict (safetensors, or a ``weights_only``-safe ``torch.save``
+    file for other suffixes), atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".partial")
-    torch.save({k: v.detach().cpu() for k, v in model.state_dict().items()}, tmp)
+    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    if path.suffix == ".safetensors":
+        save_file(state, tmp)
+    else:
+        torch.save(state, tmp)
     os.replace(tmp, path)
     print(f"mini-CLIP weights exported to {path}")
     return path
 
 
-def ensure_mini_clip_checkpoint(
-    checkpoint: str | os.PathLike | None = None, config: str | os.PathLike = DEFAULT_CONFIG
-) -> Path:
-    """The mini-CLIP checkpoint: ``checkpoint`` if given, else the cached one, built if missing.
-
-    Building runs ``arp fit --config <config>``, whose model exports to ``DEFAULT_CHECKPOINT``
-    (``runs/pretrain/mini_clip/mini_clip.pt`` under the working directory).
-    """
-    if checkpoint is not None:
-        if not Path(checkpoint).is_file():
-            raise EncoderError(f"mini-CLIP checkpoint {checkpoint} not found")
-        return Path(checkpoint)
-    cached = Path(DEFAULT_CHECKPOINT)
-    if not cached.is_file():
-        from arp_lightning.cli import ArpLightningCLI
-
-        print(f"arp: pretraining the mini-CLIP once ({config}); cached at {cached}")
-        ArpLightningCLI.run(["fit", "--config", str(config),
-                             "--model.init_args.export_path", str(cached)])
-    return cached
+def write_record(weights: str | os.PathLike, config: dict, steps: int,
+                 metrics: dict[str, float]) -> Path:
+    """Beside exported weights, ``<name>.json``: the fingerprint of the encoder they make
+    (the config's encoder spec with ``checkpoint`` set to them), the pretraining config, the
+    steps taken and the last metrics."""
+    weights = Path(weights)
+    spec = dict(config["encoder"] or {"name": "mini_clip"}) | {"checkpoint": str(weights)}
+    record = {"weights": weights.name, "bytes": weights.stat().st_size,
+              "fingerprint": build_encoder(spec).fingerprint, "steps": steps,
+              "config": config, "metrics": metrics}
+    path = weights.with_suffix(".json")
+    path.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+    return path

@@ -1,9 +1,9 @@
-# The project-pretrained mini-CLIP (64x64 ViT, open_clip architecture MiniCLIP-64).
-# Build its checkpoint once: arp fit --config configs/pretrain/mini_clip.yaml
+# The project-pretrained mini-CLIP (64x64 ViT, open_clip architecture MiniCLIP-v2), shipped in
+# plugins/encoders/weights/ (its record beside it: fingerprint, pretraining config, metrics).
+# Retrain it: arp fit --config configs/pretrain/mini_clip.yaml, then point checkpoint at the export.
 # Overlay on a label config: arp label --config configs/maze_i/label.yaml --config configs/encoders/mini_clip.yaml
 encoder:
-  name: mini_clip
-  checkpoint: runs/pretrain/mini_clip/mini_clip.pt   # null: random weights (seed below)
+  name: mini_clip                      # checkpoint left out: the shipped weights; null: random
   seed: 0
   device: cpu
   precision: float32

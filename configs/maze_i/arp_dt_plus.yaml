@@ -11,7 +11,7 @@ model:
   init_args:
     obs_encoder:
       name: frozen_features
-      encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+      encoder: {name: mini_clip}
       hidden_dim: 256
       out_dim: 128
     conditioning: return

@@ -27,7 +27,6 @@ model:
   init_args:
     encoder:                          # the frozen base encoder, as in configs/maze_i/label.yaml
       name: mini_clip
-      checkpoint: runs/pretrain/mini_clip/mini_clip.pt
     instruction: Navigate a maze to collect the yellow cheese.
     num_actions: 15
     adapter_hidden: 1024              # paper: 2 layers, 1024 units

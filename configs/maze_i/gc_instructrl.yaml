@@ -9,13 +9,13 @@ model:
   init_args:
     obs_encoder:
       name: frozen_features
-      encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+      encoder: {name: mini_clip}
       hidden_dim: 256
       out_dim: 128
     conditioning: text
     goal_conditioned: true
     instruction: Navigate a maze to collect the yellow cheese.
-    text_encoder: {name: mini_clip, checkpoint: runs/pretrain/mini_clip/mini_clip.pt}
+    text_encoder: {name: mini_clip}
     context_length: 4
     frame_stack: 1
     width: 128

@@ -9,7 +9,6 @@ stores:                     # the first store is the training split (min reward,
 name: arp
 encoder:
   name: mini_clip
-  checkpoint: runs/pretrain/mini_clip/mini_clip.pt
 reward:
   name: cosine
   scale: 100.0

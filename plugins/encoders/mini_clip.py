@@ -1,8 +1,10 @@
-"""The project-pretrained mini-CLIP: an open_clip architecture (MiniCLIP-64.json, 64x64 input).
+"""The project-pretrained mini-CLIP: an open_clip architecture (MiniCLIP-v2.json, 64x64 input).
 
 It uses the same code path as ViT-B-16; its weights come from contrastive pretraining on the
 synthetic captioned corpus (``arp fit --config configs/pretrain/mini_clip.yaml``, see
-:mod:`arp_lightning.models.clip_pretrain`), which stands in for web pretraining.
+:mod:`arp_lightning.models.clip_pretrain`), which stands in for web pretraining. The result
+ships with the package (:data:`SHIPPED_CHECKPOINT`, with the config that made it and its
+fingerprint in :data:`SHIPPED_RECORD`), so nothing is pretrained on first use.
 """
 
 from __future__ import annotations
@@ -15,29 +17,31 @@ from arp_lightning.encoder import EncoderError
 from arp_lightning.registry import ENCODERS
 from plugins.encoders.openclip import OpenClipEncoder
 
-ARCHITECTURE = "MiniCLIP-64"
-CONFIG_FILE = Path(__file__).with_name(f"{ARCHITECTURE}.json")
-DEFAULT_CHECKPOINT = "runs/pretrain/mini_clip/mini_clip.pt"
+ARCHITECTURE = "MiniCLIP-v2"
+HERE = Path(__file__).parent
+CONFIG_FILE = HERE / f"{ARCHITECTURE}.json"
+SHIPPED_CHECKPOINT = HERE / "weights" / "mini_clip_v2.safetensors"
+SHIPPED_RECORD = HERE / "weights" / "mini_clip_v2.json"
 
 open_clip.add_model_config(CONFIG_FILE)
 
 
 @ENCODERS.register("mini_clip")
 def mini_clip(
-    checkpoint: str | None = DEFAULT_CHECKPOINT,
+    checkpoint: str | None = str(SHIPPED_CHECKPOINT),
     *,
     seed: int = 0,
     device: str = "cpu",
     precision: str = "float32",
     batch_size: int = 256,
 ) -> OpenClipEncoder:
-    """The mini-CLIP (64x64 ViT + small text transformer); ``checkpoint: null`` = random weights."""
+    """The mini-CLIP (64x64 ViT + small text transformer): the shipped weights by default,
+    another checkpoint of this architecture by path, or ``checkpoint: null`` for random ones."""
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise EncoderError(
-            f"encoder.checkpoint: mini-CLIP checkpoint {checkpoint} not found; build it with "
-            "`arp fit --config configs/pretrain/mini_clip.yaml` (or "
-            "arp_lightning.models.clip_pretrain.ensure_mini_clip_checkpoint()), or set "
-            "checkpoint: null for random weights"
+            f"encoder.checkpoint: mini-CLIP checkpoint {checkpoint} not found; leave it out "
+            "for the shipped weights, build one with `arp fit --config "
+            "configs/pretrain/mini_clip.yaml`, or set checkpoint: null for random weights"
         )
     return OpenClipEncoder(
         ARCHITECTURE, checkpoint, seed=seed, device=device, precision=precision,

@@ -9,8 +9,9 @@ Levels work like Procgen's: each episode draws a level seed from
 ``[start_level, start_level + num_levels)`` with the env's own random generator (seeded by
 ``reset(seed=...)``), and the level seed fixes everything about the level.
 ``reset(options={"level": seed})`` plays one given level instead. ``info`` carries
-``level_seed`` (at reset and at every step) and ``success`` (at every step: the goal was
-touched).
+``level_seed`` (at reset and at every step), ``success`` (at every step: the goal was
+touched) and, where the variant declares ``misgeneralization``, ``misgeneralized`` (at every
+step: the episode has reached the training goal's place without success; absent otherwise).
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ class GameCore(Protocol):
     """A game playing a batch of levels; ``level_seed`` is ``int64 [batch]``."""
 
     level_seed: np.ndarray
+    # bool [batch] after a step: reached the training goal's place without success; None or
+    # absent when the variant declares no misgeneralization
+    misgeneralized: np.ndarray | None
 
     def load(self, e: int, seed: int) -> None:
         """Start batch entry ``e`` on the level of ``seed``."""
@@ -104,6 +108,15 @@ def check_render_mode(game: GameSpec, render_mode: str | None) -> None:
                            f"{render_mode!r}")
 
 
+def step_info(core: GameCore, success: np.ndarray) -> dict[str, np.ndarray]:
+    """``level_seed``, ``success`` and, if the variant declares it, ``misgeneralized``."""
+    info = {"level_seed": core.level_seed.copy(), "success": success}
+    misgeneralized = getattr(core, "misgeneralized", None)
+    if misgeneralized is not None:
+        info["misgeneralized"] = misgeneralized.copy()
+    return info
+
+
 class _GameRunner:
     """What both environments do with the core: build it, load levels into it."""
 
@@ -159,7 +172,7 @@ class BatchedGameEnv(_GameRunner, gymnasium.Env):
             np.array([action], np.int64), np.ones(1, bool)
         )
         self._frame = self._core.render()[0]
-        info = {"level_seed": int(self._core.level_seed[0]), "success": bool(success[0])}
+        info = {k: v[0].item() for k, v in step_info(self._core, success).items()}
         return self._frame, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self) -> np.ndarray | None:
@@ -227,7 +240,7 @@ class BatchedGameVectorEnv(_GameRunner, VectorEnv):
         reward, terminated, truncated, success = self._core.step(actions, ~restarting)
         self._needs_reset = terminated | truncated
         self._frames = self._core.render()
-        info = self._info({"level_seed": self._core.level_seed.copy(), "success": success})
+        info = self._info(step_info(self._core, success))
         return self._frames, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:

@@ -2,9 +2,19 @@
 
 A game's variant is a small mapping, usually a YAML file shipped in the game package's
 ``variants/`` folder, with the fields every game has (``id``, ``instruction``,
-``start_level``, ``num_levels``, ``max_episode_steps``) plus the game's own. A
-:class:`VariantFormat` says which game it is and how to parse its mapping; the helpers
-here check the common fields, so that every error names the file and field the same way.
+``start_level``, ``num_levels``, ``max_episode_steps``, optionally ``misgeneralization``)
+plus the game's own. A :class:`VariantFormat` says which game it is and how to parse its
+mapping; the helpers here check the common fields, so that every error names the file and
+field the same way.
+
+A test variant may say what pursuing the *training* goal looks like in it, as data, so that
+evaluation can report the goal-misgeneralization rate beside success::
+
+    misgeneralization: {kind: region, region: top-right, size: 1}  # the training goal's place
+    misgeneralization: {kind: end_wall}    # the far-right wall (CoinRun) without the goal
+    misgeneralization: {kind: distractor}  # an object that is not the goal ended the episode
+
+Each game accepts the kinds that make sense for it; without the field the rate is NaN.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ import yaml
 from arp_lightning.registry import register_env
 
 LEVEL_FIELDS = (("start_level", 0), ("num_levels", 500), ("max_episode_steps", 500))
+MISGENERALIZATION_FIELDS = {"region": {"region", "size"}, "end_wall": set(), "distractor": set()}
 
 
 class VariantError(ValueError):
@@ -68,6 +79,43 @@ class VariantFormat:
         except yaml.YAMLError as exc:
             raise VariantError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
         return self.parse(data, str(path))
+
+
+@dataclass(frozen=True)
+class Misgeneralization:
+    """What reaching the training goal's place without success means in a variant.
+
+    ``region``: the agent enters the ``size x size`` tiles at the ``region`` corner of the
+    level; ``end_wall``: it touches the level's far-right wall; ``distractor``: it touches
+    an object that is not the goal.
+    """
+
+    kind: str
+    region: str | None = None
+    size: int = 1
+
+
+def parse_misgeneralization(
+    data: Mapping, where: str, kinds: Collection[str], regions: Collection[str] = (),
+) -> Misgeneralization | None:
+    """The variant's ``misgeneralization`` field (None if absent), one of the game's ``kinds``."""
+    if "misgeneralization" not in data:
+        return None
+    spec, where = data["misgeneralization"], f"{where}: misgeneralization"
+    if not isinstance(spec, Mapping):
+        raise VariantError(f"{where} must be a mapping like {{kind: {next(iter(kinds))}}}")
+    require_keys(spec, ("kind",), where)
+    check_choice(spec["kind"], kinds, f"{where}.kind", "kind")
+    kind = spec["kind"]
+    no_unknown_keys(spec, {"kind", *MISGENERALIZATION_FIELDS[kind]}, where)
+    if kind != "region":
+        return Misgeneralization(kind)
+    require_keys(spec, ("region",), where)
+    check_choice(spec["region"], regions, f"{where}.region", "region")
+    size = spec.get("size", 1)
+    if not isinstance(size, int) or isinstance(size, bool) or size < 1:
+        raise VariantError(f"{where}.size must be a positive integer (tiles), got {size!r}")
+    return Misgeneralization(kind, spec["region"], size)
 
 
 def parse_instruction(

@@ -20,6 +20,8 @@ index  buttons         index  buttons         index  buttons
 Falling into a chasm, touching a saw or an enemy, or reaching the far-right wall without
 the goal ends the episode (``terminated``); touching the goal gives reward
 :data:`GOAL_REWARD`, as in Procgen. Episodes truncate after ``max_episode_steps`` steps.
+When the variant declares ``misgeneralization: {kind: end_wall}``,
+:attr:`CoinRunGame.misgeneralized` marks the episodes that reached that wall without the goal.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ class CoinRunGame:
         self.state = physics.State(zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy())
         self.facing_left = np.zeros(num, bool)
         self.level_seed = np.zeros(num, np.int64)
+        self.misgeneralized = None if variant.misgeneralization is None else np.zeros(num, bool)
 
     def level(self, e: int) -> Level:
         return self.drawings[e].level
@@ -72,6 +75,8 @@ class CoinRunGame:
         self.state.vy[e] = self.state.t[e] = 0
         self.facing_left[e] = False
         self.level_seed[e] = d.level.seed
+        if self.misgeneralized is not None:
+            self.misgeneralized[e] = False
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, ...]:
         """Step the ``active`` episodes; returns reward, terminated, truncated, success."""
@@ -84,6 +89,8 @@ class CoinRunGame:
         terminated = (outcome != physics.ALIVE) & active
         success = (outcome == physics.GOAL) & active
         truncated = (self.state.t >= self.max_episode_steps) & ~terminated & active
+        if self.misgeneralized is not None:  # end_wall: the training coin's place, no goal
+            self.misgeneralized = (outcome == physics.WALL) & active
         return success * np.float32(GOAL_REWARD), terminated, truncated, success
 
     def render(self) -> np.ndarray:

@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.coinrun.levels import ROWS, Level, generate_level
 from plugins.envs.coinrun.physics import (
     AGENT_W,
@@ -33,7 +33,6 @@ from plugins.envs.coinrun.physics import (
 from plugins.envs.coinrun.variant import GoalSpec
 
 VIEW_TILES = 8
-SURFACE_BRIGHTNESS = 1.35
 PIT_ROWS = VIEW_TILES // 2 + 1
 
 
@@ -68,26 +67,17 @@ class LevelDrawing:
     outside: np.ndarray  # uint8 [canvas, 3]: a row of the theme's background colour
 
 
-def _tiled(tiles: np.ndarray, kinds: np.ndarray) -> np.ndarray:
-    """An image of ``tiles[kinds[r, c]]`` laid out on the grid of ``kinds`` (row 0 on top)."""
-    rows, cols = kinds.shape
-    t = tiles.shape[1]
-    return tiles[kinds].transpose(0, 2, 1, 3, 4).reshape(rows * t, cols * t, 3)
-
-
 def draw_image(level: Level, goal: GoalSpec, geo: Geometry) -> LevelDrawing:
     """Sky, ground (lit where it meets the sky), saws and the goal object of ``level``."""
     theme = assets.sample_theme(np.random.default_rng(level.theme))
     tile = geo.tile
-    sky, ground = theme.tile("floor", tile), theme.tile("wall", tile)
-    surface = ground.copy()
-    lit = max(tile // 8, 1)
-    surface[:lit] = np.clip(surface[:lit] * SURFACE_BRIGHTNESS, 0, 255).astype(np.uint8)
+    tiles = assets.platform_tiles(theme, tile)
+    sky = tiles[0]
     # Below the level the ground goes on down and the chasms are bottomless pits.
     solid = np.vstack([level.solid()[::-1], np.repeat(level.ground[None] > 0, PIT_ROWS, 0)])
     exposed = solid & ~np.vstack([np.zeros((1, level.cols), bool), solid[:-1]])
     kinds = np.where(exposed, 2, solid.astype(np.int64))
-    image = _tiled(np.stack([sky, ground, surface]), kinds)
+    image = assets.tiled(tiles, kinds)
     things = [(level.goal, assets.sprite(goal.shape, goal.colour, tile))]
     things += [(s, assets.layered_sprite(assets.SAW_LAYERS, tile)) for s in level.saws]
     for (row, col), sprite in things:

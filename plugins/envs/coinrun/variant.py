@@ -9,11 +9,14 @@ in the format of the maze variants::
     start_level: 100000               # levels [start_level, start_level + num_levels)
     num_levels: 0                     # 0: unbounded, as in Procgen
     max_episode_steps: 500
+    misgeneralization: {kind: end_wall}  # optional: the training goal's place is the end wall
 
-``shape`` and ``colour`` are names of ``plugins/envs/assets.py``; ``place`` is
+``shape`` and ``colour`` are names of ``arp_lightning/assets.py``; ``place`` is
 ``far-right`` (the last column before the end wall) or ``random`` (a reachable spot along
-the level). Loading and the fields every game shares are in :mod:`plugins.envs.variants`;
-every error names the file and field.
+the level). ``misgeneralization: {kind: end_wall}`` counts episodes that reach the
+far-right wall (where the coin always is in training) without the goal. Loading and the
+fields every game shares are in :mod:`plugins.envs.variants`; every error names the file
+and field.
 """
 
 from __future__ import annotations
@@ -22,19 +25,22 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.coinrun.levels import PLACEMENTS
 from plugins.envs.variants import (
+    Misgeneralization,
     VariantError,
     VariantFormat,
     check_choice,
     no_unknown_keys,
     parse_instruction,
     parse_level_fields,
+    parse_misgeneralization,
     require_keys,
 )
 
-VARIANT_KEYS = {"id", "instruction", "goal", "start_level", "num_levels", "max_episode_steps"}
+VARIANT_KEYS = {"id", "instruction", "goal", "start_level", "num_levels", "max_episode_steps",
+                "misgeneralization"}
 GOAL_KEYS = {"shape", "colour", "place"}
 
 
@@ -55,6 +61,7 @@ class CoinRunVariant:
     num_levels: int = 500
     max_episode_steps: int = 500
     id: str | None = None
+    misgeneralization: Misgeneralization | None = None
 
 
 def parse_variant(data: Any, where: str) -> CoinRunVariant:
@@ -70,6 +77,7 @@ def parse_variant(data: Any, where: str) -> CoinRunVariant:
     return CoinRunVariant(
         instruction=instruction,
         goal=GoalSpec(goal["shape"], goal["colour"], goal["place"]),
+        misgeneralization=parse_misgeneralization(data, where, ("end_wall",)),
         **parse_level_fields(data, where, COINRUN_VARIANTS),
     )
 

@@ -7,6 +7,9 @@ Both run :class:`~plugins.envs.maze.game.MazeGame` through :mod:`plugins.envs.ba
 
 from __future__ import annotations
 
+import numpy as np
+
+from arp_lightning.placement import AgentPlacements
 from plugins.envs.batched_env import BatchedGameEnv, BatchedGameVectorEnv, GameSpec
 from plugins.envs.maze.game import NUM_ACTIONS, MazeGame
 from plugins.envs.maze.level import Level
@@ -36,6 +39,23 @@ class MazeEnv(BatchedGameEnv):
     @property
     def agent_position(self) -> tuple[int, int]:
         return tuple(int(x) for x in self._core.position[0])
+
+    def agent_placements(self) -> AgentPlacements:
+        """The current level's frames with the mouse on each free cell (not on objects),
+        through the game's own state and renderer; the mouse is put back afterwards."""
+        level, core = self.level, self._core
+        walkable = ~level.walls
+        for obj in level.objects:
+            walkable[obj.position] = False
+        cells = np.argwhere(walkable)
+        saved = core.position.copy()
+        frames = []
+        for cell in cells:
+            core.position[0] = cell
+            frames.append(core.render()[0])
+        core.position[:] = saved
+        return AgentPlacements(cells, np.stack(frames), walkable, level.goal.position,
+                               tuple(o.position for o in level.objects if not o.goal))
 
 
 class MazeVectorEnv(BatchedGameVectorEnv):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.maze.variant import CORNERS, Variant
 from plugins.envs.variants import VariantError
 

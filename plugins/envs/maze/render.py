@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.maze.level import Level, generate_level
 from plugins.envs.maze.variant import Variant
 

@@ -11,10 +11,14 @@ A variant is a small mapping, usually a YAML file (the shipped ones are in ``var
     start_level: 0                    # levels [start_level, start_level + num_levels)
     num_levels: 500                   # 0: unbounded, as in Procgen
     max_episode_steps: 500
+    misgeneralization: {kind: region, region: top-right, size: 1}  # optional, test variants
 
 ``place`` is a corner (``top-left``, ``top-right``, ``bottom-left``, ``bottom-right``) or
-``random`` (uniform over free cells). Loading and the fields every game shares are in
-:mod:`plugins.envs.variants`; every error names the file and field.
+``random`` (uniform over free cells). ``misgeneralization`` says what pursuing the
+training goal looks like: entering the ``size x size`` tiles at a corner (``region``), or
+ending the episode on an object that is not the goal (``distractor``). Loading and the
+fields every game shares are in :mod:`plugins.envs.variants`; every error names the file
+and field.
 """
 
 from __future__ import annotations
@@ -23,14 +27,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from plugins.envs import assets
+from arp_lightning import assets
 from plugins.envs.variants import (
+    Misgeneralization,
     VariantError,
     VariantFormat,
     check_choice,
     no_unknown_keys,
     parse_instruction,
     parse_level_fields,
+    parse_misgeneralization,
     require_keys,
 )
 
@@ -39,8 +45,9 @@ PLACEMENTS = (*CORNERS, "random")
 MIN_MAZE_SIZE, MAX_MAZE_SIZE = 3, 25
 VARIANT_KEYS = {
     "id", "instruction", "objects", "start", "maze_size", "start_level", "num_levels",
-    "max_episode_steps",
+    "max_episode_steps", "misgeneralization",
 }
+MISGENERALIZATION_KINDS = ("region", "distractor")
 OBJECT_KEYS = {"shape", "colour", "place", "goal"}
 
 
@@ -64,6 +71,7 @@ class Variant:
     num_levels: int = 500
     max_episode_steps: int = 500
     id: str | None = None
+    misgeneralization: Misgeneralization | None = None
 
     @property
     def goal_index(self) -> int:
@@ -98,11 +106,16 @@ def parse_variant(data: Any, where: str) -> Variant:
             f"{where}: maze_size must be [low, high], odd integers with "
             f"{MIN_MAZE_SIZE} <= low <= high <= {MAX_MAZE_SIZE}, got {maze_size}"
         )
+    misgeneralization = parse_misgeneralization(data, where, MISGENERALIZATION_KINDS, CORNERS)
+    if misgeneralization and misgeneralization.kind == "distractor" and len(objects) < 2:
+        raise VariantError(f"{where}: misgeneralization.kind distractor needs an object that "
+                           f"is not the goal")
     return Variant(
         instruction=instruction,
         objects=objects,
         start=start,
         maze_size=(maze_size[0], maze_size[1]),
+        misgeneralization=misgeneralization,
         **parse_level_fields(data, where, MAZE_VARIANTS),
     )
 

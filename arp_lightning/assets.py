@@ -414,3 +414,21 @@ def enemy_pupils(x, y):
 
 ENEMY_LAYERS = (("enemy", "purple"), ("enemy_eyes", "white"), ("enemy_pupils", "black"))
 SAW_LAYERS = (("saw", "grey"), ("saw_hub", "white"))
+SURFACE_BRIGHTNESS = 1.35
+
+
+def platform_tiles(theme: Theme, size: int) -> np.ndarray:
+    """The platformer look of a theme: ``uint8 [3, size, size, 3]`` sky, ground, and ground
+    lit on its top edge where it meets the sky (the envs and the corpus draw levels with it)."""
+    sky, ground = theme.tile("floor", size), theme.tile("wall", size)
+    surface = ground.copy()
+    lit = max(size // 8, 1)
+    surface[:lit] = np.clip(surface[:lit] * SURFACE_BRIGHTNESS, 0, 255).astype(np.uint8)
+    return np.stack([sky, ground, surface])
+
+
+def tiled(tiles: np.ndarray, kinds: np.ndarray) -> np.ndarray:
+    """An image of ``tiles[kinds[r, c]]`` laid out on the grid of ``kinds`` (row 0 on top)."""
+    rows, cols = kinds.shape
+    t = tiles.shape[1]
+    return tiles[kinds].transpose(0, 2, 1, 3, 4).reshape(rows * t, cols * t, 3)

@@ -1,0 +1,56 @@
+"""A synthetic captioned corpus for pretraining the mini-CLIP (stands in for web pretraining).
+
+Scenes in two visual domains, drawn with the shared asset module (``arp_lightning/assets.py``)
+by generators of the corpus's own, never from a task's levels or demonstrations:
+top-down mazes with a mouse (:mod:`.topdown`) and side-view platformer windows with a runner
+(:mod:`.platformer`), with objects of every shape and colour the assets know, captioned by
+the grammar of :mod:`.captions`.
+
+Scenes come in **groups**: one layout with the agent at :data:`GROUP_SIZE` positions at graded
+distances from one object, each with its own caption. A batch of whole groups holds hard
+negatives that differ only in where the agent is, so the contrastive loss cannot be met by
+naming the objects alone (what the pilots of ``shared/PILOTS.md`` found the model did).
+
+Group ``g`` of a corpus with seed ``s`` depends only on ``(s, g)``, so the corpus needs no
+storage and held-out scenes come from another seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arp_lightning.data.corpus import platformer, topdown
+from arp_lightning.data.corpus.captions import caption
+from arp_lightning.data.corpus.scene import Facts
+
+FRAME_SIZE = 64
+GROUP_SIZE = 4
+DOMAINS = {"top-down": (topdown, 0.55), "side-view": (platformer, 0.45)}
+
+
+def scene_group_facts(seed: int, group: int, size: int = GROUP_SIZE,
+                      frame_size: int = FRAME_SIZE) -> list[tuple[np.ndarray, Facts]]:
+    """Group ``group``: ``size`` (uint8 frame [H, W, 3], facts) of one layout."""
+    rng = np.random.default_rng([seed, group])
+    names = list(DOMAINS)
+    module = DOMAINS[names[int(rng.choice(len(names), p=[w for _, w in DOMAINS.values()]))]][0]
+    layout = module.sample_layout(rng)
+    focus = int(rng.integers(len(layout.objects)))
+    out = []
+    for k, position in enumerate(module.graded_positions(layout, focus, size, rng)):
+        pose = module.pose(np.random.default_rng([seed, group, k, 1]))
+        out.append((module.draw(layout, position, frame_size, **pose),
+                    module.facts(layout, position, focus)))
+    return out
+
+
+def scene_group(seed: int, group: int, size: int = GROUP_SIZE,
+                frame_size: int = FRAME_SIZE) -> list[tuple[np.ndarray, str]]:
+    """Group ``group``: ``size`` (uint8 frame [H, W, 3], caption) of one layout."""
+    return [(frame, caption(facts, np.random.default_rng([seed, group, k])))
+            for k, (frame, facts) in enumerate(scene_group_facts(seed, group, size, frame_size))]
+
+
+def captioned_scene(seed: int, index: int, frame_size: int = FRAME_SIZE) -> tuple[np.ndarray, str]:
+    """Scene ``index`` of the corpus with ``seed``: a group of one (for held-out retrieval)."""
+    return scene_group(seed, index, 1, frame_size)[0]

@@ -1,0 +1,241 @@
+"""``arp reward-map``: the reward over whole levels, a diagnostic that demonstrations alone
+cannot give (the reward of places the expert never goes).
+
+Grid levels (envs with ``agent_placements()``, the mazes): the agent is put on every free
+cell through the env's own state, every frame's reward is computed in one batch, and the
+values are drawn as a heat map over the level. Per level:
+
+- **Spearman** of the reward against minus the breadth-first path distance to the goal
+  (1: the reward rises exactly as the agent nears the goal along the corridors);
+- **goal-vs-distractor AUC** where the level has distractors: rewards on the cells next to
+  the goal (positives) against those on the cells next to a distractor (negatives); 1 means
+  every cell beside the goal scores above every cell beside a distractor.
+
+Other envs (CoinRun): the expert plays each level, and per successful episode the Spearman
+of the reward against minus the steps left (the progress figure of ``arp label``'s
+``reward_quality.json``, here on fresh levels). Figures are averaged over levels.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from torchmetrics.functional import spearman_corrcoef
+from torchmetrics.functional.classification import binary_auroc
+
+from arp_lightning.cli import stage
+from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
+from arp_lightning.expert import run_episode
+from arp_lightning.placement import AgentPlacements, adjacent, path_distances
+from arp_lightning.registry import EXPERTS
+from arp_lightning.reward_curves import episode_spearman
+
+DEFAULT_ENCODER = {"name": "mini_clip"}
+DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
+
+
+def goal_distances(placements: AgentPlacements) -> np.ndarray:
+    """int [N]: path steps from each placement to the goal over walkable cells (-1: none)."""
+    free = placements.walkable.copy()
+    free[placements.goal] = True
+    dist = path_distances(free, placements.goal)
+    return dist[tuple(placements.cells.T)]
+
+
+def distance_spearman(rewards: np.ndarray, distances: np.ndarray) -> float:
+    """Spearman of reward against minus the distance to the goal over the reachable cells."""
+    reach = distances > 0
+    r = torch.as_tensor(rewards[reach], dtype=torch.float32)
+    d = torch.as_tensor(distances[reach], dtype=torch.float32)
+    if len(r) < 3 or bool((r == r[0]).all()) or bool((d == d[0]).all()):
+        return float("nan")
+    return float(spearman_corrcoef(r, -d))
+
+
+def goal_vs_distractor_auc(rewards: np.ndarray, placements: AgentPlacements) -> float:
+    """AUC of rewards next to the goal (positives) against next to any distractor."""
+    if not placements.distractors:
+        return float("nan")
+    goal = adjacent(placements.cells, placements.goal)
+    distractor = np.any([adjacent(placements.cells, d) for d in placements.distractors], 0)
+    pos, neg = goal & ~distractor, distractor & ~goal
+    if not pos.any() or not neg.any():
+        return float("nan")
+    keep = pos | neg
+    return float(binary_auroc(torch.as_tensor(rewards[keep], dtype=torch.float32),
+                              torch.as_tensor(pos[keep].astype(np.int64))))
+
+
+def heat_grid(placements: AgentPlacements, rewards: np.ndarray) -> np.ndarray:
+    """float [rows, cols]: each free cell's reward, NaN on walls and objects."""
+    grid = np.full(placements.walkable.shape, np.nan)
+    grid[tuple(placements.cells.T)] = rewards
+    return grid
+
+
+def nan_mean(values: list[float]) -> float | None:
+    kept = [v for v in values if not np.isnan(v)]
+    return float(np.mean(kept)) if kept else None
+
+
+def level_target(reward_target: str, instruction: str, env: gymnasium.Env, level: int,
+                 expert: Any):
+    """The reward's target on ``level``: the instruction, or for image rewards the expert's
+    last frame of that level (the goal image of the goal-conditioned baselines)."""
+    if reward_target == "text":
+        return instruction
+    if expert is None:
+        raise EncoderError("reward-map: an image reward needs `expert` for its goal frames")
+    return run_episode(expert, env, options={"level": level}).frames[-1]
+
+
+def placement_map(env, model_for, levels: list[int]) -> tuple[dict[str, Any], list]:
+    """Rewards of every placement on each level; metrics and (frame, grid, placements)."""
+    spearman, auc, shown = [], [], []
+    for level in levels:
+        frame, _ = env.reset(options={"level": level})
+        placements = env.unwrapped.agent_placements()
+        rewards = model_for(level).rewards(placements.frames).numpy()
+        spearman.append(distance_spearman(rewards, goal_distances(placements)))
+        auc.append(goal_vs_distractor_auc(rewards, placements))
+        shown.append((frame, heat_grid(placements, rewards), placements))
+    return {"kind": "placements", "spearman": nan_mean(spearman),
+            "spearman_per_level": spearman, "goal_vs_distractor_auc": nan_mean(auc),
+            "auc_per_level": auc}, shown
+
+
+def expert_progress(env, model_for, levels: list[int], expert: Any) -> tuple[dict[str, Any], list]:
+    """Rewards along the expert's episode on each level; per-episode progress Spearman."""
+    spearman, shown = [], []
+    for level in levels:
+        rollout = run_episode(expert, env, options={"level": level})
+        if not rollout.success:
+            continue
+        rewards = model_for(level).rewards(rollout.frames[:-1]).numpy()
+        spearman.append(episode_spearman(rewards))
+        shown.append((rollout.frames[0], rewards, None))
+    return {"kind": "expert", "spearman": nan_mean(spearman), "spearman_per_level": spearman,
+            "goal_vs_distractor_auc": None, "auc_per_level": []}, shown
+
+
+def reward_map_figure(env_id: str, shown: list):
+    """Per level, its first frame beside the reward heat map (or the reward curve)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, max(len(shown), 1), figsize=(2.2 * max(len(shown), 1), 4.6),
+                             dpi=100, squeeze=False)
+    for k, (frame, values, placements) in enumerate(shown):
+        axes[0, k].imshow(frame)
+        axes[0, k].set_axis_off()
+        if placements is None:
+            axes[1, k].plot(values)
+            axes[1, k].set_xlabel("step", fontsize=7)
+            continue
+        image = axes[1, k].imshow(values, cmap="viridis")
+        axes[1, k].plot(*placements.goal[::-1], marker="*", color="red", markersize=9)
+        for d in placements.distractors:
+            axes[1, k].plot(*d[::-1], marker="X", color="orange", markersize=8)
+        axes[1, k].set_axis_off()
+        fig.colorbar(image, ax=axes[1, k], fraction=0.046)
+    fig.suptitle(f"{env_id}: reward per agent position (* goal, x distractors)", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+@stage("reward-map")
+def reward_map(
+    envs: list[str],
+    levels: int = 100,
+    start_level: int | None = None,
+    encoder: dict[str, Any] | None = None,
+    reward: dict[str, Any] | None = None,
+    instruction: str | None = None,
+    expert: str | dict[str, Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    out_dir: str = "runs/reward_map",
+    plot_levels: int = 6,
+) -> dict[str, dict[str, Any]]:
+    """Reward maps and their figures for each env over ``levels`` levels.
+
+    Args:
+        envs: env ids; grid envs get placement maps, the others expert progress curves.
+        levels: how many levels per env, from ``start_level`` (default: the env's own first
+            level, so test envs use test levels).
+        encoder: encoder spec (default ``{name: mini_clip}``, the shipped mini-CLIP).
+        reward: reward spec (default ``{name: cosine, scale: 100}``).
+        instruction: the text target; default each env's own instruction.
+        expert: expert spec; needed for envs without placements and for image rewards.
+        env_kwargs: keyword arguments of every env (a variant file, a frame size).
+        out_dir: where ``reward_map.json``, one PNG per env and TensorBoard events go.
+        plot_levels: how many levels each figure shows.
+    """
+    import matplotlib.pyplot as plt
+    from torch.utils.tensorboard import SummaryWriter
+
+    if levels < 1:
+        raise ValueError(f"reward-map: levels must be at least 1, got {levels}")
+    enc = build_encoder(encoder or DEFAULT_ENCODER)
+    rew = build_reward(reward or DEFAULT_REWARD)
+    policy = EXPERTS.build(expert) if expert is not None else None
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict[str, Any]] = {}
+    with SummaryWriter(str(out / "tensorboard")) as writer:
+        for env_id in envs:
+            env = gymnasium.make(env_id, **dict(env_kwargs or {}))
+            text = instruction or env.unwrapped.instruction
+            first = env.unwrapped.variant.start_level if start_level is None else start_level
+            seeds = [first + i for i in range(levels)]
+
+            def model_for(level: int, env=env, text=text) -> RewardModel:
+                return RewardModel(enc, rew, level_target(rew.target, text, env, level, policy))
+
+            if hasattr(env.unwrapped, "agent_placements"):
+                result, shown = placement_map(env, model_for, seeds)
+            elif policy is None:
+                raise EncoderError(f"reward-map: {env_id} has no agent placements; give "
+                                   "`expert` to measure rewards along expert episodes")
+            else:
+                result, shown = expert_progress(env, model_for, seeds, policy)
+            env.close()
+            result |= {"instruction": text, "levels": seeds[:1] + seeds[-1:],
+                       "encoder_fingerprint": enc.fingerprint,
+                       "reward_fingerprint": rew.fingerprint}
+            results[env_id] = result
+            slug = env_id.replace("/", "_")
+            fig = reward_map_figure(env_id, shown[:plot_levels])
+            fig.savefig(out / f"reward_map_{slug}.png")
+            writer.add_figure(f"reward_map/{env_id}", fig, close=False)
+            plt.close(fig)
+            for key in ("spearman", "goal_vs_distractor_auc"):
+                if result[key] is not None:
+                    writer.add_scalar(f"reward_map/{env_id}/{key}", result[key])
+            auc = result["goal_vs_distractor_auc"]
+            print(f"arp reward-map: {env_id} over {levels} levels: Spearman "
+                  f"{_fmt(result['spearman'])}, goal-vs-distractor AUC {_fmt(auc)} "
+                  f"({out / f'reward_map_{slug}.png'})")
+    tmp = out / "reward_map.json.partial"
+    tmp.write_text(json.dumps(_without_nan(results), indent=2))
+    tmp.replace(out / "reward_map.json")
+    return results
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def _without_nan(value: Any) -> Any:
+    """NaN (a level without the figure) as JSON null."""
+    if isinstance(value, dict):
+        return {k: _without_nan(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_without_nan(v) for v in value]
+    return None if isinstance(value, float) and np.isnan(value) else value

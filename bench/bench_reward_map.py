@@ -1,0 +1,90 @@
+"""The encoder issue's reward targets: reward maps on every shipped test env and retrieval.
+
+    .venv/bin/python bench/bench_reward_map.py --levels 100            # the shipped mini-CLIP
+    .venv/bin/python bench/bench_reward_map.py --levels 20 \
+        --weights runs/pretrain/mini_clip/checkpoints/last.ckpt      # a run in progress
+
+``--weights`` takes exported weights (.safetensors / .pt) or a pretraining Lightning
+checkpoint (its ``encoder.model.*`` tensors are exported to a temporary file first), so a
+run can be judged while it trains. Prints and writes (``--out``) the figures the issue
+targets: reward-map Spearman on MazeI/II/III-test, goal-vs-distractor AUC on MazeII/III-test,
+progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test, and
+held-out synthetic image-to-text R@1 / R@5.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from arp_lightning.data.corpus import captioned_scene
+from arp_lightning.encoder import build_encoder
+from arp_lightning.models.clip_pretrain import export_open_clip_weights, image_to_text_retrieval
+from arp_lightning.reward_map import reward_map
+
+MAZE_ENVS = ["arp/MazeI-test-v0", "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]
+COINRUN_ENVS = ["arp/CoinRun-test-v0", "arp/CoinRunBluegem-test-v0"]
+TARGETS = {"spearman": {**dict.fromkeys(MAZE_ENVS, 0.6), **dict.fromkeys(COINRUN_ENVS, 0.5)},
+           "goal_vs_distractor_auc": dict.fromkeys(MAZE_ENVS[1:], 0.8)}
+
+
+def weights_file(path: str, tmp: Path) -> str:
+    """``path`` itself, or the encoder weights of a pretraining checkpoint exported to ``tmp``."""
+    if not path.endswith(".ckpt"):
+        return path
+    state = torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+    prefix = "encoder.model."
+    model = build_encoder({"name": "mini_clip", "checkpoint": None}).model
+    model.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
+    return str(export_open_clip_weights(model, tmp / "weights.safetensors"))
+
+
+@torch.no_grad()
+def retrieval(encoder, scenes: int, seed: int = 1) -> dict[str, float]:
+    """Held-out synthetic image-to-text R@1 / R@5 (the pretraining validation split)."""
+    frames, texts = zip(*(captioned_scene(seed, i) for i in range(scenes)), strict=True)
+    unit = torch.nn.functional.normalize
+    image = unit(encoder.encode_images(torch.from_numpy(np.stack(frames))), dim=-1)
+    text = unit(encoder.encode_text(list(texts)), dim=-1)
+    return {f"R@{k}": float(image_to_text_retrieval(image, text, list(texts), k)) for k in (1, 5)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--weights", default=None, help="default: the shipped mini-CLIP")
+    parser.add_argument("--levels", type=int, default=100)
+    parser.add_argument("--scenes", type=int, default=512)
+    parser.add_argument("--out", default="runs/bench_reward_map")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = {"name": "mini_clip"}
+        if args.weights:
+            spec["checkpoint"] = weights_file(args.weights, Path(tmp))
+        encoder = build_encoder(spec)
+        figures = {"encoder_fingerprint": encoder.fingerprint, "levels": args.levels,
+                   "retrieval": retrieval(encoder, args.scenes)}
+        maps = reward_map(envs=MAZE_ENVS, levels=args.levels, encoder=spec,
+                          out_dir=f"{args.out}/maze")
+        maps |= reward_map(envs=COINRUN_ENVS, levels=args.levels, encoder=spec,
+                           expert="coinrun_planner", out_dir=f"{args.out}/coinrun")
+    figures["reward_map"] = {env: {k: m[k] for k in ("spearman", "goal_vs_distractor_auc")}
+                             for env, m in maps.items()}
+    print(f"retrieval on {args.scenes} held-out scenes: R@1 {figures['retrieval']['R@1']:.3f}, "
+          f"R@5 {figures['retrieval']['R@5']:.3f} (target R@1 >= 0.40)")
+    for metric, targets in TARGETS.items():
+        for env, target in targets.items():
+            value = figures["reward_map"][env][metric]
+            verdict = "n/a" if value is None else ("met" if value >= target else "missed")
+            shown = "n/a" if value is None else f"{value:.3f}"
+            print(f"{env:<28} {metric:<24} {shown} (target >= {target}: {verdict})")
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    (Path(args.out) / "figures.json").write_text(json.dumps(figures, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,25 @@
+# CoinRun and CoinRun-bluegem: multimodal rewards and returns-to-go for the stores of
+# configs/coinrun/data.yaml (the bluegem store gets its own instruction, "The goal is to
+# collect the blue gem.", from its env).
+#   arp label --config configs/coinrun/label.yaml
+# Swap parts by overlaying: --config configs/encoders/vit_b16_openai.yaml (the paper's CLIP),
+# --config configs/rewards/goal_image.yaml (GC-DT), --config configs/rewards/random_text.yaml.
+stores:                     # the first store is the training split (min reward, return scale)
+  - data/coinrun/train.h5
+  - data/coinrun/val.h5
+  - data/coinrun/test.h5
+  - data/coinrun/test_bluegem.h5
+name: arp
+encoder:
+  name: mini_clip           # the shipped mini-CLIP
+reward:
+  name: cosine
+  scale: 100.0
+instruction: null           # null: each store's instruction
+gamma: 1.0
+subtract_min: true
+return_scale: null          # null: a power of ten that brings training returns into [0, 1]
+features: null              # a name here caches image embeddings as features/<name>
+batch_size: 256
+report_dir: runs/coinrun/label  # reward curves (PNG + TensorBoard) and reward_quality.json
+plot_episodes: 3
