@@ -95,3 +95,12 @@ def test_reward_map_needs_an_expert_where_the_env_has_no_placements(tmp_path):
     message = str(info.value.code)
     assert message.startswith("arp reward-map: error:") and "\n" not in message
     assert "arp/CoinRun-test-v0 has no agent placements; give `expert`" in message
+
+
+def test_reward_map_takes_an_image_reward_with_the_experts_goal_frames(tmp_path):
+    out = tmp_path / "gc"
+    main(["reward-map", "--envs", "[arp/MazeI-test-v0]", "--levels", "1",
+          "--encoder", "{name: mini_clip, checkpoint: null}",
+          "--reward", "{name: goal_image}", "--expert", "maze_bfs", "--out_dir", str(out)])
+    written = json.loads((out / "reward_map.json").read_text())["arp/MazeI-test-v0"]
+    assert written["kind"] == "placements" and -1 <= written["spearman"] <= 1

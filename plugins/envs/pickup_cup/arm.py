@@ -1,0 +1,140 @@
+"""The Franka Panda of ``pybullet_data`` and its keypoint controller (section 4.2, appendix D).
+
+The paper's agents output the change in gripper position between keypoints (appendix D);
+here one action is such a change. :meth:`Arm.move` executes it over physics sub-steps: the
+gripper's target slides along a straight line to the new point (inverse kinematics every
+few sub-steps, joint position control fed the path's joint velocities, the gripper
+pointing down), then holds there while the arm settles; the fingers open or close at the
+same time.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import pybullet_data
+
+PANDA_URDF = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
+ARM_JOINTS = tuple(range(7))
+FINGER_JOINTS = (9, 10)
+HAND_LINK = 8
+GRASP_LINK = 11  # panda_grasptarget, between the fingertips
+HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)  # the gripper above the table, pointing down
+FINGER_OPEN = 0.04  # metres per finger
+# Motor torques (N m), above the real arm's 87 / 12: at the far edge of the table the
+# URDF's limits cannot lift the outstretched arm within one action's sub-steps.
+ARM_FORCES = (300.0,) * 7
+FINGER_FORCE = 40.0
+FINGER_FRICTION = 1.0
+TIME_STEP = 1.0 / 240.0  # seconds per physics sub-step
+MOVE_SUBSTEPS = 60  # the straight-line part of a move
+SETTLE_SUBSTEPS = 30  # holding the target
+IK_EVERY = 4  # sub-steps between inverse-kinematics solutions
+IK_ITERATIONS = 100  # stops early at the default residual threshold
+# Where the gripper may be sent (metres): above the table, within the arm's reach.
+REACH_LOW = np.array([0.20, -0.40, 0.015])
+REACH_HIGH = np.array([0.80, 0.40, 0.50])
+
+
+def load_panda(client: int, meshes: str) -> int:
+    """The Panda on a fixed base at the origin; ``meshes="simple"`` draws its collision
+    meshes (about 3,000 triangles instead of 100,000: the renderer's cost), light grey with
+    a dark hand."""
+    text = PANDA_URDF.read_text()
+    if meshes == "simple":
+        text = text.replace("package://meshes/visual/", "package://meshes/collision/")
+    text = text.replace("package://meshes/", f"{PANDA_URDF.parent / 'meshes'}/")
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "panda.urdf")
+        Path(path).write_text(text)
+        body = pybullet.loadURDF(path, useFixedBase=True, physicsClientId=client)
+    if meshes == "simple":
+        for link in range(-1, pybullet.getNumJoints(body, physicsClientId=client)):
+            grey = 0.35 if link in (HAND_LINK, *FINGER_JOINTS) else 0.92
+            pybullet.changeVisualShape(body, link, rgbaColor=(grey, grey, grey, 1.0),
+                                       physicsClientId=client)
+    for finger in FINGER_JOINTS:
+        pybullet.changeDynamics(body, finger, lateralFriction=FINGER_FRICTION,
+                                physicsClientId=client)
+    return body
+
+
+class Arm:
+    """Joint-space control of one Panda in one pybullet client."""
+
+    def __init__(self, client: int, body: int) -> None:
+        self.client, self.body = client, body
+        info = [pybullet.getJointInfo(body, j, physicsClientId=client) for j in ARM_JOINTS]
+        self._low = [i[8] for i in info]
+        self._high = [i[9] for i in info]
+        self._range = [h - lo for h, lo in zip(self._high, self._low, strict=True)]
+        self._down = pybullet.getQuaternionFromEuler((np.pi, 0.0, 0.0))
+        self.closed = False
+
+    def home(self) -> None:
+        """Joints at :data:`HOME`, fingers open, motors holding there."""
+        for joint, q in zip(ARM_JOINTS, HOME, strict=True):
+            pybullet.resetJointState(self.body, joint, q, physicsClientId=self.client)
+        for finger in FINGER_JOINTS:
+            pybullet.resetJointState(self.body, finger, FINGER_OPEN, physicsClientId=self.client)
+        self.closed = False
+        self._command(HOME, FINGER_OPEN)
+
+    @property
+    def gripper_position(self) -> np.ndarray:
+        """The point between the fingertips, float64 [3]."""
+        state = pybullet.getLinkState(self.body, GRASP_LINK, computeForwardKinematics=True,
+                                      physicsClientId=self.client)
+        return np.array(state[4])
+
+    @property
+    def finger_opening(self) -> float:
+        """The distance between the fingers (metres, 0.08 when open)."""
+        return float(sum(pybullet.getJointState(self.body, f, physicsClientId=self.client)[0]
+                         for f in FINGER_JOINTS))
+
+    def move(self, target: np.ndarray, close: bool) -> None:
+        """Send the gripper to ``target`` (clipped to the reach) with the fingers closing or
+        opening, over :data:`MOVE_SUBSTEPS` + :data:`SETTLE_SUBSTEPS` physics steps."""
+        start = self.gripper_position
+        goal = np.clip(np.asarray(target, np.float64), REACH_LOW, REACH_HIGH)
+        self.closed = bool(close)
+        fingers = 0.0 if close else FINGER_OPEN
+        previous = self.joint_positions
+        for k in range(MOVE_SUBSTEPS + SETTLE_SUBSTEPS):
+            if k % IK_EVERY == 0:
+                s = min(1.0, (k + IK_EVERY) / MOVE_SUBSTEPS)
+                waypoint = start + (goal - start) * (3 * s**2 - 2 * s**3)  # smooth start, stop
+                joints = self._solve(waypoint)
+                self._command(joints, fingers, (joints - previous) / (IK_EVERY * TIME_STEP))
+                previous = joints
+            pybullet.stepSimulation(physicsClientId=self.client)
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        return np.array([s[0] for s in pybullet.getJointStates(self.body, ARM_JOINTS,
+                                                               physicsClientId=self.client)])
+
+    def _solve(self, position: np.ndarray) -> np.ndarray:
+        q = pybullet.calculateInverseKinematics(
+            self.body, GRASP_LINK, position.tolist(), self._down, lowerLimits=self._low,
+            upperLimits=self._high, jointRanges=self._range, restPoses=list(HOME),
+            maxNumIterations=IK_ITERATIONS, physicsClientId=self.client,
+        )
+        return np.array(q[: len(ARM_JOINTS)])
+
+    def _command(self, joints, fingers: float, velocities=None) -> None:
+        """Joint position targets (with the velocities of the path through them, if given)."""
+        velocities = np.zeros(len(ARM_JOINTS)) if velocities is None else velocities
+        pybullet.setJointMotorControlArray(
+            self.body, ARM_JOINTS, pybullet.POSITION_CONTROL, targetPositions=list(joints),
+            targetVelocities=list(velocities), forces=ARM_FORCES, physicsClientId=self.client,
+        )
+        pybullet.setJointMotorControlArray(
+            self.body, FINGER_JOINTS, pybullet.POSITION_CONTROL, targetPositions=[fingers] * 2,
+            forces=[FINGER_FORCE] * 2, physicsClientId=self.client,
+        )

@@ -1,0 +1,60 @@
+"""The scripted Pick Up Cup expert: above the red cup, descend, close, lift (section 4.2).
+
+The paper's demonstrations come from RLBench's scripted policy, reduced to keypoints
+(appendix D); this expert gives the same keypoints as actions. It reads the exact state
+(the target cup's centre, the gripper's position and whether it holds the cup) at every
+step and picks the phase from it, so a move that falls short or a grasp that misses is
+simply followed by the move that fixes it:
+
+1. gripper closed but not holding the cup: open it;
+2. closed and holding: lift the cup ``lift_height`` plus a margin above its resting height;
+3. open, at grasp height around the cup: close;
+4. open, above the cup: descend to grasp height;
+5. open and elsewhere: rise to the hover height, then go above the cup at that height.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+
+from arp_lightning.expert import Expert
+from arp_lightning.registry import EXPERTS
+from plugins.envs.pickup_cup.arm import REACH_HIGH
+from plugins.envs.pickup_cup.env import MAX_TRANSLATION
+from plugins.envs.pickup_cup.geometry import CUP_HEIGHT
+
+HOVER_Z = 0.20  # the fingertips well above the cups (0.08 m tall)
+GRASP_Z = CUP_HEIGHT / 2  # the fingertips around the middle of the cup
+LIFT_MARGIN = 0.08
+TOLERANCE = 0.01  # metres: close enough to count as there
+CLOSE, OPEN = 1.0, -1.0
+
+
+@EXPERTS.register("pickup_cup_script")
+class PickUpCupScriptExpert(Expert):
+    """Scripted keypoints from the exact state: above the red cup, descend, close, lift."""
+
+    def act(self, env: gymnasium.Env) -> np.ndarray:
+        game = env.unwrapped
+        here, cup = game.gripper_position, game.target_cup_position
+        if game.gripper_closed:
+            if not game.holding_target:
+                return _toward(here, here, OPEN)
+            lift = min(GRASP_Z + game.variant.lift_height + LIFT_MARGIN, REACH_HIGH[2])
+            return _toward(here, np.array([here[0], here[1], lift]), CLOSE)
+        grasp = np.array([cup[0], cup[1], GRASP_Z])
+        aligned = np.hypot(*(here[:2] - cup[:2])) <= TOLERANCE
+        if aligned and abs(here[2] - GRASP_Z) <= TOLERANCE:
+            return _toward(here, here, CLOSE)
+        if aligned:
+            return _toward(here, grasp, OPEN)
+        if here[2] < HOVER_Z - TOLERANCE:
+            return _toward(here, np.array([here[0], here[1], HOVER_Z]), OPEN)
+        return _toward(here, np.array([cup[0], cup[1], HOVER_Z]), OPEN)
+
+
+def _toward(here: np.ndarray, goal: np.ndarray, gripper: float) -> np.ndarray:
+    """The action moving the gripper from ``here`` to ``goal`` (as far as one action goes)."""
+    move = np.clip((goal - here) / MAX_TRANSLATION, -1.0, 1.0)
+    return np.array([*move, gripper], np.float32)

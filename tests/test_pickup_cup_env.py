@@ -1,0 +1,160 @@
+"""Pick Up Cup in pybullet: Gymnasium conformance, seeded levels, the region split, success
+and failure detection, variants as data, the process-parallel vector env."""
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from arp_lightning.registry import ENVS
+from plugins.envs.pickup_cup import VariantError, load_variant
+from plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv
+from plugins.envs.pickup_cup.geometry import CUP_HEIGHT, CUP_RADIUS, MIN_CUP_DISTANCE
+from plugins.envs.pickup_cup.layout import region_x, sample_layout
+from plugins.envs.pickup_cup.vector import PickUpCupVectorEnv
+
+IDS = ["arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"]
+INSTRUCTION = "grasp the red cup and lift it off the surface with the robotic arm."
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_registered_ids_pass_check_env(env_id):
+    assert env_id in ENVS.names()
+    env = gymnasium.make(env_id, render_mode="rgb_array")
+    check_env(env.unwrapped, skip_render_check=False)
+    assert env.unwrapped.instruction == INSTRUCTION
+    assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    assert env.observation_space.shape == (64, 64, 3) and env.spec.max_episode_steps == 15
+    env.close()
+
+
+def _play(env, seed, actions):
+    frames = [env.reset(seed=seed)[0]]
+    for a in actions:
+        obs, _, terminated, truncated, _ = env.step(a)
+        frames.append(obs)
+        if terminated or truncated:
+            break
+    return np.stack(frames), env.unwrapped.level_seed
+
+
+def test_same_seed_same_frames_whatever_came_before():
+    actions = np.random.default_rng(0).uniform(-1, 1, (4, 4)).astype(np.float32)
+    env, fresh = PickUpCupEnv(), PickUpCupEnv()
+    a, level_a = _play(env, 3, actions)
+    _play(env, 4, actions[::-1])
+    b, level_b = _play(env, 3, actions)
+    c, level_c = _play(fresh, 3, actions)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+    assert level_a == level_b == level_c
+    d, level_d = _play(fresh, 5, actions)
+    assert level_d != level_a and not np.array_equal(a[0], d[0])
+
+
+def test_every_target_cup_lies_in_its_region_and_apart_from_the_distractor():
+    train, test = load_variant("pickup_cup_train"), load_variant("pickup_cup_test")
+    border = region_x((0.8, 0.8))[0]
+    for variant, inside in ((train, lambda x0, x1: x1 <= border), (test, lambda x0, x1:
+                                                                      x0 >= border)):
+        for seed in range(2000):
+            layout = sample_layout(variant, seed)
+            x = layout.target.xy[0]
+            assert inside(x - CUP_RADIUS, x + CUP_RADIUS), (variant.id, seed)
+            gap = np.subtract(layout.target.xy, layout.distractor.xy)
+            assert np.hypot(*gap) >= MIN_CUP_DISTANCE
+            assert layout.target.colour == "red" and layout.distractor.colour != "red"
+    env = PickUpCupEnv("pickup_cup_test")
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        cup = env.target_cup_position
+        assert cup[0] - CUP_RADIUS >= border and info["level_seed"] >= 100000
+        assert cup[2] == pytest.approx(CUP_HEIGHT / 2)
+
+
+def _toward(env, goal, close):
+    move = np.clip((np.asarray(goal) - env.gripper_position) / MAX_TRANSLATION, -1, 1)
+    return np.array([*move, 1.0 if close else -1.0], np.float32)
+
+
+def _pick(env, cup_position):
+    """Scripted keypoints over one cup: above, down, close, up; the last step's outputs."""
+    x, y, _ = cup_position
+    for goal, close in (((x, y, 0.2), False), ((x, y, CUP_HEIGHT / 2), False),
+                        ((x, y, CUP_HEIGHT / 2), True), ((x, y, 0.25), True)):
+        out = env.step(_toward(env, goal, close))
+        if out[2] or out[3]:
+            return out
+    return out
+
+
+def test_lifting_the_red_cup_succeeds_and_lifting_the_distractor_fails():
+    env = PickUpCupEnv()
+    env.reset(options={"level": 7})
+    _, reward, terminated, truncated, info = _pick(env, env.target_cup_position)
+    assert info["success"] and terminated and not truncated and reward == 1.0
+    assert env.holding_target and info["gripper_closed"] and info["gripper_opening"] > 0.04
+    env.reset(options={"level": 7})
+    _, reward, terminated, truncated, info = _pick(env, env.distractor_position)
+    assert terminated and not info["success"] and reward == 0.0
+    assert env.distractor_position[2] - CUP_HEIGHT / 2 >= env.variant.lift_height
+    env.reset(options={"level": 7})
+    for _ in range(15):  # doing nothing runs out of time
+        *_, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+    assert truncated and not terminated and not info["success"]
+
+
+def test_variants_are_data_and_errors_name_the_field(tmp_path):
+    data = {"instruction": "lift the green cup.", "target": {"colours": ["green"],
+                                                             "region": [0.0, 0.5]},
+            "distractor": None, "border": None, "frame_size": 32, "num_levels": 3}
+    env = PickUpCupEnv(data)
+    frame, _ = env.reset(seed=0)
+    assert frame.shape == (32, 32, 3) and env.distractor_position is None
+    assert env.instruction == "lift the green cup." and env.variant.max_episode_steps == 15
+    assert PickUpCupEnv(data, frame_size=16).reset(seed=0)[0].shape == (16, 16, 3)
+    bad = tmp_path / "bad.yaml"
+    cases = {
+        "target: {colours: [red], region: [0.5, 0.4]}": "target.region must be",
+        "target: {colours: [teal], region: [0, 1]}": "unknown colour 'teal'",
+        "target: {colours: [red], region: [0, 0.1]}": "too shallow to hold a cup",
+        "target: {colours: [red], region: [0, 1]}\ndistractor: {colours: [red], "
+        "region: [0, 1]}": "must differ from the target's",
+        "target: {colours: [red], region: [0, 1]}\ncamera: {zoom: 2}": "unknown field 'zoom'",
+        "target: {colours: [red], region: [0, 1]}\nframe_size: 512": "frame_size must be",
+    }
+    for body, message in cases.items():
+        bad.write_text(f"instruction: lift it.\n{body}\n")
+        with pytest.raises(VariantError, match=message) as error:
+            load_variant(bad)
+        assert str(bad) in str(error.value)
+    with pytest.raises(VariantError, match="frame_size must be an integer in"):
+        PickUpCupEnv(frame_size=300)
+
+
+@pytest.mark.parametrize("num_workers", [0, 2])
+def test_the_vector_env_equals_single_envs_step_for_step(num_workers):
+    vec = gymnasium.make_vec("arp/PickUpCup-train-v0", num_envs=3, num_workers=num_workers,
+                             vectorization_mode="vector_entry_point", max_episode_steps=2)
+    assert isinstance(vec, PickUpCupVectorEnv) and vec.unwrapped.instruction == INSTRUCTION
+    actions = np.random.default_rng(1).uniform(-1, 1, (5, 3, 4)).astype(np.float32)
+    obs, info = vec.reset(seed=5, options={"level": [11, 12, 13]})
+    steps = [vec.step(a) for a in actions]
+    vec.close()
+    np.testing.assert_array_equal(info["level_seed"], [11, 12, 13])
+    for i in range(3):
+        env = gymnasium.make("arp/PickUpCup-train-v0", max_episode_steps=2)
+        frame, _ = env.reset(seed=5 + i, options={"level": 11 + i})
+        np.testing.assert_array_equal(frame, obs[i])
+        done = False
+        for t, a in enumerate(actions):
+            if done:  # NEXT_STEP autoreset: the next level, drawn by the sub-env's own rng
+                frame, single = env.reset()
+                reward, done = 0.0, False
+            else:
+                frame, reward, terminated, truncated, single = env.step(a[i])
+                done = terminated or truncated
+            v_frame, v_reward, v_term, v_trunc, v_info = steps[t]
+            np.testing.assert_array_equal(frame, v_frame[i])
+            assert (reward, done) == (v_reward[i], v_term[i] or v_trunc[i])
+            assert single["level_seed"] == v_info["level_seed"][i]

@@ -1,0 +1,86 @@
+"""The scripted Pick Up Cup expert: succeeds on train and test levels, recovers from a missed
+grasp, and feeds `arp collect` a store of float keypoint actions that replays."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import yaml
+
+from arp_lightning.cli import main
+from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.expert import run_episode, success_rate
+from arp_lightning.registry import ENVS, EXPERTS
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "pickup_cup"
+
+
+def test_the_expert_lifts_the_red_cup_on_train_and_test_levels():
+    expert = EXPERTS.build("pickup_cup_script")
+    for env_id in ("arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"):
+        env = gymnasium.make(env_id)
+        episode = run_episode(expert, env, seed=0)
+        assert episode.success and episode.terminated and episode.rewards[-1] == 1.0
+        assert len(episode.actions) <= 6 and episode.actions.dtype == np.float32
+        assert success_rate(expert, env, num_episodes=3, seed=10) == 1.0
+
+
+def test_the_expert_reopens_and_grasps_again_after_closing_on_nothing():
+    expert = EXPERTS.build("pickup_cup_script")
+    env = gymnasium.make("arp/PickUpCup-train-v0")
+    env.reset(options={"level": 3})
+    expert.reset(env)
+    env.step(np.array([0.0, 0.0, -0.5, 1.0], np.float32))  # closes in mid-air
+    assert env.unwrapped.gripper_closed and not env.unwrapped.holding_target
+    assert expert.act(env)[3] < 0  # opens first
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, info = env.step(expert.act(env))
+    assert info["success"] and reward == 1.0
+
+
+def test_arp_plugins_lists_the_envs_and_the_expert_without_importing_pybullet(capsys):
+    main(["plugins"])
+    out = capsys.readouterr().out
+    for name in ("arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0", "pickup_cup_script"):
+        assert name in out
+    code = ("import sys, arp_lightning; from arp_lightning.registry import ENVS, EXPERTS; "
+            "ENVS.names(), EXPERTS.names(); print('pybullet' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.strip() == "False", proc.stderr
+
+
+def test_the_collect_configs_name_registered_parts_at_paper_and_small_scale():
+    paper = yaml.safe_load((CONFIGS / "data.yaml").read_text())
+    small = yaml.safe_load((CONFIGS / "data_small.yaml").read_text())
+    assert paper["splits"]["train"]["episodes"] == 100
+    assert small["splits"]["train"]["episodes"] < 20
+    for config in (paper, small):
+        assert config["expert"] in EXPERTS
+        envs = [config["env"], *(s["env"] for s in config["splits"].values() if "env" in s)]
+        assert all(e in ENVS for e in envs)
+
+
+def test_cli_collect_writes_float_actions_that_replay(tmp_path):
+    splits = "{train: {episodes: 2, seed: 0}, test: {env: arp/PickUpCup-test-v0, episodes: 1}}"
+    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir", str(tmp_path),
+          "--splits", splits])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["test.h5", "train.h5"]
+    train = TrajectoryStore(tmp_path / "train.h5")
+    assert train.num_episodes == 2 and train.success.all()
+    assert train.action_space == gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    assert train.instruction.startswith("grasp the red cup")
+    actions = train.read("actions")
+    assert actions.dtype == np.float32 and actions.shape == (train.num_steps, 4)
+    env = gymnasium.make(train.env_id)
+    for e in range(train.num_episodes):
+        ep = train.episode(e)
+        assert ep.env_rewards[-1] == 1.0 and ep.terminated[-1]
+        frames = [env.reset(options={"level": ep.level_seed})[0]]
+        frames += [env.step(a)[0] for a in ep.actions]
+        np.testing.assert_array_equal(np.stack(frames),
+                                      np.concatenate([ep.frames, ep.final_frame[None]]))
+    test = TrajectoryStore(tmp_path / "test.h5")
+    assert test.success.all() and min(test.level_seeds) >= 100000
