@@ -66,9 +66,11 @@ def goal_vs_distractor_auc(rewards: np.ndarray, placements: AgentPlacements) -> 
     pos, neg = goal & ~distractor, distractor & ~goal
     if not pos.any() or not neg.any():
         return float("nan")
-    keep = pos | neg
-    return float(binary_auroc(torch.as_tensor(rewards[keep], dtype=torch.float32),
-                              torch.as_tensor(pos[keep].astype(np.int64))))
+    kept = torch.as_tensor(rewards[pos | neg], dtype=torch.float64)
+    # binary_auroc squashes scores outside [0, 1] with a sigmoid, which ties rewards near
+    # 100 * cos; an order-keeping rescale into [0, 1] leaves the AUC exact.
+    scores = (kept - kept.min()) / (kept.max() - kept.min()).clamp_min(1e-12)
+    return float(binary_auroc(scores, torch.as_tensor(pos[pos | neg].astype(np.int64))))
 
 
 def heat_grid(placements: AgentPlacements, rewards: np.ndarray) -> np.ndarray:

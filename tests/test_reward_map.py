@@ -47,6 +47,8 @@ def test_a_reward_of_minus_the_distance_has_spearman_one_and_auc_one():
     assert np.isnan(distance_spearman(np.ones(len(d)), d))
     assert goal_vs_distractor_auc(-d.astype(float), p) == pytest.approx(1.0)
     assert goal_vs_distractor_auc(d.astype(float), p) == pytest.approx(0.0)
+    cosine_scale = 70.0 - 0.01 * d  # rewards of 100 * cos: large, close together
+    assert goal_vs_distractor_auc(cosine_scale, p) == pytest.approx(1.0)
     no_distractor = AgentPlacements(p.cells, p.frames, p.walkable, p.goal, ())
     assert np.isnan(goal_vs_distractor_auc(-d.astype(float), no_distractor))
     grid = heat_grid(p, -d.astype(float))
