@@ -19,14 +19,16 @@ import json
 import tempfile
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import torch
 
 from arp_lightning.data.corpus import captioned_scene
-from arp_lightning.encoder import build_encoder
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning.models.clip_pretrain import export_open_clip_weights, image_to_text_retrieval
 from arp_lightning.reward_map import reward_map
 
+GOLDEN_ENV, GOLDEN_LEVEL = "arp/MazeI-test-v0", 100000
 MAZE_ENVS = ["arp/MazeI-test-v0", "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]
 COINRUN_ENVS = ["arp/CoinRun-test-v0", "arp/CoinRunBluegem-test-v0"]
 TARGETS = {"spearman": {**dict.fromkeys(MAZE_ENVS, 0.6), **dict.fromkeys(COINRUN_ENVS, 0.5)},
@@ -54,6 +56,16 @@ def retrieval(encoder, scenes: int, seed: int = 1) -> dict[str, float]:
     return {f"R@{k}": float(image_to_text_retrieval(image, text, list(texts), k)) for k in (1, 5)}
 
 
+def golden_reward(encoder) -> float:
+    """The reward of the first frame of one fixed test level (tests/test_shipped_mini_clip.py
+    checks the shipped weights still give it)."""
+    env = gymnasium.make(GOLDEN_ENV)
+    frame, _ = env.reset(options={"level": GOLDEN_LEVEL})
+    model = RewardModel(encoder, build_reward({"name": "cosine", "scale": 100.0}),
+                        env.unwrapped.instruction)
+    return float(model.rewards(frame[None])[0])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default=None, help="default: the shipped mini-CLIP")
@@ -67,6 +79,7 @@ def main() -> None:
             spec["checkpoint"] = weights_file(args.weights, Path(tmp))
         encoder = build_encoder(spec)
         figures = {"encoder_fingerprint": encoder.fingerprint, "levels": args.levels,
+                   "golden_reward": golden_reward(encoder),
                    "retrieval": retrieval(encoder, args.scenes)}
         maps = reward_map(envs=MAZE_ENVS, levels=args.levels, encoder=spec,
                           out_dir=f"{args.out}/maze")
@@ -74,6 +87,8 @@ def main() -> None:
                            expert="coinrun_planner", out_dir=f"{args.out}/coinrun")
     figures["reward_map"] = {env: {k: m[k] for k in ("spearman", "goal_vs_distractor_auc")}
                              for env, m in maps.items()}
+    print(f"reward of {GOLDEN_ENV} level {GOLDEN_LEVEL}'s first frame: "
+          f"{figures['golden_reward']:.6f}")
     print(f"retrieval on {args.scenes} held-out scenes: R@1 {figures['retrieval']['R@1']:.3f}, "
           f"R@5 {figures['retrieval']['R@5']:.3f} (target R@1 >= 0.40)")
     for metric, targets in TARGETS.items():

@@ -1,8 +1,10 @@
 import json
+from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
+import yaml
 
 import arp_lightning  # noqa: F401 (registers the envs)
 from arp_lightning.cli import main
@@ -106,3 +108,12 @@ def test_reward_map_takes_an_image_reward_with_the_experts_goal_frames(tmp_path)
           "--reward", "{name: goal_image}", "--expert", "maze_bfs", "--out_dir", str(out)])
     written = json.loads((out / "reward_map.json").read_text())["arp/MazeI-test-v0"]
     assert written["kind"] == "placements" and -1 <= written["spearman"] <= 1
+
+
+@pytest.mark.parametrize("task", ["maze_i", "maze_ii", "maze_iii", "coinrun"])
+def test_every_shipped_reward_map_config_runs(task, tmp_path):
+    config = Path(__file__).resolve().parents[1] / "configs" / task / "reward_map.yaml"
+    main(["reward-map", "--config", str(config), "--levels", "1",
+          "--encoder", "{name: mini_clip, checkpoint: null}", "--out_dir", str(tmp_path)])
+    results = json.loads((tmp_path / "reward_map.json").read_text())
+    assert set(results) == set(yaml.safe_load(config.read_text())["envs"])
