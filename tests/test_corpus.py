@@ -122,7 +122,7 @@ def test_captions_describe_the_visible_objects_and_the_agent():
             assert f.agent in text.split(". ")[0]
             for obj, shown in zip(f.objects, f.visible, strict=True):
                 if shown:
-                    assert obj.name in text.split(". ")[0]
+                    assert any(r in text.split(". ")[0] for r in references(f.objects, obj))
 
 
 def test_no_caption_is_a_shipped_task_instruction():

@@ -10,6 +10,7 @@ from arp_lightning.cli import main
 from arp_lightning.encoder import build_encoder
 from arp_lightning.models.clip_pretrain import (
     CaptionedScenesDataModule,
+    MiniClipPretrain,
     image_to_text_retrieval,
     progress_probe,
 )
@@ -89,3 +90,20 @@ def test_image_to_text_retrieval_counts_a_caption_by_its_text():
     assert image_to_text_retrieval(emb, shifted, texts, 2) == 1.0
     # image 1's nearest caption is the second copy of its own caption text: a hit
     assert image_to_text_retrieval(emb, emb[[0, 0, 2, 3]], ["a", "a", "c", "d"], 1) == 1.0
+
+
+def test_continued_pretraining_starts_from_exported_weights(tmp_path):
+    export = tmp_path / "stage1.safetensors"
+    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, export)])
+    model = MiniClipPretrain(init_weights=str(export))
+    assert torch.equal(model.encoder.model.visual.conv1.weight,
+                       load_file(export)["visual.conv1.weight"])
+    continued = tmp_path / "continued"
+    overlay = CONFIG.with_name("mini_clip_continue.yaml")
+    main(["fit", "--config", str(CONFIG), "--config", str(overlay),
+          *tiny_args(continued, continued / "stage2.safetensors"),
+          "--model.init_args.init_weights", str(export)])
+    record = json.loads((continued / "stage2.json").read_text())
+    assert record["config"]["init_weights"] == str(export)
+    with pytest.raises(FileNotFoundError, match="init_weights: .*missing.safetensors not found"):
+        MiniClipPretrain(init_weights=str(tmp_path / "missing.safetensors"))

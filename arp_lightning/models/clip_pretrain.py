@@ -23,7 +23,7 @@ import lightning as L
 import numpy as np
 import torch
 from open_clip import ClipLoss
-from safetensors.torch import save_file
+from safetensors.torch import load_file, save_file
 from torch.utils.data import DataLoader, Dataset
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.retrieval import RetrievalHitRate
@@ -132,11 +132,14 @@ class MiniClipPretrain(L.LightningModule):
         export_path: str | None = None,
         probe_seed: int = 2,
         probe_groups: int = PROBE_GROUPS,
+        init_weights: str | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
         spec = dict(encoder or {"name": "mini_clip", "checkpoint": None})
         self.encoder = build_encoder(spec, seed=seed)
+        if init_weights is not None:  # continued pretraining from exported weights
+            self.encoder.model.load_state_dict(load_open_clip_weights(init_weights))
         self.encoder.model.train().requires_grad_(True)
         self.loss = ClipLoss()
         self._val: list[tuple[torch.Tensor, torch.Tensor, list[str]]] = []
@@ -230,6 +233,16 @@ def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike) ->
     os.replace(tmp, path)
     print(f"mini-CLIP weights exported to {path}")
     return path
+
+
+def load_open_clip_weights(path: str | os.PathLike) -> dict[str, torch.Tensor]:
+    """An exported open_clip state dict (safetensors or a ``torch.save`` file)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"model.init_weights: {path} not found")
+    if path.suffix == ".safetensors":
+        return load_file(path)
+    return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def write_record(weights: str | os.PathLike, config: dict, steps: int,

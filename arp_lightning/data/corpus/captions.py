@@ -39,7 +39,8 @@ GOAL_PHRASES_BY_DOMAIN = {
     "side-view": ("the {agent} jumps to collect the {ref}",),
 }
 NEXT_TO = ("the {agent} is right next to the {ref}", "the {ref} is beside the {agent}")
-STEPS_AWAY = ("the {ref} is {n} steps away from the {agent}", "the {agent} is {n} steps from the {ref}")
+STEPS_AWAY = ("the {ref} is {n} steps away from the {agent}",
+              "the {agent} is {n} steps from the {ref}")
 CLOSE = ("the {agent} is close to the {ref}", "the {ref} is near the {agent}")
 SOME_WAY = ("the {agent} is a few steps from the {ref}", "the {ref} is some way from the {agent}")
 FAR = ("the {agent} is far from the {ref}", "the {ref} is far away from the {agent}")
@@ -72,18 +73,27 @@ def pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
     return str(options[int(rng.integers(len(options)))])
 
 
+def name(objects, obj, rng: np.random.Generator) -> str:
+    """One unambiguous way to name ``obj``: its full name half the time, else any of its
+    :func:`~arp_lightning.data.corpus.scene.references`. Every clause names objects this
+    way, so no reference (the bare "coin" of an instruction) goes with objects out of sight
+    more than with objects in view."""
+    refs = references(objects, obj)
+    return refs[0] if rng.random() < 0.5 else pick(rng, tuple(refs))
+
+
 def inventory(facts: Facts, rng: np.random.Generator) -> str:
     """What the frame shows, in reading order: the visible objects, hazards and the agent."""
     shown = sorted((o for o, v in zip(facts.objects, facts.visible, strict=True) if v),
                    key=lambda o: o.cell)
-    names = [o.name for o in shown] + list(facts.hazards) + [facts.agent]
+    names = [name(facts.objects, o, rng) for o in shown] + list(facts.hazards) + [facts.agent]
     return pick(rng, INVENTORY[facts.domain]).format(things=listing(names))
 
 
 def relation_to_agent(facts: Facts, i: int, rng: np.random.Generator) -> str:
     """One clause about object ``i`` and the agent: a goal-reaching phrase with
     :func:`goal_phrase_probability`, else a graded description of where it is."""
-    steps, ref = facts.steps[i], pick(rng, tuple(references(facts.objects, facts.objects[i])))
+    steps, ref = facts.steps[i], name(facts.objects, facts.objects[i], rng)
     fill = {"agent": facts.agent, "ref": ref}
     if rng.random() < goal_phrase_probability(steps):
         return pick(rng, GOAL_PHRASES + GOAL_PHRASES_BY_DOMAIN[facts.domain]).format(**fill)
@@ -108,8 +118,8 @@ def second_clause(facts: Facts, rng: np.random.Generator) -> str | None:
     if len(shown) >= 2 and rng.random() < 0.5:
         a, b = rng.choice(shown, size=2, replace=False)
         objs = facts.objects
-        return pick(rng, BETWEEN).format(ref=pick(rng, tuple(references(objs, objs[a]))),
-                                         other=pick(rng, tuple(references(objs, objs[b]))),
+        return pick(rng, BETWEEN).format(ref=name(objs, objs[a], rng),
+                                         other=name(objs, objs[b], rng),
                                          d=direction(objs[b].cell, objs[a].cell))
     if facts.hazards and rng.random() < 0.5:
         return pick(rng, HAZARD).format(agent=facts.agent,
