@@ -32,20 +32,14 @@ def stage(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
 
 
 class ArpLightningCLI:
-    """Builds the LightningCLI lazily so ``arp --help`` stays fast."""
+    """Builds the LightningCLI (:class:`arp_lightning.lightning_cli.ArpCLI`) lazily so
+    ``arp --help`` stays fast."""
 
     @staticmethod
     def run(args: Sequence[str]) -> Any:
-        from lightning.pytorch.cli import LightningCLI
+        from arp_lightning.lightning_cli import ArpCLI
 
-        return LightningCLI(
-            subclass_mode_model=True,
-            subclass_mode_data=True,
-            parser_kwargs={"parser_mode": PARSER_MODE},
-            save_config_kwargs={"overwrite": True},
-            auto_configure_optimizers=False,
-            args=list(args),
-        )
+        return ArpCLI(list(args), PARSER_MODE)
 
 
 def _load_stages() -> None:
@@ -55,15 +49,22 @@ def _load_stages() -> None:
 
 def run_stage(name: str, args: Sequence[str]) -> Any:
     """Parse ``args`` (``--config`` files and ``--key value`` overrides) and call the stage."""
-    from jsonargparse import ActionConfigFile, ArgumentParser
+    from jsonargparse import ActionConfigFile, ArgumentError, ArgumentParser
+
+    from arp_lightning.errors import ConfigError, check_yaml_files, describe_parser_error
 
     fn = STAGES.get(name)
     parser = ArgumentParser(
-        prog=f"arp {name}", description=_doc(fn), parser_mode=PARSER_MODE, exit_on_error=True
+        prog=f"arp {name}", description=_doc(fn), parser_mode=PARSER_MODE, exit_on_error=False
     )
     parser.add_argument("--config", action=ActionConfigFile, help="YAML config file(s), in order")
     parser.add_function_arguments(fn, as_group=False)
-    cfg = parser.parse_args(list(args))
+    check_yaml_files(args)
+    try:
+        cfg = parser.parse_args(list(args))
+    except ArgumentError as exc:
+        options = [s for action in parser._actions for s in action.option_strings]
+        raise ConfigError(describe_parser_error(str(exc), options)) from exc
     cfg.pop("config", None)
     init = parser.instantiate_classes(cfg)
     return fn(**{k: v for k, v in init.items() if k != "config"})
@@ -127,7 +128,9 @@ def run(argv: Sequence[str]) -> Any:
     except (RegistryError, ValueError, FileNotFoundError) as exc:
         if _debug():
             raise
-        sys.exit(f"arp {command}: error: {exc}")
+        from arp_lightning.errors import one_line
+
+        sys.exit(f"arp {command}: error: {one_line(exc)}")
 
 
 def _debug() -> bool:

@@ -1,6 +1,7 @@
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -67,9 +68,12 @@ def test_print_config_composes_in_order_and_interpolates(configs, capsys):
 
 def test_fit_fast_dev_run(configs):
     base, _ = configs
-    cli = run(["fit", "--config", base, "--trainer.fast_dev_run", "true"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cli = run(["fit", "--config", base, "--trainer.fast_dev_run", "true"])
     assert cli.trainer.state.finished and cli.trainer.global_step == 1
     assert cli.datamodule.batch_size == 4
+    assert not [w for w in caught if "args parameter" in str(w.message)]
 
 
 def test_fit_resumes_from_ckpt_path_then_validate_and_test(configs, tmp_path):
@@ -104,3 +108,5 @@ def test_console_script_exits_zero_after_a_fit(configs):
     proc = subprocess.run([str(arp), "fit", "--config", base, "--trainer.fast_dev_run", "true"],
                           capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    log = proc.stdout + proc.stderr  # only what the user needs: no warnings about args, no ads
+    assert "args parameter" not in log and "Tip:" not in log and "TPU available" not in log

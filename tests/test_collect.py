@@ -74,3 +74,21 @@ def test_collect_errors_name_the_field(tmp_path):
         collect(env="arp/MazeI-train-v0", expert="maze_bfs", out_dir=str(tmp_path),
                 splits={"train": Split(episodes=0)})
     assert not list(tmp_path.iterdir())
+
+
+def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path, capsys):
+    settings = dict(env="arp/MazeI-train-v0", expert="maze_bfs", out_dir=str(tmp_path),
+                    splits={"train": Split(episodes=1, seed=3)}, env_kwargs={"frame_size": 32})
+    collect(**settings)
+    store = TrajectoryStore(tmp_path / "train.h5")
+    assert store.env_kwargs == {"frame_size": 32}
+    assert store.provenance["split"] == {"episodes": 1, "seed": 3, "env": "arp/MazeI-train-v0",
+                                         "start_level": None, "num_levels": None}
+    assert store.provenance["expert"] == "maze_bfs" and len(store.provenance["fingerprint"]) == 16
+    written = (tmp_path / "train.h5").stat().st_mtime_ns
+    collect(**settings)
+    assert "train.h5 up to date, skipped" in capsys.readouterr().out
+    assert (tmp_path / "train.h5").stat().st_mtime_ns == written
+    with pytest.raises(ValueError, match="exists; set overwrite: true .*other settings"):
+        collect(**{**settings, "env_kwargs": {"frame_size": 48}})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["train.h5"]

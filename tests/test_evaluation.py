@@ -207,3 +207,28 @@ def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
     for a, b in zip(shared, two_pass, strict=True):
         assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
         assert a.rewards == b.rewards and a.returns == b.returns
+
+
+def test_evaluation_plays_with_the_env_kwargs_the_store_was_collected_with(tmp_path,
+                                                                          monkeypatch):
+    from arp_lightning.data.collect import Split, collect
+    from arp_lightning.evaluation import evaluate as evaluate_module
+    from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy
+
+    collect(env=ENV, expert="maze_bfs", out_dir=str(tmp_path),
+            splits={"train": Split(episodes=1)}, env_kwargs={"frame_size": 32})
+    deployment = Deployment.from_store(None, str(tmp_path / "train.h5"), None, 0.9)
+    assert deployment.env_kwargs == {"frame_size": 32}
+    made = []
+
+    def levels(env_id, episodes, seed, env_kwargs):
+        made.append(env_kwargs)
+        raise StopIteration
+
+    monkeypatch.setattr(evaluate_module, "evaluation_levels", levels)
+    for given, used in ((None, {"frame_size": 32}),
+                        ({"max_episode_steps": 5}, {"frame_size": 32, "max_episode_steps": 5}),
+                        ({"frame_size": 48}, {"frame_size": 48})):
+        with pytest.raises(StopIteration):
+            evaluate_policy(None, deployment, {"test": ENV}, env_kwargs=given)
+        assert made.pop() == used

@@ -1,3 +1,4 @@
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -11,7 +12,9 @@ from gymnasium import spaces
 
 from arp_lightning.data.store import (
     SCHEMA_VERSION,
+    StoreBusyError,
     StoreError,
+    StoreLock,
     StoreWriter,
     TrajectoryStore,
     write_step_group,
@@ -192,3 +195,81 @@ def test_each_step_knows_its_episode_and_index_within_it(tmp_path):
     store = TrajectoryStore(tmp_path / "s.h5")
     assert store.episode_of_step.tolist() == [0, 0, 1, 1, 1]
     assert store.step_in_episode.tolist() == [0, 1, 0, 1, 2]
+
+
+def test_provenance_round_trips_and_is_empty_for_older_stores(tmp_path):
+    record = {"stage": "collect", "env_kwargs": {"frame_size": 8}, "fingerprint": "abc"}
+    with StoreWriter(tmp_path / "p.h5", env_id="e", instruction="i",
+                     action_space=spaces.Discrete(3), frame_shape=FRAME_SHAPE,
+                     provenance=record) as w:
+        w.add_episode(np.zeros((4, *FRAME_SHAPE), np.uint8), np.zeros(3), np.zeros(3),
+                      True, False, True, 0)
+    store = TrajectoryStore(tmp_path / "p.h5")
+    assert store.provenance == record and store.env_kwargs == {"frame_size": 8}
+    write_store(tmp_path / "old.h5")
+    old = TrajectoryStore(tmp_path / "old.h5")
+    assert old.provenance == {} and old.env_kwargs == {}
+
+
+def _hold(path, exclusive, held, done):
+    with StoreLock([path], exclusive=exclusive):
+        held.set()
+        done.wait(30)
+
+
+class _OtherProcess:
+    """Holds a StoreLock on ``path`` in a forked child until the block ends."""
+
+    def __init__(self, path, exclusive):
+        ctx = multiprocessing.get_context("fork")
+        self.held, self.done = ctx.Event(), ctx.Event()
+        self.child = ctx.Process(target=_hold, args=(path, exclusive, self.held, self.done))
+
+    def __enter__(self):
+        self.child.start()
+        assert self.held.wait(30)
+        return self.child
+
+    def __exit__(self, *exc):
+        self.done.set()
+        self.child.join(30)
+
+
+def test_a_writer_beside_another_writer_or_a_reader_stops_naming_it(tmp_path):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    with _OtherProcess(path, exclusive=True) as other:
+        for exclusive in (True, False):
+            with pytest.raises(StoreBusyError, match=rf"s.h5: in use by `.+`, pid {other.pid}; "
+                                                     "wait for it to finish, then rerun"):
+                StoreLock([path], exclusive=exclusive).acquire()
+        with pytest.raises(StoreBusyError, match="in use by"):
+            write_step_group(path, "labels", "x", {"reward": np.zeros(15)}, {})
+    with _OtherProcess(path, exclusive=False):
+        with StoreLock([path], exclusive=False) as mine:  # readers share
+            assert mine.held
+            with pytest.raises(StoreBusyError, match="in use by"):
+                StoreLock([path], exclusive=True).acquire()
+    assert TrajectoryStore(path).labels() == {}
+    assert not (tmp_path / "s.h5.lock").exists()  # the last holder removed it
+
+
+def _lock_and_die(path):
+    StoreLock([path], exclusive=True).acquire()
+    os.kill(os.getpid(), 9)
+
+
+def test_the_lock_is_reentrant_within_a_process_and_cleans_up(tmp_path):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    with StoreLock([path, path], exclusive=False):
+        assert (tmp_path / "s.h5.lock").exists()
+        write_step_group(path, "labels", "x", {"reward": np.zeros(15, np.float32)}, {})
+    assert not (tmp_path / "s.h5.lock").exists()
+    killed = multiprocessing.get_context("fork").Process(target=_lock_and_die, args=(path,))
+    killed.start()
+    killed.join(30)
+    assert killed.exitcode == -9 and (tmp_path / "s.h5.lock").exists()
+    with StoreLock([path], exclusive=True):  # the kernel dropped the killed holder's lock
+        pass
+    assert not (tmp_path / "s.h5.lock").exists()

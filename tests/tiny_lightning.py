@@ -1,5 +1,8 @@
 """A trivial LightningModule and DataModule on random data, for CLI tests."""
 
+import time
+from pathlib import Path
+
 import lightning.pytorch as pl
 import torch
 from torch.utils.data import DataLoader, TensorDataset
@@ -45,3 +48,16 @@ class RandomData(pl.LightningDataModule):
 
     def test_dataloader(self):
         return DataLoader(self.data, batch_size=self.batch_size)
+
+
+class Stall(pl.Callback):
+    """At the start of epoch ``epoch`` (earlier epochs checkpointed), touch ``marker`` and
+    hang: a fit to SIGKILL at a known point."""
+
+    def __init__(self, epoch: int, marker: str):
+        self.epoch, self.marker = epoch, marker
+
+    def on_train_epoch_start(self, trainer, pl_module):
+        if trainer.current_epoch == self.epoch:
+            Path(self.marker).touch()
+            time.sleep(600)

@@ -35,7 +35,8 @@ class RolloutEvaluation(pl.Callback):
     goal_misgeneralization}`` (reduced across ranks; each rank plays its share of the
     levels; the goal-misgeneralization rate is NaN for an env whose variant declares no
     ``misgeneralization``), and on rank 0 ``videos`` rollout videos per env with their
-    reward curves. ``env_kwargs`` go to the envs.
+    reward curves. The envs get the training store's collection ``env_kwargs``, updated
+    with ``env_kwargs``.
     """
 
     def __init__(

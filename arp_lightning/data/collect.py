@@ -4,12 +4,17 @@ Any registered env id and expert name work together. Each split plays its own ep
 from its own seed, optionally on another env (the test env's store holds goal images for
 the goal-conditioned baselines) or on another level range (validation from held-out levels
 of the training distribution). Stores are written under ``out_dir`` as ``<split>.h5``,
-each appearing only once complete (:class:`~arp_lightning.data.store.StoreWriter`).
+each appearing only once complete (:class:`~arp_lightning.data.store.StoreWriter`), and
+record their settings (``provenance``: env, ``env_kwargs``, expert, split, fingerprint).
+A rerun with the same settings keeps the stores already finished and collects the rest,
+so an interrupted collection resumes; the stores are locked while they are written.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +22,7 @@ import gymnasium
 from tqdm import tqdm
 
 from arp_lightning.cli import stage
-from arp_lightning.data.store import StoreWriter
+from arp_lightning.data.store import StoreError, StoreLock, StoreWriter, TrajectoryStore
 from arp_lightning.expert import Expert, run_episode
 from arp_lightning.registry import ENVS, EXPERTS
 
@@ -46,14 +51,36 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], split: Split) -> gymnasium
     return gymnasium.make(env_id, **{**env_kwargs, **levels})
 
 
+def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, Any],
+               split: Split, instruction: str | None, keep_failures: bool) -> dict[str, Any]:
+    """What determines a split's store, with its ``fingerprint`` (a digest of the rest)."""
+    record = {"stage": "collect", "env": env_id, "env_kwargs": env_kwargs, "expert": expert,
+              "split": {**asdict(split), "env": env_id}, "instruction": instruction,
+              "keep_failures": keep_failures}
+    digest = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+    return {**record, "fingerprint": digest}
+
+
+def up_to_date(path: Path, fingerprint: str) -> bool:
+    """Whether ``path`` is a finished store collected with the settings of ``fingerprint``."""
+    try:
+        store = TrajectoryStore(path)
+    except StoreError:
+        return False
+    same = store.provenance.get("fingerprint") == fingerprint
+    store.close()
+    return same
+
+
 def collect_split(
     path: Path, env: gymnasium.Env, expert: Expert, split: Split, instruction: str,
-    keep_failures: bool, name: str,
+    keep_failures: bool, name: str, record: dict[str, Any],
 ) -> Path:
     """Play ``split.episodes`` expert episodes into the store at ``path``."""
     frame_shape = env.observation_space.shape
     with StoreWriter(path, env_id=env.spec.id, instruction=instruction,
-                     action_space=env.action_space, frame_shape=frame_shape) as writer:
+                     action_space=env.action_space, frame_shape=frame_shape,
+                     provenance=record) as writer:
         seed: int | None = split.seed
         attempts = 0
         with tqdm(total=split.episodes, desc=f"collect {name}", unit="ep") as progress:
@@ -97,15 +124,11 @@ def collect(
         env_kwargs: extra keyword arguments of ``gymnasium.make`` (e.g. ``frame_size``).
         instruction: the task's text; default: the env's own ``instruction``.
         keep_failures: store episodes the expert failed too (default: draw another).
-        overwrite: replace existing stores instead of stopping.
+        overwrite: replace existing stores instead of stopping (stores collected with the
+            same settings are kept without it).
     """
     if not splits:
         raise ValueError("collect: splits is empty; give at least one, e.g. train: {episodes: 10}")
-    out = Path(out_dir)
-    targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
-    existing = [str(p) for p in targets.values() if p.exists()]
-    if existing and not overwrite:
-        raise ValueError(f"collect: {existing[0]} exists; set overwrite: true to replace it")
     for name, split in splits.items():
         if split.episodes < 1:
             raise ValueError(f"collect: splits.{name}.episodes must be at least 1")
@@ -113,13 +136,36 @@ def collect(
             raise ValueError(f"collect: unknown env '{split.env or env}'; registered envs: "
                              f"{', '.join(ENVS.names())}")
     demonstrator = EXPERTS.build(expert)
-    for name, split in splits.items():
-        split_env = make_env(split.env or env, dict(env_kwargs or {}), split)
-        text = instruction or getattr(split_env.unwrapped, "instruction", None)
-        if not text:
-            raise ValueError(f"collect: env '{split_env.spec.id}' has no instruction; "
-                             "set the instruction field")
-        collect_split(targets[name], split_env, demonstrator, split, text,
-                      keep_failures, name)
-        split_env.close()
-        print(f"collect: wrote {targets[name]}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
+    kwargs = dict(env_kwargs or {})
+    records = {name: provenance(split.env or env, kwargs, expert, split, instruction,
+                                keep_failures) for name, split in splits.items()}
+    with StoreLock(targets.values(), exclusive=True):
+        todo = [name for name in splits if overwrite
+                or not up_to_date(targets[name], records[name]["fingerprint"])]
+        stale = [str(targets[name]) for name in todo if targets[name].exists()]
+        if stale and not overwrite:
+            raise ValueError(f"collect: {stale[0]} exists; set overwrite: true to replace it "
+                             "(it was collected with other settings)")
+        for name in splits:
+            if name not in todo:
+                print(f"collect: {targets[name]} up to date, skipped")
+        for name in todo:
+            _collect_one(targets[name], splits[name], env, kwargs, demonstrator, instruction,
+                         keep_failures, name, records[name])
+
+
+def _collect_one(path: Path, split: Split, env: str, env_kwargs: dict[str, Any],
+                 demonstrator: Expert, instruction: str | None, keep_failures: bool, name: str,
+                 record: dict[str, Any]) -> None:
+    """Make the split's env, check it has an instruction, and play its store."""
+    split_env = make_env(split.env or env, env_kwargs, split)
+    text = instruction or getattr(split_env.unwrapped, "instruction", None)
+    if not text:
+        raise ValueError(f"collect: env '{split_env.spec.id}' has no instruction; "
+                         "set the instruction field")
+    collect_split(path, split_env, demonstrator, split, text, keep_failures, name, record)
+    split_env.close()
+    print(f"collect: wrote {path}")

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from arp_lightning.data.store import StoreError, TrajectoryStore
+from arp_lightning.data.store import StoreError, StoreLock, TrajectoryStore
 
 
 @dataclass(frozen=True)
@@ -153,6 +153,8 @@ class TrajectoryDataModule(pl.LightningDataModule):
 
     ``label`` names the return label (``labels/<label>/return``; None for BC, which uses
     no returns); ``features`` names a ``features/<name>`` cache to read instead of frames.
+    The stores are opened and share-locked on :meth:`setup` (``arp label`` waits for the
+    fit; a fit does not start while ``arp label`` writes them) until :meth:`teardown`.
     """
 
     def __init__(
@@ -172,6 +174,7 @@ class TrajectoryDataModule(pl.LightningDataModule):
         self.save_hyperparameters()
         self.train_set: TrajectoryWindows | None = None
         self.val_set: TrajectoryWindows | None = None
+        self.lock = StoreLock([p for p in (train, val) if p], exclusive=False)
 
     def _windows(self, path: str, augment: Augmentation | None) -> TrajectoryWindows:
         h = self.hparams
@@ -180,10 +183,19 @@ class TrajectoryDataModule(pl.LightningDataModule):
         )
 
     def setup(self, stage: str | None = None) -> None:
-        if self.train_set is None:
-            self.train_set = self._windows(self.hparams.train, self.hparams.augment)
-        if self.val_set is None and self.hparams.val:
-            self.val_set = self._windows(self.hparams.val, None)
+        self.open_stores()
+
+    def open_stores(self) -> None:
+        """Lock and open the stores (idempotent); ``arp fit`` calls it before the trainer
+        starts, so a missing or busy store stops the run before anything is written."""
+        with self.lock.hold():
+            if self.train_set is None:
+                self.train_set = self._windows(self.hparams.train, self.hparams.augment)
+            if self.val_set is None and self.hparams.val:
+                self.val_set = self._windows(self.hparams.val, None)
+
+    def teardown(self, stage: str | None = None) -> None:
+        self.lock.release()
 
     @property
     def train_store(self) -> TrajectoryStore:

@@ -18,7 +18,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from arp_lightning.data.datamodule import Augmentation
-from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.data.store import StoreLock, TrajectoryStore
 from arp_lightning.encoder import Encoder
 
 FRAME_KEYS = ("first", "obs", "next")
@@ -119,12 +119,21 @@ class FinetuneDataModule(pl.LightningDataModule):
         self.batch_size, self.num_workers = batch_size, num_workers
         self.cache_features = cache_features
         self.augment = Augmentation(**augment) if augment else None
+        self.lock = StoreLock([train_store, val_store], exclusive=False)
 
     def setup(self, stage: str | None = None) -> None:
-        if not hasattr(self, "train_set"):
-            self.train_set = TransitionDataset(TrajectoryStore(self.train_path),
-                                               augment=self.augment)
-            self.val_set = TransitionDataset(TrajectoryStore(self.val_path))
+        self.open_stores()
+
+    def open_stores(self) -> None:
+        """Share-lock and open the stores (idempotent; see ``TrajectoryDataModule``)."""
+        with self.lock.hold():
+            if not hasattr(self, "train_set"):
+                self.train_set = TransitionDataset(TrajectoryStore(self.train_path),
+                                                   augment=self.augment)
+                self.val_set = TransitionDataset(TrajectoryStore(self.val_path))
+
+    def teardown(self, stage: str | None = None) -> None:
+        self.lock.release()
 
     def use_feature_cache(self, encoder: Encoder) -> None:
         """Serve ``encoder``'s multi-scale features, computed once, instead of frames."""

@@ -11,6 +11,8 @@ The first store is the training split: m and the scale come from it and apply to
 Each store gets ``labels/<name>/{reward, return}`` (and ``features/<features>`` if asked),
 written atomically; a store whose label fingerprint already matches is skipped, and one
 whose reward fingerprint matches reuses its stored rewards without running the encoder.
+The stores are locked for the whole run, before any work: a second ``arp label``, or one
+beside a fit reading the stores, stops at once naming the other command.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import torch
 from tqdm import tqdm
 
 from arp_lightning.cli import stage
-from arp_lightning.data.store import TrajectoryStore, write_step_group
+from arp_lightning.data.store import StoreLock, TrajectoryStore, write_step_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 
 FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
@@ -149,77 +151,80 @@ def label(
         raise ValueError(f"return_scale: expected a positive number or null, got {return_scale}")
     if features_dtype not in FEATURE_DTYPES:
         raise ValueError(f"features_dtype: expected one of {sorted(FEATURE_DTYPES)}")
-    opened = [TrajectoryStore(p) for p in stores]
-    encoder_spec = dict(encoder or DEFAULT_ENCODER)
-    reward_spec = dict(reward or DEFAULT_REWARD)
-    enc = build_encoder(encoder_spec)
-    rew = build_reward(reward_spec)
+    with StoreLock(stores, exclusive=True):  # before any work: one line if in use
+        encoder_spec = dict(encoder or DEFAULT_ENCODER)
+        reward_spec = dict(reward or DEFAULT_REWARD)
+        opened = [TrajectoryStore(p) for p in stores]
+        enc = build_encoder(encoder_spec)
+        rew = build_reward(reward_spec)
 
-    def target_of(store: TrajectoryStore) -> str | None:
-        return (instruction or store.instruction) if rew.target == "text" else None
+        def target_of(store: TrajectoryStore) -> str | None:
+            return (instruction or store.instruction) if rew.target == "text" else None
 
-    def reward_fingerprint(store: TrajectoryStore) -> str:
-        model = RewardModel(enc, rew, target_of(store))
-        return _digest(model.fingerprint, store_identity(store))
-
-    rewards: list[np.ndarray | None] = []
-    todo = []
-    for store in opened:
-        old = store.labels().get(name, {})
-        reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
-        wants_features = features is not None and (
-            force or (store.features_attrs(features) or {}).get("fingerprint")
-            != _digest(enc.fingerprint, features_dtype, store_identity(store))
-        )
-        rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
-        if not reusable or wants_features:
-            todo.append((len(rewards) - 1, wants_features))
-    with tqdm(total=sum(opened[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
-              disable=not todo) as progress:
-        for i, wants_features in todo:
-            store = opened[i]
-            progress.set_postfix_str(Path(store.path).name)
+        def reward_fingerprint(store: TrajectoryStore) -> str:
             model = RewardModel(enc, rew, target_of(store))
-            r, emb = compute_rewards(store, model, batch_size, progress)
-            rewards[i] = r
-            if wants_features:
-                store.close()
-                write_step_group(store.path, "features", features,
-                                 emb.astype(FEATURE_DTYPES[features_dtype]), {
-                                     "fingerprint": _digest(enc.fingerprint, features_dtype,
-                                                            store_identity(store)),
-                                     "encoder": encoder_spec,
-                                     "encoder_fingerprint": enc.fingerprint,
-                                 })
-    train = opened[0]
-    offset = float(rewards[0].min()) if subtract_min else 0.0
-    scale = return_scale or auto_return_scale(
-        returns_to_go(min_normalized(rewards[0], offset), train.offsets, gamma)
-    )
-    for store, r in zip(opened, rewards, strict=True):
-        attrs = {
-            "reward_fingerprint": reward_fingerprint(store),
-            "encoder": encoder_spec,
-            "encoder_fingerprint": enc.fingerprint,
-            "reward": reward_spec,
-            "instruction": target_of(store) or "goal: each episode's final frame",
-            "gamma": gamma,
-            "subtract_min": subtract_min,
-            "reward_offset": offset,
-            "return_scale": scale,
-            "train_store": str(train.path),
-        }
-        attrs["fingerprint"] = _digest(attrs)
-        old = store.labels().get(name, {})
-        written = force or old.get("fingerprint") != attrs["fingerprint"]
-        if written:
-            returns = returns_to_go(min_normalized(r, offset), store.offsets, gamma) / scale
-            store.close()
-            write_step_group(store.path, "labels", name, {"reward": r, "return": returns}, attrs)
-        print(f"arp label: {store.path}: labels/{name} "
-              f"{'written' if written else 'up to date, skipped'}")
-    if report_dir is not None:
-        from arp_lightning.reward_curves import write_reward_report
+            return _digest(model.fingerprint, store_identity(store))
 
-        write_reward_report([TrajectoryStore(p) for p in stores], name, report_dir, plot_episodes)
+        rewards: list[np.ndarray | None] = []
+        todo = []
+        for store in opened:
+            old = store.labels().get(name, {})
+            reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
+            wants_features = features is not None and (
+                force or (store.features_attrs(features) or {}).get("fingerprint")
+                != _digest(enc.fingerprint, features_dtype, store_identity(store))
+            )
+            rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
+            if not reusable or wants_features:
+                todo.append((len(rewards) - 1, wants_features))
+        with tqdm(total=sum(opened[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
+                  disable=not todo) as progress:
+            for i, wants_features in todo:
+                store = opened[i]
+                progress.set_postfix_str(Path(store.path).name)
+                model = RewardModel(enc, rew, target_of(store))
+                r, emb = compute_rewards(store, model, batch_size, progress)
+                rewards[i] = r
+                if wants_features:
+                    store.close()
+                    write_step_group(store.path, "features", features,
+                                     emb.astype(FEATURE_DTYPES[features_dtype]), {
+                                         "fingerprint": _digest(enc.fingerprint, features_dtype,
+                                                                store_identity(store)),
+                                         "encoder": encoder_spec,
+                                         "encoder_fingerprint": enc.fingerprint,
+                                     })
+        train = opened[0]
+        offset = float(rewards[0].min()) if subtract_min else 0.0
+        scale = return_scale or auto_return_scale(
+            returns_to_go(min_normalized(rewards[0], offset), train.offsets, gamma)
+        )
+        for store, r in zip(opened, rewards, strict=True):
+            attrs = {
+                "reward_fingerprint": reward_fingerprint(store),
+                "encoder": encoder_spec,
+                "encoder_fingerprint": enc.fingerprint,
+                "reward": reward_spec,
+                "instruction": target_of(store) or "goal: each episode's final frame",
+                "gamma": gamma,
+                "subtract_min": subtract_min,
+                "reward_offset": offset,
+                "return_scale": scale,
+                "train_store": str(train.path),
+            }
+            attrs["fingerprint"] = _digest(attrs)
+            old = store.labels().get(name, {})
+            written = force or old.get("fingerprint") != attrs["fingerprint"]
+            if written:
+                returns = returns_to_go(min_normalized(r, offset), store.offsets, gamma) / scale
+                store.close()
+                write_step_group(store.path, "labels", name,
+                                 {"reward": r, "return": returns}, attrs)
+            print(f"arp label: {store.path}: labels/{name} "
+                  f"{'written' if written else 'up to date, skipped'}")
+        if report_dir is not None:
+            from arp_lightning.reward_curves import write_reward_report
+
+            write_reward_report([TrajectoryStore(p) for p in stores], name, report_dir,
+                                plot_episodes)
 

@@ -3,7 +3,8 @@
 Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
 
     /                 attrs: schema_version, env_id, instruction, action_space (JSON),
-                             frame_shape [H, W, 3], complete
+                             frame_shape [H, W, 3], complete, provenance (JSON, optional:
+                             what wrote the store, e.g. ``arp collect``'s env_kwargs)
     frames            (N, H, W, 3) uint8   o_t, the observation the action a_t was taken on
     final_frames      (E, H, W, 3) uint8   o_T, the observation after an episode's last action
     actions           (N,) int64 | (N, d) float32
@@ -18,13 +19,22 @@ Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
     features/<name>   (N, D) float32 | float16, attrs say what made them
 
 A paper trajectory (o_0, a_0, ..., o_T) of T actions is T steps plus one final frame.
+
+Writers and readers in different processes coordinate through ``<store>.lock``
+(:class:`StoreLock`): a writer (``arp collect``, ``arp label``) holds it exclusively for its
+whole run, readers that stay open (the fit DataModules) hold it shared, so a second writer,
+or a writer beside a running fit, stops at once with one line naming the holder.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import fcntl
 import functools
 import json
 import os
+import sys
 import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -36,6 +46,7 @@ import numpy as np
 
 SCHEMA_VERSION = 1
 PARTIAL_SUFFIX = ".partial"
+LOCK_SUFFIX = ".lock"
 STEP_KEYS = ("frames", "actions", "env_rewards", "terminated", "truncated")
 EPISODE_KEYS = ("offsets", "length", "success", "level_seed")
 ROOT_ATTRS = ("schema_version", "env_id", "instruction", "action_space", "frame_shape")
@@ -44,6 +55,204 @@ FRAME_CHUNK = 16
 
 class StoreError(ValueError):
     """A store that cannot be read or written as asked; the message names the file."""
+
+
+class StoreBusyError(StoreError):
+    """Another process holds the store's lock in a conflicting mode."""
+
+
+@dataclass
+class _HeldLock:
+    """This process's one descriptor on a lock file and how many holders share it."""
+
+    fd: int
+    pid: int
+    exclusive: int = 0
+    shared: int = 0
+
+
+_HELD_LOCKS: dict[Path, _HeldLock] = {}
+
+
+@atexit.register
+def _release_all_locks() -> None:
+    """At exit, remove the lock files this process still holds alone."""
+    for path, held in list(_HELD_LOCKS.items()):
+        if held.pid == os.getpid():
+            _remove_if_last(_lock_file(path), held.fd)
+            os.close(held.fd)
+    _HELD_LOCKS.clear()
+
+
+class StoreLock:
+    """An advisory lock on store files, held through ``<store>.lock`` beside each.
+
+    ``exclusive`` for writers, shared for readers that stay open (a fit). A conflict with
+    another process raises :class:`StoreBusyError` at once, naming that process's command;
+    within one process the lock is re-entrant (a shared holder may also write). The kernel
+    drops the lock of a killed process; the last holder removes the file.
+    """
+
+    def __init__(self, paths, exclusive: bool) -> None:
+        self.paths = list(dict.fromkeys(Path(p).resolve() for p in paths))
+        self.exclusive = exclusive
+        self._held: list[Path] = []
+        self._pid: int | None = None
+
+    @property
+    def held(self) -> bool:
+        """Whether this process holds the lock through this object."""
+        return bool(self._held) and self._pid == os.getpid()
+
+    def acquire(self) -> StoreLock:
+        """Lock every path (all or none), or raise :class:`StoreBusyError`."""
+        self._pid = os.getpid()
+        try:
+            for path in self.paths:
+                _lock_path(path, self.exclusive)
+                self._held.append(path)
+        except BaseException:
+            self.release()
+            raise
+        return self
+
+    def release(self) -> None:
+        """Give the lock back (a no-op in a forked child or when not held)."""
+        if self._pid == os.getpid():
+            for path in reversed(self._held):
+                _unlock_path(path, self.exclusive)
+        self._held = []
+
+    @contextlib.contextmanager
+    def hold(self):
+        """Acquire unless held already (and keep it after the block); release it if the
+        block fails."""
+        if not self.held:
+            self.acquire()
+        try:
+            yield self
+        except BaseException:
+            self.release()
+            raise
+
+    def __enter__(self) -> StoreLock:
+        return self.acquire()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.release()
+
+
+def _lock_path(path: Path, exclusive: bool) -> None:
+    held = _HELD_LOCKS.get(path)
+    if held is not None and held.pid != os.getpid():  # inherited through fork: not ours
+        del _HELD_LOCKS[path]
+        held = None
+    if held is None:
+        fd = _open_lock_file(path, exclusive)
+        if fd is None:
+            return
+        held = _HELD_LOCKS[path] = _HeldLock(fd, os.getpid())
+    elif exclusive and not held.exclusive:
+        try:
+            fcntl.flock(held.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _holder(held.fd)
+            _relock_shared(held.fd)
+            raise _busy(path, holder) from None
+        _write_holder(held.fd)
+    if exclusive:
+        held.exclusive += 1
+    else:
+        held.shared += 1
+
+
+def _unlock_path(path: Path, exclusive: bool) -> None:
+    held = _HELD_LOCKS.get(path)
+    if held is None or held.pid != os.getpid():
+        return
+    if exclusive:
+        held.exclusive -= 1
+    else:
+        held.shared -= 1
+    if held.exclusive + held.shared == 0:
+        _remove_if_last(_lock_file(path), held.fd)
+        os.close(held.fd)
+        del _HELD_LOCKS[path]
+    elif exclusive and not held.exclusive:
+        fcntl.flock(held.fd, fcntl.LOCK_SH)
+
+
+def _relock_shared(fd: int) -> None:
+    """Take the shared lock back after a failed upgrade (flock drops it first)."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        pass  # a writer took it meanwhile; it will see no reader here
+
+
+def _lock_file(path: Path) -> Path:
+    return path.with_name(path.name + LOCK_SUFFIX)
+
+
+def _open_lock_file(path: Path, exclusive: bool) -> int | None:
+    """A descriptor holding the lock; None for a reader where no lock file can be made."""
+    lock_file = _lock_file(path)
+    if not lock_file.parent.is_dir():
+        return None  # no store can be there; opening it will say so
+    for _ in range(10):
+        try:
+            fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            if not exclusive:
+                return None  # a read-only folder: nobody can write the store there either
+            raise StoreError(f"{path}: cannot create its lock file {lock_file.name}: "
+                             f"{exc.strerror}") from None
+        try:
+            fcntl.flock(fd, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _holder(fd)
+            os.close(fd)
+            raise _busy(path, holder) from None
+        if lock_file.exists() and os.stat(lock_file).st_ino == os.fstat(fd).st_ino:
+            _write_holder(fd)
+            return fd
+        os.close(fd)  # its last holder removed the file meanwhile: lock the new one
+    raise StoreError(f"{path}: could not lock {lock_file.name}")
+
+
+def _remove_if_last(lock_file: Path, fd: int) -> None:
+    """Delete the lock file if no other process holds it (we can take it exclusively)."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return
+    if lock_file.exists() and os.stat(lock_file).st_ino == os.fstat(fd).st_ino:
+        lock_file.unlink()
+
+
+def _write_holder(fd: int) -> None:
+    """Record this process's command line and pid in the lock file, for the busy message."""
+    record = json.dumps({"command": _command_line(), "pid": os.getpid()}).encode()
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, record, 0)
+
+
+def _command_line() -> str:
+    name = Path(sys.argv[0]).name if sys.argv else "python"
+    text = " ".join([name, *sys.argv[1:]])
+    return text if len(text) <= 100 else text[:97] + "..."
+
+
+def _holder(fd: int) -> str:
+    try:
+        record = json.loads(os.pread(fd, 4096, 0) or b"{}")
+        return f"`{record['command']}`, pid {record['pid']}"
+    except (ValueError, KeyError, TypeError):
+        return "another process"
+
+
+def _busy(path: Path, holder: str) -> StoreBusyError:
+    return StoreBusyError(f"{path}: in use by {holder}; wait for it to finish, then rerun")
 
 
 def action_space_to_json(space: Any) -> str:
@@ -91,7 +300,9 @@ class StoreWriter:
     """Appends episodes to ``<path>.partial`` and renames it to ``path`` on :meth:`close`.
 
     Use as a context manager: leaving the block by an exception deletes the partial
-    file, so only a completely written store ever carries the final name.
+    file, so only a completely written store ever carries the final name. ``provenance``
+    (JSON-able) records what wrote the store (``arp collect``: env, ``env_kwargs``, expert,
+    split, ``fingerprint``).
     """
 
     def __init__(
@@ -104,6 +315,7 @@ class StoreWriter:
         frame_shape: tuple[int, int, int],
         compression: str = "gzip",
         compression_opts: int | None = 4,
+        provenance: Mapping[str, Any] | None = None,
     ) -> None:
         self.path = Path(path)
         self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
@@ -120,6 +332,8 @@ class StoreWriter:
             frame_shape=np.asarray(frame_shape, np.int64),
             complete=False,
         )
+        if provenance is not None:
+            f.attrs["provenance"] = json.dumps(dict(provenance), sort_keys=True)
         h, w, c = frame_shape
         image = dict(compression=compression, compression_opts=compression_opts, shuffle=False)
         if compression != "gzip":
@@ -251,6 +465,7 @@ class TrajectoryStore:
         self.instruction: str = str(f.attrs["instruction"])
         self.action_space = action_space_from_json(str(f.attrs["action_space"]))
         self.frame_shape = tuple(int(x) for x in f.attrs["frame_shape"])
+        self.provenance: dict[str, Any] = json.loads(str(f.attrs.get("provenance", "{}")))
         self.offsets: np.ndarray = f["episodes/offsets"][:]
         self.lengths: np.ndarray = f["episodes/length"][:]
         self.success: np.ndarray = f["episodes/success"][:]
@@ -272,6 +487,12 @@ class TrajectoryStore:
         if self._handle is not None and self._pid == os.getpid():
             self._handle.close()
         self._handle = None
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The ``gymnasium.make`` keyword arguments the episodes were played with ({} if
+        the store does not record them)."""
+        return dict(self.provenance.get("env_kwargs") or {})
 
     @property
     def num_episodes(self) -> int:
@@ -381,6 +602,9 @@ def _open_validated(path: Path) -> h5py.File:
         raise StoreError(f"{path}: store not found{hint}")
     try:
         f = h5py.File(path, "r")
+    except BlockingIOError:
+        raise StoreBusyError(f"{path}: being written by another process (HDF5 file lock); "
+                             "wait for it to finish, then rerun") from None
     except OSError as exc:
         raise StoreError(
             f"{path}: not a readable HDF5 store (truncated or corrupt): {exc}"
@@ -445,8 +669,16 @@ def write_step_group(
 
     The data goes to ``<group>/.<name>.partial`` first and is moved to its name only when
     complete, replacing an older version; an interrupted write leaves the old one intact.
+    The store's lock is held exclusively meanwhile (re-entrant for a stage that holds it).
     """
     path = Path(path)
+    with StoreLock([path], exclusive=True):
+        _write_step_group(path, group, name, arrays, attrs)
+
+
+def _write_step_group(path: Path, group: str, name: str,
+                      arrays: Mapping[str, np.ndarray] | np.ndarray,
+                      attrs: Mapping[str, Any]) -> None:
     n = TrajectoryStore(path).num_steps
     _close_readers(path)
     items = arrays.items() if isinstance(arrays, Mapping) else [(None, arrays)]
@@ -456,7 +688,12 @@ def write_step_group(
             raise StoreError(f"{path}: {where} has {len(values)} rows for {n} steps")
     tmp = f"{group}/.{name}{PARTIAL_SUFFIX}"
     final = f"{group}/{name}"
-    with h5py.File(path, "r+") as f:
+    try:
+        handle = h5py.File(path, "r+")
+    except BlockingIOError:
+        raise StoreBusyError(f"{path}: open in another process (HDF5 file lock); wait for "
+                             "it to finish, then rerun") from None
+    with handle as f:
         if tmp in f:
             del f[tmp]
         if isinstance(arrays, Mapping):

@@ -7,7 +7,7 @@ Both the :class:`~arp_lightning.callbacks.rollout.RolloutEvaluation` callback an
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,23 +29,31 @@ from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, 
 
 @dataclass
 class Deployment:
-    """What a rollout needs beyond the policy: the online reward and the target return."""
+    """What a rollout needs beyond the policy: the online reward, the target return and
+    the ``env_kwargs`` the training store was collected with."""
 
     reward_model: RewardModel | None
     label_attrs: dict[str, Any] | None
     initial_return: float
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_store(cls, policy: Any, train_store: str, label: str | None,
                    quantile: float) -> Deployment:
         """The label's encoder, reward and normalization; R_0 = the returns' ``quantile``."""
-        if label is None:
-            return cls(None, None, 0.0)
         store = TrajectoryStore(train_store)
+        env_kwargs = store.env_kwargs
+        if label is None:
+            store.close()
+            return cls(None, None, 0.0, env_kwargs)
         attrs = decoded_attrs(store.label_attrs(label))
         initial = target_return(store, label, quantile)
         store.close()
-        return cls(reward_model_from_label(attrs, policy.device), attrs, initial)
+        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, env_kwargs)
+
+    def env_kwargs_with(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The collection's env kwargs, with ``overrides`` (the caller's) winning per key."""
+        return {**self.env_kwargs, **dict(overrides or {})}
 
     def needs_goals(self, policy: Any) -> bool:
         image_reward = self.reward_model is not None and self.reward_model.reward.target == "image"
@@ -74,9 +82,11 @@ def evaluate_policy(
 ) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
     """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
     ``{"<env>/success_rate", "<env>/expert_normalized_score", "<env>/goal_misgeneralization",
-    ...}`` and the episodes."""
+    ...}`` and the episodes. The envs get the training store's ``env_kwargs`` updated with
+    ``env_kwargs``."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    env_kwargs = deployment.env_kwargs_with(env_kwargs)
     metrics, played = {}, {}
     for name, env_id in envs.items():
         levels = evaluation_levels(env_id, episodes, seed, env_kwargs)
@@ -114,7 +124,9 @@ def policy_cycle_consistency(
 
     Each level is played ``attempts`` times with sampled actions; its first success and
     first failure (where they exist) enter the three pair types of the paper's Table 5.
+    The env kwargs are as in :func:`evaluate_policy`.
     """
+    env_kwargs = deployment.env_kwargs_with(env_kwargs)
     level_ids = evaluation_levels(env_id, levels, seed, env_kwargs)
     ref = expert_reference(env_id, level_ids, expert, cache_dir, env_kwargs)
     repeated = [lv for lv in level_ids for _ in range(attempts)]

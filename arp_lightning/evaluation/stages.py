@@ -9,9 +9,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from arp_lightning.cli import stage
+from arp_lightning.errors import read_checkpoint
 from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy, policy_cycle_consistency
 from arp_lightning.report import rate_text
 
@@ -23,12 +22,7 @@ def load_policy(ckpt: str, device: str = "cpu"):
     from arp_lightning.models.arp_dt import ARPDecisionTransformer
 
     path = Path(ckpt)
-    if not path.is_file():
-        raise FileNotFoundError(f"ckpt: checkpoint {ckpt} not found")
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise ValueError(f"ckpt: {ckpt} is not a readable Lightning checkpoint: {exc}") from None
+    data = read_checkpoint(path, "ckpt")
     if "datamodule_hyper_parameters" not in data:
         raise ValueError(f"ckpt: {ckpt} holds no TrajectoryDataModule settings (train store)")
     policy = ARPDecisionTransformer.load_from_checkpoint(path, map_location=device).eval()
@@ -83,10 +77,14 @@ def evaluate(
             reward-curve PNGs go beside it.
         cache_dir: where the expert's results per level set are cached.
         device: torch device of the policy and the reward encoder.
-        env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke runs).
+        env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke runs),
+            over those the training store was collected with (its ``provenance``), which
+            apply otherwise.
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
+    if played_with := deployment.env_kwargs_with(env_kwargs):
+        print(f"arp evaluate: env_kwargs {json.dumps(played_with)}")
     metrics, played = evaluate_policy(
         policy, deployment, envs or MAZE_I_ENVS, episodes, expert, batch_size, videos, seed,
         cache_dir, env_kwargs=env_kwargs,
@@ -149,7 +147,8 @@ def cycle(
         out: results JSON (default: ``<run>/cycle_consistency.json``).
         cache_dir: where the expert's results are cached.
         device: torch device.
-        env_kwargs: keyword arguments of the envs.
+        env_kwargs: keyword arguments of the envs, over the training store's (as in
+            ``arp evaluate``).
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)

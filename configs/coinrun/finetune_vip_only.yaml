@@ -14,6 +14,7 @@ trainer:
         save_top_k: 1
         filename: best
         enable_version_counter: false
+        save_last: true
 model:
   init_args:
     beta: 0.0

@@ -22,6 +22,7 @@ trainer:
         save_top_k: 1
         filename: best
         enable_version_counter: false   # a rerun replaces best.ckpt
+        save_last: true                 # last.ckpt: `--ckpt_path last` resumes a stopped fit
 model:
   class_path: arp_lightning.models.adapter_finetuner.AdapterFinetuner
   init_args:

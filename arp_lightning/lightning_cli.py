@@ -1,0 +1,168 @@
+"""The LightningCLI behind ``arp fit | validate | test``.
+
+On top of Lightning's: a bad option, value, config file or checkpoint is one line
+(:mod:`arp_lightning.errors`); ``--ckpt_path last`` finds the run's ``last.ckpt`` and a
+resumed fit logs to the logger version it was saved from (:class:`LoggerVersion` records
+it in every checkpoint); the stores are opened and locked before the trainer writes
+anything; and Lightning's advertising tips and deprecation noise stay out of the logs.
+"""
+
+from __future__ import annotations
+
+import glob
+import logging
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+from jsonargparse import ArgumentError, Namespace
+from lightning.fabric.utilities.exceptions import MisconfigurationException
+from lightning.pytorch.cli import LightningCLI
+
+from arp_lightning.errors import (
+    ConfigError,
+    check_yaml_files,
+    describe_parser_error,
+    read_checkpoint,
+)
+
+LOGGER_VERSION_KEY = "arp_logger_version"
+SUBCOMMANDS = ("fit", "validate", "test")
+NOISE_PREFIXES = ("💡 Tip:", "TPU available: False", "HPU available: False")
+
+
+class LoggerVersion(pl.Callback):
+    """Records the logger's version in every checkpoint, so that resuming from it
+    continues the same run folder and curves."""
+
+    def on_save_checkpoint(self, trainer: pl.Trainer, pl_module: pl.LightningModule,
+                           checkpoint: dict[str, Any]) -> None:
+        if trainer.logger is not None:
+            checkpoint[LOGGER_VERSION_KEY] = trainer.logger.version
+
+
+class _DropNoise(logging.Filter):
+    """Drops Lightning's advertising tips and the 'no TPU / HPU' lines."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(NOISE_PREFIXES)
+
+
+def quiet_lightning_logs() -> None:
+    """Keep the fit logs to what the user needs (idempotent)."""
+    logger = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    if not any(isinstance(f, _DropNoise) for f in logger.filters):
+        logger.addFilter(_DropNoise())
+    warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
+
+
+class ArpCLI(LightningCLI):
+    """LightningCLI in omegaconf mode with one-line errors and resumable runs."""
+
+    def __init__(self, args: list[str], parser_mode: str) -> None:
+        quiet_lightning_logs()
+        strict = {"exit_on_error": False}
+        try:
+            super().__init__(
+                subclass_mode_model=True,
+                subclass_mode_data=True,
+                parser_kwargs={"parser_mode": parser_mode, **strict,
+                               **{c: dict(strict) for c in SUBCOMMANDS}},
+                save_config_kwargs={"overwrite": True},
+                auto_configure_optimizers=False,
+                trainer_defaults={"callbacks": [LoggerVersion()]},
+                args=args,
+            )
+        except (MisconfigurationException, ValueError) as exc:
+            self._close_stores()
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(describe_parser_error(str(exc))) from exc
+
+    def parse_arguments(self, parser: Any, args: Any) -> None:
+        """Parse ``args`` (a list, as given to ``arp``); errors become one line."""
+        check_yaml_files(args)
+        try:
+            self.config = parser.parse_args(args)
+        except ArgumentError as exc:
+            raise ConfigError(describe_parser_error(str(exc), self._options(args))) from exc
+        self._resolve_ckpt_path()
+
+    def _options(self, args: list[str]) -> list[str]:
+        """The option strings of the subcommand in ``args`` (for close-match suggestions)."""
+        parsers = getattr(self, "_subcommand_parsers", {})
+        parser = parsers.get(args[0], self.parser) if args else self.parser
+        return [s for action in parser._actions for s in action.option_strings
+                if s.startswith("--")]
+
+    def _resolve_ckpt_path(self) -> None:
+        """Check the checkpoint is readable (``last``: the run's newest ``last*.ckpt``); a fit
+        resumed from it keeps its logger version."""
+        self._resumed_from = None
+        subcommand = self.config.get("subcommand")
+        cfg = self.config.get(subcommand) if subcommand else None
+        if cfg is None or not cfg.get("ckpt_path"):
+            return
+        path = last_checkpoint(cfg.trainer) if cfg.ckpt_path == "last" else Path(cfg.ckpt_path)
+        checkpoint = read_checkpoint(path, "ckpt_path")
+        self._resumed_from = path
+        warnings.filterwarnings("ignore", message=r"Checkpoint directory .* is not empty")
+        version = checkpoint.get(LOGGER_VERSION_KEY)
+        logger = cfg.trainer.get("logger")
+        if subcommand == "fit" and version is not None and isinstance(logger, Namespace):
+            if logger.get("init_args") is not None and logger.init_args.get("version") is None:
+                logger.init_args.version = version
+
+    def before_instantiate_classes(self) -> None:
+        """``ckpt_path: last`` becomes the file found (after Lightning has read the model
+        settings of an explicit checkpoint file, which ``last`` does not override)."""
+        if self._resumed_from is not None:
+            self.config[self.config.subcommand].ckpt_path = str(self._resumed_from)
+
+    def instantiate_trainer(self, **kwargs: Any) -> pl.Trainer:
+        """Open and lock the DataModule's stores first (``open_stores``), so a missing or
+        busy store stops the command before the trainer logs or writes anything."""
+        if self._owns_stores():
+            self.datamodule.open_stores()
+        return super().instantiate_trainer(**kwargs)
+
+    def _owns_stores(self) -> bool:
+        return callable(getattr(getattr(self, "datamodule", None), "open_stores", None))
+
+    def _close_stores(self) -> None:
+        """Release the stores' locks after a failure (teardown may not have run)."""
+        if self._owns_stores():
+            self.datamodule.teardown(None)
+
+
+def checkpoint_folders(trainer: Namespace) -> list[str]:
+    """Where the trainer config's ModelCheckpoints write, as glob patterns: their
+    ``dirpath``, or else the ``checkpoints`` folder of every logger version (Lightning's
+    default place)."""
+    callbacks = trainer.get("callbacks") or []
+    explicit = [str(cb.init_args.dirpath) for cb in callbacks
+                if isinstance(cb, Namespace) and str(cb.get("class_path", "")).endswith(
+                    "ModelCheckpoint") and cb.get("init_args") and cb.init_args.get("dirpath")]
+    if explicit:
+        return explicit
+    root = Path(trainer.get("default_root_dir") or os.getcwd())
+    logger = trainer.get("logger")
+    if isinstance(logger, list):
+        logger = logger[0] if logger else False
+    if logger is False:
+        return [str(root / "checkpoints")]
+    args = (logger.get("init_args") if isinstance(logger, Namespace) else None) or Namespace()
+    folder = Path(args.get("save_dir") or root) / (args.get("name", "lightning_logs") or "")
+    return [str(folder / "*" / "checkpoints")]
+
+
+def last_checkpoint(trainer: Namespace) -> Path:
+    """The newest ``last*.ckpt`` (written by ``save_last: true``) where the fit checkpoints."""
+    folders = checkpoint_folders(trainer)
+    found = [Path(p) for folder in folders for p in glob.glob(str(Path(folder) / "last*.ckpt"))]
+    if not found:
+        raise ConfigError(f"ckpt_path: last: no last.ckpt in {', '.join(folders)} (nothing to "
+                          "resume; checkpoints need save_last: true)")
+    return max(found, key=lambda p: p.stat().st_mtime)
