@@ -1,6 +1,7 @@
 """Plugin registries: encoders, rewards, policies, envs, experts (DESIGN.md, "Layout").
 
-Built-in plugins live in the top-level ``plugins`` package; it and any third-party
+Built-in plugins live in the repository's ``plugins/`` folder, installed as the
+``arp_lightning_plugins`` package; it and any third-party
 package are found through the ``arp_lightning.plugins`` entry point group. Loading an
 entry point imports its module, whose decorators fill the registries below.
 """

@@ -8,8 +8,9 @@
 checkpoint (its ``encoder.model.*`` tensors are exported to a temporary file first), so a
 run can be judged while it trains. Prints and writes (``--out``) the figures the issue
 targets: reward-map Spearman on MazeI/II/III-test, goal-vs-distractor AUC on MazeII/III-test,
-progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test, and
-held-out synthetic image-to-text R@1 / R@5.
+progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test,
+held-out synthetic image-to-text R@1 / R@5, and the hard-negative R@1 within scene groups
+(does the encoder tell apart the same layout with the agent elsewhere?).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.data.corpus import captioned_scene
+from arp_lightning.data.corpus import captioned_scene, scene_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning.models.clip_pretrain import export_open_clip_weights, image_to_text_retrieval
 from arp_lightning.reward_map import reward_map
@@ -56,6 +57,21 @@ def retrieval(encoder, scenes: int, seed: int = 1) -> dict[str, float]:
     return {f"R@{k}": float(image_to_text_retrieval(image, text, list(texts), k)) for k in (1, 5)}
 
 
+@torch.no_grad()
+def within_group_retrieval(encoder, groups: int, seed: int = 2) -> float:
+    """Hard-negative R@1: the share of images whose own caption is the most similar of the
+    captions of their scene group (same layout, the agent elsewhere; chance 1 / 4)."""
+    unit = torch.nn.functional.normalize
+    hits = []
+    for g in range(groups):
+        frames, texts = zip(*scene_group(seed, g), strict=True)
+        image = unit(encoder.encode_images(torch.from_numpy(np.stack(frames))), dim=-1)
+        sims = image @ unit(encoder.encode_text(list(texts)), dim=-1).T
+        own = torch.tensor([texts.index(t) for t in texts])  # a repeated caption counts
+        hits.append((sims.argmax(1) == own).float().mean())
+    return float(torch.stack(hits).mean())
+
+
 def golden_reward(encoder) -> float:
     """The reward of the first frame of one fixed test level (tests/test_shipped_mini_clip.py
     checks the shipped weights still give it)."""
@@ -80,13 +96,16 @@ def main() -> None:
         encoder = build_encoder(spec)
         figures = {"encoder_fingerprint": encoder.fingerprint, "levels": args.levels,
                    "golden_reward": golden_reward(encoder),
-                   "retrieval": retrieval(encoder, args.scenes)}
+                   "retrieval": retrieval(encoder, args.scenes),
+                   "within_group_R@1": within_group_retrieval(encoder, args.scenes // 4)}
         maps = reward_map(envs=MAZE_ENVS, levels=args.levels, encoder=spec,
                           out_dir=f"{args.out}/maze")
         maps |= reward_map(envs=COINRUN_ENVS, levels=args.levels, encoder=spec,
                            expert="coinrun_planner", out_dir=f"{args.out}/coinrun")
     figures["reward_map"] = {env: {k: m[k] for k in ("spearman", "goal_vs_distractor_auc")}
                              for env, m in maps.items()}
+    print(f"hard-negative R@1 within held-out scene groups of 4: "
+          f"{figures['within_group_R@1']:.3f} (chance 0.25)")
     print(f"reward of {GOLDEN_ENV} level {GOLDEN_LEVEL}'s first frame: "
           f"{figures['golden_reward']:.6f}")
     print(f"retrieval on {args.scenes} held-out scenes: R@1 {figures['retrieval']['R@1']:.3f}, "

@@ -3,4 +3,4 @@
 Each subpackage imports its modules, whose decorators fill the registries.
 """
 
-from plugins import encoders, envs, experts, policies, rewards  # noqa: F401
+from arp_lightning_plugins import encoders, envs, experts, policies, rewards  # noqa: F401

@@ -4,11 +4,11 @@ import gymnasium
 import numpy as np
 import pytest
 
-from plugins.envs.coinrun import CoinRunEnv, CoinRunVectorEnv, load_variant, register_variant
-from plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
-from plugins.envs.coinrun.levels import ROWS, Level, generate_level
-from plugins.envs.coinrun.physics import TILE
-from plugins.envs.maze.variant import VariantError
+from arp_lightning_plugins.envs.coinrun import CoinRunEnv, CoinRunVectorEnv, load_variant, register_variant
+from arp_lightning_plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
+from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_level
+from arp_lightning_plugins.envs.coinrun.physics import TILE
+from arp_lightning_plugins.envs.maze.variant import VariantError
 
 COINRUN_IDS = ["arp/CoinRun-train-v0", "arp/CoinRun-test-v0", "arp/CoinRunBluegem-test-v0"]
 RIGHT, RIGHT_UP, NOOP = 7, 8, 4

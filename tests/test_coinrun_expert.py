@@ -10,11 +10,11 @@ from arp_lightning.cli import main
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.expert import run_episode, success_rate
 from arp_lightning.registry import ENVS, EXPERTS
-from plugins.envs.coinrun import load_variant
-from plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
-from plugins.envs.coinrun.levels import ROWS, Level, generate_level
-from plugins.envs.coinrun.physics import State
-from plugins.experts.coinrun import plan
+from arp_lightning_plugins.envs.coinrun import load_variant
+from arp_lightning_plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
+from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_level
+from arp_lightning_plugins.envs.coinrun.physics import State
+from arp_lightning_plugins.experts.coinrun import plan
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "coinrun"
 NOOP, RIGHT_UP = 4, 8

@@ -6,7 +6,7 @@ import open_clip
 import pytest
 import yaml
 
-import plugins
+import arp_lightning_plugins
 from arp_lightning import assets
 from arp_lightning.data import corpus
 from arp_lightning.data.corpus import (
@@ -31,7 +31,7 @@ from arp_lightning.data.corpus.scene import (
     references,
 )
 
-SHIPPED_VARIANTS = sorted(Path(plugins.__file__).parent.glob("envs/**/variants/*.yaml"))
+SHIPPED_VARIANTS = sorted(Path(arp_lightning_plugins.__file__).parent.glob("envs/**/variants/*.yaml"))
 
 
 def normalized(text: str) -> str:
@@ -137,7 +137,7 @@ def test_no_caption_is_a_shipped_task_instruction():
 
 
 def test_captions_fit_the_mini_clip_context():
-    import plugins.encoders.mini_clip  # noqa: F401 (registers the architecture)
+    import arp_lightning_plugins.encoders.mini_clip  # noqa: F401 (registers the architecture)
 
     tokenizer = open_clip.get_tokenizer("MiniCLIP-v2")
     texts = [t for g in range(300) for _, t in scene_group(9, g)]

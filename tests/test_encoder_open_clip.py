@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from arp_lightning.encoder import EncoderError, build_encoder
-from plugins.encoders.openclip import OpenClipEncoder
+from arp_lightning_plugins.encoders.openclip import OpenClipEncoder
 
 TINY = "ArpTest-TinyViT"
 

@@ -17,13 +17,13 @@ import pytest
 from arp_lightning.evaluation.rollout import EpisodeRecord, finish_episode
 from arp_lightning.evaluation.scores import aggregate
 from arp_lightning.report import report
-from plugins.envs.coinrun import load_variant as load_coinrun_variant
-from plugins.envs.coinrun.game import CoinRunGame
-from plugins.envs.coinrun.levels import ROWS, Level
-from plugins.envs.maze import MazeEnv, MazeVectorEnv, VariantError
-from plugins.envs.maze import load_variant as load_maze_variant
-from plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP, corner_region
-from plugins.envs.maze.level import shortest_path
+from arp_lightning_plugins.envs.coinrun import load_variant as load_coinrun_variant
+from arp_lightning_plugins.envs.coinrun.game import CoinRunGame
+from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level
+from arp_lightning_plugins.envs.maze import MazeEnv, MazeVectorEnv, VariantError
+from arp_lightning_plugins.envs.maze import load_variant as load_maze_variant
+from arp_lightning_plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP, corner_region
+from arp_lightning_plugins.envs.maze.level import shortest_path
 
 MOVE = {(0, -1): LEFT, (1, 0): DOWN, (-1, 0): UP, (0, 1): RIGHT}
 RIGHT_UP = 8  # CoinRun: run right and jump

@@ -6,9 +6,9 @@ import pytest
 
 from arp_lightning.expert import Expert, run_episode, success_rate
 from arp_lightning.registry import EXPERTS
-from plugins.envs.maze import MazeEnv
-from plugins.envs.maze.level import shortest_path
-from plugins.experts.maze import MazeBFSExpert
+from arp_lightning_plugins.envs.maze import MazeEnv
+from arp_lightning_plugins.envs.maze.level import shortest_path
+from arp_lightning_plugins.experts.maze import MazeBFSExpert
 
 MAZE_IDS = ["arp/MazeI-train-v0", "arp/MazeI-test-v0", "arp/MazeII-train-v0",
             "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]

@@ -7,11 +7,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from arp_lightning.registry import ENVS
-from plugins.envs.pickup_cup import VariantError, load_variant
-from plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv
-from plugins.envs.pickup_cup.geometry import CUP_HEIGHT, CUP_RADIUS, MIN_CUP_DISTANCE
-from plugins.envs.pickup_cup.layout import region_x, sample_layout
-from plugins.envs.pickup_cup.vector import PickUpCupVectorEnv
+from arp_lightning_plugins.envs.pickup_cup import VariantError, load_variant
+from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv
+from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT, CUP_RADIUS, MIN_CUP_DISTANCE
+from arp_lightning_plugins.envs.pickup_cup.layout import region_x, sample_layout
+from arp_lightning_plugins.envs.pickup_cup.vector import PickUpCupVectorEnv
 
 IDS = ["arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"]
 INSTRUCTION = "grasp the red cup and lift it off the surface with the robotic arm."

@@ -77,7 +77,7 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     import pytest
 
     from arp_lightning.models.clip_pretrain import export_open_clip_weights
-    from plugins.encoders.mini_clip import mini_clip
+    from arp_lightning_plugins.encoders.mini_clip import mini_clip
 
     checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
     methods = {"ARP-DT": str(ROOT / "configs/maze_i/arp_dt.yaml"),

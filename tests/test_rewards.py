@@ -4,8 +4,8 @@ import torch
 
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
 from arp_lightning.registry import REWARDS
-from plugins.rewards.cosine import CosineReward
-from plugins.rewards.goal_image import GoalImageReward
+from arp_lightning_plugins.rewards.cosine import CosineReward
+from arp_lightning_plugins.rewards.goal_image import GoalImageReward
 
 
 @pytest.fixture(scope="module")

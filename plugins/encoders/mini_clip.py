@@ -15,7 +15,7 @@ import open_clip
 
 from arp_lightning.encoder import EncoderError
 from arp_lightning.registry import ENCODERS
-from plugins.encoders.openclip import OpenClipEncoder
+from arp_lightning_plugins.encoders.openclip import OpenClipEncoder
 
 ARCHITECTURE = "MiniCLIP-v2"
 HERE = Path(__file__).parent

@@ -1,3 +1,3 @@
 """Built-in envs plugins."""
 
-from plugins.envs import coinrun, maze, pickup_cup  # noqa: F401
+from arp_lightning_plugins.envs import coinrun, maze, pickup_cup  # noqa: F401

@@ -28,7 +28,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from plugins.envs.variants import VariantError, VariantFormat
+from arp_lightning_plugins.envs.variants import VariantError, VariantFormat
 
 MAX_FRAME_SIZE = 512
 VariantSource = str | os.PathLike | Mapping[str, Any]

@@ -1,9 +1,9 @@
 """Built-in experts plugins."""
 
 from arp_lightning.registry import EXPERTS
-from plugins.experts import coinrun, maze  # noqa: F401
+from arp_lightning_plugins.experts import coinrun, maze  # noqa: F401
 
 EXPERTS.register_lazy(
-    "pickup_cup_script", "plugins.experts.pickup_cup",
+    "pickup_cup_script", "arp_lightning_plugins.experts.pickup_cup",
     "Scripted keypoints from the exact state: above the red cup, descend, close, lift.",
 )

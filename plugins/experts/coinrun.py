@@ -3,7 +3,7 @@
 The dynamics of ``plugins/envs/coinrun/physics.py`` depend only on ``(x, y, vy)`` and on
 ``t mod ENEMY_PERIOD`` (the enemies' positions), so a breadth-first search over those
 states, one layer per time step, stepping every frontier state with every distinct move
-through the environment's own :func:`~plugins.envs.coinrun.physics.step`, finds the
+through the environment's own :func:`~arp_lightning_plugins.envs.coinrun.physics.step`, finds the
 fewest-steps action sequence that touches the goal without dying, or proves there is none
 within the episode's remaining steps. The expert plans at the first step of an episode and
 replays the plan; should the environment ever leave the planned states, it plans again
@@ -17,8 +17,8 @@ import numpy as np
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
-from plugins.envs.coinrun.levels import MAX_COLS, ROWS, Level, allocate_level_arrays, write_level
-from plugins.envs.coinrun.physics import (
+from arp_lightning_plugins.envs.coinrun.levels import MAX_COLS, ROWS, Level, allocate_level_arrays, write_level
+from arp_lightning_plugins.envs.coinrun.physics import (
     ALIVE,
     ENEMY_PERIOD,
     GOAL,

@@ -6,8 +6,8 @@ import gymnasium
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
-from plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
-from plugins.envs.maze.level import shortest_path
+from arp_lightning_plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
+from arp_lightning_plugins.envs.maze.level import shortest_path
 
 STEP_ACTIONS = {(0, -1): LEFT, (1, 0): DOWN, (-1, 0): UP, (0, 1): RIGHT}
 

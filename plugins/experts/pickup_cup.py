@@ -20,9 +20,9 @@ import numpy as np
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
-from plugins.envs.pickup_cup.arm import REACH_HIGH
-from plugins.envs.pickup_cup.env import MAX_TRANSLATION
-from plugins.envs.pickup_cup.geometry import CUP_HEIGHT
+from arp_lightning_plugins.envs.pickup_cup.arm import REACH_HIGH
+from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION
+from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT
 
 HOVER_Z = 0.20  # the fingertips well above the cups (0.08 m tall)
 GRASP_Z = CUP_HEIGHT / 2  # the fingertips around the middle of the cup

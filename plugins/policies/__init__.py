@@ -3,10 +3,10 @@
 from arp_lightning.registry import POLICIES
 
 POLICIES.register_lazy(
-    "frozen_features", "plugins.policies.frozen_features",
+    "frozen_features", "arp_lightning_plugins.policies.frozen_features",
     "Frozen encoder image features (computed or cached in the store) through a trainable adapter.",
 )
 POLICIES.register_lazy(
-    "impala_cnn", "plugins.policies.impala_cnn",
+    "impala_cnn", "arp_lightning_plugins.policies.impala_cnn",
     "IMPALA-style trainable CNN on stacked RGB frames.",
 )

@@ -3,10 +3,10 @@
 from arp_lightning.registry import REWARDS
 
 REWARDS.register_lazy(
-    "cosine", "plugins.rewards.cosine",
+    "cosine", "arp_lightning_plugins.rewards.cosine",
     "Cosine similarity of image and instruction embeddings, times scale (CLIP's 100).",
 )
 REWARDS.register_lazy(
-    "goal_image", "plugins.rewards.goal_image",
+    "goal_image", "arp_lightning_plugins.rewards.goal_image",
     "Minus the L2 distance between the image embeddings of the frame and a goal frame.",
 )

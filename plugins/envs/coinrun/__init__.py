@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import os
 
-from plugins.envs.coinrun.env import CoinRunEnv, CoinRunVectorEnv
-from plugins.envs.coinrun.variant import (
+from arp_lightning_plugins.envs.coinrun.env import CoinRunEnv, CoinRunVectorEnv
+from arp_lightning_plugins.envs.coinrun.variant import (
     COINRUN_VARIANTS,
     CoinRunVariant,
     load_variant,
     shipped_variant_files,
 )
-from plugins.envs.variants import VariantError, register_variant_file
+from arp_lightning_plugins.envs.variants import VariantError, register_variant_file
 
 __all__ = ["CoinRunEnv", "CoinRunVariant", "CoinRunVectorEnv", "VariantError", "load_variant",
            "register_variant"]

@@ -1,17 +1,17 @@
 """Gymnasium environments of CoinRun: :class:`CoinRunEnv` and the batched :class:`CoinRunVectorEnv`.
 
-Both run :class:`~plugins.envs.coinrun.game.CoinRunGame` through
-:mod:`plugins.envs.batched_env` (Procgen-style levels, ``reset(options={"level": seed})``,
+Both run :class:`~arp_lightning_plugins.envs.coinrun.game.CoinRunGame` through
+:mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels, ``reset(options={"level": seed})``,
 ``info`` with ``level_seed`` and ``success``); the level seed fixes layout, goal and theme.
 """
 
 from __future__ import annotations
 
-from plugins.envs.batched_env import BatchedGameEnv, BatchedGameVectorEnv, GameSpec
-from plugins.envs.coinrun.game import CoinRunGame
-from plugins.envs.coinrun.levels import Level
-from plugins.envs.coinrun.physics import NUM_ACTIONS, State
-from plugins.envs.coinrun.variant import COINRUN_VARIANTS
+from arp_lightning_plugins.envs.batched_env import BatchedGameEnv, BatchedGameVectorEnv, GameSpec
+from arp_lightning_plugins.envs.coinrun.game import CoinRunGame
+from arp_lightning_plugins.envs.coinrun.levels import Level
+from arp_lightning_plugins.envs.coinrun.physics import NUM_ACTIONS, State
+from arp_lightning_plugins.envs.coinrun.variant import COINRUN_VARIANTS
 
 MIN_FRAME_SIZE = 16
 

@@ -1,8 +1,8 @@
 """The CoinRun game for a batch of levels at once, with array operations only.
 
-Both the single :class:`~plugins.envs.coinrun.env.CoinRunEnv` (a batch of one) and the
-:class:`~plugins.envs.coinrun.env.CoinRunVectorEnv` run this code, and the expert plans
-with the same :func:`~plugins.envs.coinrun.physics.step`, so all three agree step for step.
+Both the single :class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunEnv` (a batch of one) and the
+:class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunVectorEnv` run this code, and the expert plans
+with the same :func:`~arp_lightning_plugins.envs.coinrun.physics.step`, so all three agree step for step.
 
 Actions follow Procgen's 15 button combinations (``Discrete(15)``); CoinRun reads the
 horizontal direction and UP (jump), as in Procgen:
@@ -28,16 +28,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.envs.coinrun import physics
-from plugins.envs.coinrun.levels import Level, allocate_level_arrays, write_level
-from plugins.envs.coinrun.render import (
+from arp_lightning_plugins.envs.coinrun import physics
+from arp_lightning_plugins.envs.coinrun.levels import Level, allocate_level_arrays, write_level
+from arp_lightning_plugins.envs.coinrun.render import (
     LevelDrawing,
     draw_image,
     draw_level,
     geometry,
     render_frames,
 )
-from plugins.envs.coinrun.variant import CoinRunVariant
+from arp_lightning_plugins.envs.coinrun.variant import CoinRunVariant
 
 GOAL_REWARD = 10.0
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plugins.envs.coinrun.physics import ENEMY_RANGE, TILE, LevelArrays
+from arp_lightning_plugins.envs.coinrun.physics import ENEMY_RANGE, TILE, LevelArrays
 
 ROWS = 12
 MIN_COLS, MAX_COLS = 20, 36

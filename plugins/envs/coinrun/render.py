@@ -20,8 +20,8 @@ from functools import lru_cache
 import numpy as np
 
 from arp_lightning import assets
-from plugins.envs.coinrun.levels import ROWS, Level, generate_level
-from plugins.envs.coinrun.physics import (
+from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_level
+from arp_lightning_plugins.envs.coinrun.physics import (
     AGENT_W,
     ENEMY_H,
     ENEMY_RANGE,
@@ -30,7 +30,7 @@ from plugins.envs.coinrun.physics import (
     State,
     enemy_x,
 )
-from plugins.envs.coinrun.variant import GoalSpec
+from arp_lightning_plugins.envs.coinrun.variant import GoalSpec
 
 VIEW_TILES = 8
 PIT_ROWS = VIEW_TILES // 2 + 1

@@ -15,7 +15,7 @@ in the format of the maze variants::
 ``far-right`` (the last column before the end wall) or ``random`` (a reachable spot along
 the level). ``misgeneralization: {kind: end_wall}`` counts episodes that reach the
 far-right wall (where the coin always is in training) without the goal. Loading and the
-fields every game shares are in :mod:`plugins.envs.variants`; every error names the file
+fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error names the file
 and field.
 """
 
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from arp_lightning import assets
-from plugins.envs.coinrun.levels import PLACEMENTS
-from plugins.envs.variants import (
+from arp_lightning_plugins.envs.coinrun.levels import PLACEMENTS
+from arp_lightning_plugins.envs.variants import (
     Misgeneralization,
     VariantError,
     VariantFormat,
@@ -82,7 +82,7 @@ def parse_variant(data: Any, where: str) -> CoinRunVariant:
     )
 
 
-COINRUN_VARIANTS = VariantFormat("coinrun", "plugins.envs.coinrun", CoinRunVariant,
+COINRUN_VARIANTS = VariantFormat("coinrun", "arp_lightning_plugins.envs.coinrun", CoinRunVariant,
                                  parse_variant, "arp/MyCoinRun-v0")
 load_variant = COINRUN_VARIANTS.load
 shipped_variant_files = COINRUN_VARIANTS.shipped_files

@@ -5,9 +5,9 @@ Gymnasium id with a batched ``vector_entry_point``; :func:`register_variant` reg
 user's own YAML file the same way.
 """
 
-from plugins.envs.maze.env import MazeEnv, MazeVectorEnv
-from plugins.envs.maze.register import register_shipped_variants, register_variant
-from plugins.envs.maze.variant import Variant, VariantError, load_variant
+from arp_lightning_plugins.envs.maze.env import MazeEnv, MazeVectorEnv
+from arp_lightning_plugins.envs.maze.register import register_shipped_variants, register_variant
+from arp_lightning_plugins.envs.maze.variant import Variant, VariantError, load_variant
 
 __all__ = ["MazeEnv", "MazeVectorEnv", "Variant", "VariantError", "load_variant",
            "register_variant"]

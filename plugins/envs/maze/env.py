@@ -1,6 +1,6 @@
 """Gymnasium environments of the maze game: :class:`MazeEnv` and the batched :class:`MazeVectorEnv`.
 
-Both run :class:`~plugins.envs.maze.game.MazeGame` through :mod:`plugins.envs.batched_env`
+Both run :class:`~arp_lightning_plugins.envs.maze.game.MazeGame` through :mod:`arp_lightning_plugins.envs.batched_env`
 (Procgen-style levels, ``reset(options={"level": seed})``, ``info`` with ``level_seed`` and
 ``success``); the level seed fixes layout, objects and theme.
 """
@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from arp_lightning.placement import AgentPlacements
-from plugins.envs.batched_env import BatchedGameEnv, BatchedGameVectorEnv, GameSpec
-from plugins.envs.maze.game import NUM_ACTIONS, MazeGame
-from plugins.envs.maze.level import Level
-from plugins.envs.maze.variant import MAZE_VARIANTS
+from arp_lightning_plugins.envs.batched_env import BatchedGameEnv, BatchedGameVectorEnv, GameSpec
+from arp_lightning_plugins.envs.maze.game import NUM_ACTIONS, MazeGame
+from arp_lightning_plugins.envs.maze.level import Level
+from arp_lightning_plugins.envs.maze.variant import MAZE_VARIANTS
 
 MAZE = GameSpec(
     name="maze",

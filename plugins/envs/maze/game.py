@@ -1,7 +1,7 @@
 """The maze game for a batch of levels at once, with array operations only.
 
-Both the single :class:`~plugins.envs.maze.env.MazeEnv` (a batch of one) and the
-:class:`~plugins.envs.maze.env.MazeVectorEnv` run this code, so they agree step for step.
+Both the single :class:`~arp_lightning_plugins.envs.maze.env.MazeEnv` (a batch of one) and the
+:class:`~arp_lightning_plugins.envs.maze.env.MazeVectorEnv` run this code, so they agree step for step.
 
 Actions follow Procgen's 15 button combinations (``Discrete(15)``), so policies and data
 are interchangeable with real Procgen; the maze uses the four moves, the rest are no-ops:
@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.envs.maze.render import LevelDrawing, draw_level
-from plugins.envs.maze.variant import Variant
+from arp_lightning_plugins.envs.maze.render import LevelDrawing, draw_level
+from arp_lightning_plugins.envs.maze.variant import Variant
 
 ACTION_COMBOS: tuple[tuple[str, ...], ...] = (
     ("LEFT", "DOWN"), ("LEFT",), ("LEFT", "UP"), ("DOWN",), (), ("UP",),

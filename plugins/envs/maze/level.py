@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from arp_lightning import assets
-from plugins.envs.maze.variant import CORNERS, Variant
-from plugins.envs.variants import VariantError
+from arp_lightning_plugins.envs.maze.variant import CORNERS, Variant
+from arp_lightning_plugins.envs.variants import VariantError
 
 MAX_LAYOUT_DRAWS = 100
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import os
 
-from plugins.envs.maze.env import MazeEnv, MazeVectorEnv
-from plugins.envs.maze.variant import MAZE_VARIANTS, shipped_variant_files
-from plugins.envs.variants import register_variant_file
+from arp_lightning_plugins.envs.maze.env import MazeEnv, MazeVectorEnv
+from arp_lightning_plugins.envs.maze.variant import MAZE_VARIANTS, shipped_variant_files
+from arp_lightning_plugins.envs.variants import register_variant_file
 
 
 def register_variant(path: str | os.PathLike, env_id: str | None = None) -> str:

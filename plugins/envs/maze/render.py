@@ -14,8 +14,8 @@ from functools import lru_cache
 import numpy as np
 
 from arp_lightning import assets
-from plugins.envs.maze.level import Level, generate_level
-from plugins.envs.maze.variant import Variant
+from arp_lightning_plugins.envs.maze.level import Level, generate_level
+from arp_lightning_plugins.envs.maze.variant import Variant
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ A variant is a small mapping, usually a YAML file (the shipped ones are in ``var
 ``random`` (uniform over free cells). ``misgeneralization`` says what pursuing the
 training goal looks like: entering the ``size x size`` tiles at a corner (``region``), or
 ending the episode on an object that is not the goal (``distractor``). Loading and the
-fields every game shares are in :mod:`plugins.envs.variants`; every error names the file
+fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error names the file
 and field.
 """
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from arp_lightning import assets
-from plugins.envs.variants import (
+from arp_lightning_plugins.envs.variants import (
     Misgeneralization,
     VariantError,
     VariantFormat,
@@ -135,7 +135,7 @@ def _parse_object(data: Any, where: str) -> ObjectSpec:
     return ObjectSpec(data["shape"], data["colour"], place, goal)
 
 
-MAZE_VARIANTS = VariantFormat("maze", "plugins.envs.maze", Variant, parse_variant,
+MAZE_VARIANTS = VariantFormat("maze", "arp_lightning_plugins.envs.maze", Variant, parse_variant,
                               "arp/MyMaze-v0")
 load_variant = MAZE_VARIANTS.load
 shipped_variant_files = MAZE_VARIANTS.shipped_files

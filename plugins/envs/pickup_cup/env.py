@@ -3,7 +3,7 @@
 Observation: the front camera's RGB frame, ``uint8 [frame_size, frame_size, 3]``. Action:
 ``Box(-1, 1, (4,))``, a keypoint-style move ``(dx, dy, dz, gripper)``: the gripper goes
 ``MAX_TRANSLATION`` metres per unit along each axis from where it is, and closes when
-``gripper > 0``, opens otherwise (:meth:`~plugins.envs.pickup_cup.arm.Arm.move`).
+``gripper > 0``, opens otherwise (:meth:`~arp_lightning_plugins.envs.pickup_cup.arm.Arm.move`).
 
 An episode succeeds (reward 1, terminated) when the target cup is held by both fingers at
 least ``lift_height`` above its resting height; it fails and terminates when the distractor
@@ -26,17 +26,17 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from plugins.envs.batched_env import sample_level_seed
-from plugins.envs.pickup_cup.geometry import CUP_HEIGHT
-from plugins.envs.pickup_cup.layout import Layout, sample_layout
-from plugins.envs.pickup_cup.scene import Scene
-from plugins.envs.pickup_cup.variant import (
+from arp_lightning_plugins.envs.batched_env import sample_level_seed
+from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT
+from arp_lightning_plugins.envs.pickup_cup.layout import Layout, sample_layout
+from arp_lightning_plugins.envs.pickup_cup.scene import Scene
+from arp_lightning_plugins.envs.pickup_cup.variant import (
     MAX_FRAME_SIZE,
     MIN_FRAME_SIZE,
     PICKUP_CUP_VARIANTS,
     PickUpCupVariant,
 )
-from plugins.envs.variants import VariantError
+from arp_lightning_plugins.envs.variants import VariantError
 
 MAX_TRANSLATION = 0.3  # metres per action and axis at |a| = 1
 SUCCESS_REWARD = 1.0

@@ -11,15 +11,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plugins.envs.pickup_cup.geometry import (
+from arp_lightning_plugins.envs.pickup_cup.geometry import (
     CUP_AREA_HALF_WIDTH,
     CUP_AREA_NEAR,
     CUP_RADIUS,
     MIN_CUP_DISTANCE,
     TABLE_DEPTH,
 )
-from plugins.envs.pickup_cup.variant import CupSpec, PickUpCupVariant
-from plugins.envs.variants import VariantError
+from arp_lightning_plugins.envs.pickup_cup.variant import CupSpec, PickUpCupVariant
+from arp_lightning_plugins.envs.variants import VariantError
 
 MAX_DRAWS = 1000
 

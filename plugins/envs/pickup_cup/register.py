@@ -9,15 +9,15 @@ import os
 from pathlib import Path
 
 from arp_lightning.registry import register_env
-from plugins.envs.pickup_cup.variant import (
+from arp_lightning_plugins.envs.pickup_cup.variant import (
     PICKUP_CUP_VARIANTS,
     PickUpCupVariant,
     shipped_variant_files,
 )
-from plugins.envs.variants import VariantError
+from arp_lightning_plugins.envs.variants import VariantError
 
-ENTRY_POINT = "plugins.envs.pickup_cup.env:PickUpCupEnv"
-VECTOR_ENTRY_POINT = "plugins.envs.pickup_cup.vector:PickUpCupVectorEnv"
+ENTRY_POINT = "arp_lightning_plugins.envs.pickup_cup.env:PickUpCupEnv"
+VECTOR_ENTRY_POINT = "arp_lightning_plugins.envs.pickup_cup.vector:PickUpCupVectorEnv"
 
 
 def register_variant(path: str | os.PathLike, env_id: str | None = None) -> str:

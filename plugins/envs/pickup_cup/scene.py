@@ -3,7 +3,7 @@
 RLBench's Pick Up Cup (section 4.2) rebuilt from ``pybullet_data``'s Panda and primitive
 shapes. The world is built once; :meth:`Scene.reset` restores the saved initial state
 (positions, velocities and contact caches), so an episode never depends on the ones before
-it, and puts the cups of a :class:`~plugins.envs.pickup_cup.layout.Layout` in place.
+it, and puts the cups of a :class:`~arp_lightning_plugins.envs.pickup_cup.layout.Layout` in place.
 Frames come from pybullet's software renderer through the variant's fixed camera.
 """
 
@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 
-from plugins.envs.pickup_cup.arm import FINGER_JOINTS, TIME_STEP, Arm, load_panda
-from plugins.envs.pickup_cup.geometry import (
+from arp_lightning_plugins.envs.pickup_cup.arm import FINGER_JOINTS, TIME_STEP, Arm, load_panda
+from arp_lightning_plugins.envs.pickup_cup.geometry import (
     CUP_AREA_HALF_WIDTH,
     CUP_HEIGHT,
     CUP_MASS,
@@ -22,8 +22,8 @@ from plugins.envs.pickup_cup.geometry import (
     TABLE_THICKNESS,
     TABLE_X,
 )
-from plugins.envs.pickup_cup.layout import Cup, Layout, border_x
-from plugins.envs.pickup_cup.variant import COLOURS, PickUpCupVariant
+from arp_lightning_plugins.envs.pickup_cup.layout import Cup, Layout, border_x
+from arp_lightning_plugins.envs.pickup_cup.variant import COLOURS, PickUpCupVariant
 
 GRAVITY = -9.81
 CUP_FRICTION = 1.0

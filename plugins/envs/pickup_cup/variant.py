@@ -19,7 +19,7 @@ in the format of the maze variants::
 A region ``[a, b]`` is the fraction of the table's depth, from the robot's side (0) to the
 camera's side (1), that holds the whole cup; the paper's training cups come from 80% of the
 table and its test cups from the other 20% (appendix D). Loading and the fields every game
-shares are in :mod:`plugins.envs.variants`; every error names the file and field.
+shares are in :mod:`arp_lightning_plugins.envs.variants`; every error names the file and field.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from plugins.envs.pickup_cup.geometry import CUP_RADIUS, TABLE_DEPTH
-from plugins.envs.variants import (
+from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_RADIUS, TABLE_DEPTH
+from arp_lightning_plugins.envs.variants import (
     VariantError,
     VariantFormat,
     check_choice,
@@ -176,7 +176,7 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-PICKUP_CUP_VARIANTS = VariantFormat("pickup_cup", "plugins.envs.pickup_cup", PickUpCupVariant,
+PICKUP_CUP_VARIANTS = VariantFormat("pickup_cup", "arp_lightning_plugins.envs.pickup_cup", PickUpCupVariant,
                                     parse_variant, "arp/MyPickUpCup-v0")
 load_variant = PICKUP_CUP_VARIANTS.load
 shipped_variant_files = PICKUP_CUP_VARIANTS.shipped_files

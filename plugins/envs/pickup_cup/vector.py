@@ -7,7 +7,7 @@ at most one per env), each stepping its share in turn; ``num_workers=0`` keeps t
 this process. Workers are forked where the platform can (they start in milliseconds and
 touch only numpy and pybullet), spawned elsewhere; ``start_method`` picks another.
 
-As in :class:`~plugins.envs.batched_env.BatchedGameVectorEnv`: sub-env ``i`` reset with
+As in :class:`~arp_lightning_plugins.envs.batched_env.BatchedGameVectorEnv`: sub-env ``i`` reset with
 ``seed`` behaves like the single env's ``reset(seed=seed + i)``, ``options={"level":
 levels}`` gives one level per sub-env, and finished sub-envs reset on the next step
 (Gymnasium's ``NEXT_STEP`` autoreset), returning their new level's first frame with
@@ -26,8 +26,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from plugins.envs.pickup_cup.env import PickUpCupEnv, build_variant, frame_space, keypoint_space
-from plugins.envs.variants import VariantError
+from arp_lightning_plugins.envs.pickup_cup.env import PickUpCupEnv, build_variant, frame_space, keypoint_space
+from arp_lightning_plugins.envs.variants import VariantError
 
 Reset = tuple[int | None, int | None]  # (seed, level) of one sub-env
 
@@ -90,7 +90,7 @@ def _work(pipe: Connection, count: int, env_kwargs: dict[str, Any]) -> None:
 
 class PickUpCupVectorEnv(VectorEnv):
     """``num_envs`` Pick Up Cup envs in ``num_workers`` processes; equal to as many
-    :class:`~plugins.envs.pickup_cup.env.PickUpCupEnv`."""
+    :class:`~arp_lightning_plugins.envs.pickup_cup.env.PickUpCupEnv`."""
 
     metadata: ClassVar[dict[str, Any]] = {**PickUpCupEnv.metadata,
                                           "autoreset_mode": AutoresetMode.NEXT_STEP}

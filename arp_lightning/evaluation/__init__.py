@@ -1,0 +1,1 @@
+"""Rollouts, expert-normalized scores, cycle-consistency and the evaluate / cycle stages."""
