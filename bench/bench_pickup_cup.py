@@ -35,8 +35,8 @@ import arp_lightning  # noqa: E402, F401  (registers the env ids)
 from arp_lightning.data.collect import Split, collect  # noqa: E402
 from arp_lightning.expert import run_episode  # noqa: E402
 from arp_lightning.registry import EXPERTS  # noqa: E402
-from plugins.envs.pickup_cup import load_variant  # noqa: E402
-from plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv  # noqa: E402
+from arp_lightning_plugins.envs.pickup_cup import load_variant  # noqa: E402
+from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv  # noqa: E402
 
 TRAIN, TEST = "arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"
 CONFIG = os.path.join(os.path.dirname(__file__), "..", "configs", "pickup_cup", "data.yaml")

@@ -4,7 +4,12 @@ import gymnasium
 import numpy as np
 import pytest
 
-from arp_lightning_plugins.envs.coinrun import CoinRunEnv, CoinRunVectorEnv, load_variant, register_variant
+from arp_lightning_plugins.envs.coinrun import (
+    CoinRunEnv,
+    CoinRunVectorEnv,
+    load_variant,
+    register_variant,
+)
 from arp_lightning_plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
 from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_level
 from arp_lightning_plugins.envs.coinrun.physics import TILE

@@ -31,7 +31,8 @@ from arp_lightning.data.corpus.scene import (
     references,
 )
 
-SHIPPED_VARIANTS = sorted(Path(arp_lightning_plugins.__file__).parent.glob("envs/**/variants/*.yaml"))
+PLUGINS = Path(arp_lightning_plugins.__file__).parent
+SHIPPED_VARIANTS = sorted(PLUGINS.glob("envs/**/variants/*.yaml"))
 
 
 def normalized(text: str) -> str:

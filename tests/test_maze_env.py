@@ -9,7 +9,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from arp_lightning import assets
-from arp_lightning_plugins.envs.maze import MazeEnv, MazeVectorEnv, VariantError, load_variant, register_variant
+from arp_lightning_plugins.envs.maze import (
+    MazeEnv,
+    MazeVectorEnv,
+    VariantError,
+    load_variant,
+    register_variant,
+)
 from arp_lightning_plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
 
 USER_VARIANT = """

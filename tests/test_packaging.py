@@ -1,5 +1,6 @@
 """The wheel installs the built-ins as ``arp_lightning_plugins``, beside any other ``plugins``."""
 
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -9,10 +10,16 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_the_wheel_coexists_with_another_distribution_named_plugins(tmp_path):
-    wheels, target = tmp_path / "wheels", tmp_path / "site"
+    wheels, target, source = tmp_path / "wheels", tmp_path / "site", tmp_path / "source"
+    # build from a copy: setuptools writes build/ and *.egg-info beside the sources
+    tracked = subprocess.run(["git", "ls-files"], cwd=REPO, check=True, capture_output=True,
+                             text=True).stdout.split()
+    for name in tracked:
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / name, source / name)
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(wheels),
-                    str(REPO)], check=True, cwd=tmp_path)
+                    str(source)], check=True, cwd=tmp_path)
     wheel = next(wheels.glob("arp_lightning-*.whl"))
     subprocess.run([*pip, "install", "--no-deps", "--target", str(target), str(wheel)],
                    check=True, cwd=tmp_path)

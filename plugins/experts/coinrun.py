@@ -17,7 +17,13 @@ import numpy as np
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
-from arp_lightning_plugins.envs.coinrun.levels import MAX_COLS, ROWS, Level, allocate_level_arrays, write_level
+from arp_lightning_plugins.envs.coinrun.levels import (
+    MAX_COLS,
+    ROWS,
+    Level,
+    allocate_level_arrays,
+    write_level,
+)
 from arp_lightning_plugins.envs.coinrun.physics import (
     ALIVE,
     ENEMY_PERIOD,

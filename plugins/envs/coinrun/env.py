@@ -1,8 +1,9 @@
 """Gymnasium environments of CoinRun: :class:`CoinRunEnv` and the batched :class:`CoinRunVectorEnv`.
 
 Both run :class:`~arp_lightning_plugins.envs.coinrun.game.CoinRunGame` through
-:mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels, ``reset(options={"level": seed})``,
-``info`` with ``level_seed`` and ``success``); the level seed fixes layout, goal and theme.
+:mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels,
+``reset(options={"level": seed})``, ``info`` with ``level_seed`` and ``success``); the level
+seed fixes layout, goal and theme.
 """
 
 from __future__ import annotations

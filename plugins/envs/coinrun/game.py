@@ -1,8 +1,9 @@
 """The CoinRun game for a batch of levels at once, with array operations only.
 
-Both the single :class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunEnv` (a batch of one) and the
-:class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunVectorEnv` run this code, and the expert plans
-with the same :func:`~arp_lightning_plugins.envs.coinrun.physics.step`, so all three agree step for step.
+Both the single :class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunEnv` (a batch of
+one) and the :class:`~arp_lightning_plugins.envs.coinrun.env.CoinRunVectorEnv` run this
+code, and the expert plans with the same
+:func:`~arp_lightning_plugins.envs.coinrun.physics.step`, so all three agree step for step.
 
 Actions follow Procgen's 15 button combinations (``Discrete(15)``); CoinRun reads the
 horizontal direction and UP (jump), as in Procgen:

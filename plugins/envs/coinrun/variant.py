@@ -15,8 +15,8 @@ in the format of the maze variants::
 ``far-right`` (the last column before the end wall) or ``random`` (a reachable spot along
 the level). ``misgeneralization: {kind: end_wall}`` counts episodes that reach the
 far-right wall (where the coin always is in training) without the goal. Loading and the
-fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error names the file
-and field.
+fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error
+names the file and field.
 """
 
 from __future__ import annotations

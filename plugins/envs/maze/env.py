@@ -1,8 +1,9 @@
 """Gymnasium environments of the maze game: :class:`MazeEnv` and the batched :class:`MazeVectorEnv`.
 
-Both run :class:`~arp_lightning_plugins.envs.maze.game.MazeGame` through :mod:`arp_lightning_plugins.envs.batched_env`
-(Procgen-style levels, ``reset(options={"level": seed})``, ``info`` with ``level_seed`` and
-``success``); the level seed fixes layout, objects and theme.
+Both run :class:`~arp_lightning_plugins.envs.maze.game.MazeGame` through
+:mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels,
+``reset(options={"level": seed})``, ``info`` with ``level_seed`` and ``success``); the level
+seed fixes layout, objects and theme.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """The maze game for a batch of levels at once, with array operations only.
 
-Both the single :class:`~arp_lightning_plugins.envs.maze.env.MazeEnv` (a batch of one) and the
-:class:`~arp_lightning_plugins.envs.maze.env.MazeVectorEnv` run this code, so they agree step for step.
+Both the single :class:`~arp_lightning_plugins.envs.maze.env.MazeEnv` (a batch of one) and
+the :class:`~arp_lightning_plugins.envs.maze.env.MazeVectorEnv` run this code, so they agree
+step for step.
 
 Actions follow Procgen's 15 button combinations (``Discrete(15)``), so policies and data
 are interchangeable with real Procgen; the maze uses the four moves, the rest are no-ops:

@@ -17,8 +17,8 @@ A variant is a small mapping, usually a YAML file (the shipped ones are in ``var
 ``random`` (uniform over free cells). ``misgeneralization`` says what pursuing the
 training goal looks like: entering the ``size x size`` tiles at a corner (``region``), or
 ending the episode on an object that is not the goal (``distractor``). Loading and the
-fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error names the file
-and field.
+fields every game shares are in :mod:`arp_lightning_plugins.envs.variants`; every error
+names the file and field.
 """
 
 from __future__ import annotations

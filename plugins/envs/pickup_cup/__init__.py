@@ -6,7 +6,10 @@ Gymnasium id with a process-parallel ``vector_entry_point``, without importing p
 own YAML file the same way.
 """
 
-from arp_lightning_plugins.envs.pickup_cup.register import register_shipped_variants, register_variant
+from arp_lightning_plugins.envs.pickup_cup.register import (
+    register_shipped_variants,
+    register_variant,
+)
 from arp_lightning_plugins.envs.pickup_cup.variant import PickUpCupVariant, load_variant
 from arp_lightning_plugins.envs.variants import VariantError
 

@@ -176,7 +176,7 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-PICKUP_CUP_VARIANTS = VariantFormat("pickup_cup", "arp_lightning_plugins.envs.pickup_cup", PickUpCupVariant,
-                                    parse_variant, "arp/MyPickUpCup-v0")
+PICKUP_CUP_VARIANTS = VariantFormat("pickup_cup", "arp_lightning_plugins.envs.pickup_cup",
+                                    PickUpCupVariant, parse_variant, "arp/MyPickUpCup-v0")
 load_variant = PICKUP_CUP_VARIANTS.load
 shipped_variant_files = PICKUP_CUP_VARIANTS.shipped_files

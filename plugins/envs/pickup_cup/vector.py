@@ -7,8 +7,8 @@ at most one per env), each stepping its share in turn; ``num_workers=0`` keeps t
 this process. Workers are forked where the platform can (they start in milliseconds and
 touch only numpy and pybullet), spawned elsewhere; ``start_method`` picks another.
 
-As in :class:`~arp_lightning_plugins.envs.batched_env.BatchedGameVectorEnv`: sub-env ``i`` reset with
-``seed`` behaves like the single env's ``reset(seed=seed + i)``, ``options={"level":
+As in :class:`~arp_lightning_plugins.envs.batched_env.BatchedGameVectorEnv`: sub-env ``i``
+reset with ``seed`` behaves like the single env's ``reset(seed=seed + i)``, ``options={"level":
 levels}`` gives one level per sub-env, and finished sub-envs reset on the next step
 (Gymnasium's ``NEXT_STEP`` autoreset), returning their new level's first frame with
 reward 0.
@@ -26,7 +26,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from arp_lightning_plugins.envs.pickup_cup.env import PickUpCupEnv, build_variant, frame_space, keypoint_space
+from arp_lightning_plugins.envs.pickup_cup.env import (
+    PickUpCupEnv,
+    build_variant,
+    frame_space,
+    keypoint_space,
+)
 from arp_lightning_plugins.envs.variants import VariantError
 
 Reset = tuple[int | None, int | None]  # (seed, level) of one sub-env
