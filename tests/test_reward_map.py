@@ -110,7 +110,7 @@ def test_reward_map_takes_an_image_reward_with_the_experts_goal_frames(tmp_path)
     assert written["kind"] == "placements" and -1 <= written["spearman"] <= 1
 
 
-@pytest.mark.parametrize("task", ["maze_i", "maze_ii", "maze_iii", "coinrun"])
+@pytest.mark.parametrize("task", ["maze_i", "maze_ii", "maze_iii", "coinrun", "pickup_cup"])
 def test_every_shipped_reward_map_config_runs(task, tmp_path):
     config = Path(__file__).resolve().parents[1] / "configs" / task / "reward_map.yaml"
     main(["reward-map", "--config", str(config), "--levels", "1",

@@ -1,0 +1,17 @@
+# Pick Up Cup: rewards along the scripted expert's keypoint episodes (above the cup,
+# descend, close, lift) on fresh levels of both regions, with the per-episode Spearman of
+# reward against minus the steps left.
+#   arp reward-map --config configs/pickup_cup/reward_map.yaml
+envs:
+  - arp/PickUpCup-train-v0
+  - arp/PickUpCup-test-v0
+levels: 100
+encoder:
+  name: mini_clip           # the shipped mini-CLIP (it has never seen a tabletop scene)
+reward:
+  name: cosine
+  scale: 100.0
+instruction: null           # null: each env's instruction
+expert: pickup_cup_script
+out_dir: runs/pickup_cup/reward_map
+plot_levels: 6
