@@ -6,6 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import arp_lightning
+from tests.rollouts import play
 
 PAPER_IDS = ["arp/MazeI-train-v0", "arp/MazeI-test-v0", "arp/MazeII-train-v0",
              "arp/MazeII-test-v0", "arp/MazeIII-test-v0", "arp/CoinRun-train-v0",
@@ -27,16 +28,7 @@ def test_reset_with_a_seed_is_deterministic_and_seeds_differ(env_id):
     env = gymnasium.make(env_id).unwrapped
     actions = np.random.default_rng(0).integers(0, 15, 40)
 
-    def play(seed):
-        frames = [env.reset(seed=seed)[0]]
-        for a in actions:
-            obs, _, terminated, truncated, _ = env.step(a)
-            frames.append(obs)
-            if terminated or truncated:
-                break
-        return np.stack(frames), env.level.seed
-
-    (a, level_a), (b, level_b), (c, level_c) = play(3), play(3), play(4)
+    (a, level_a), (b, level_b), (c, level_c) = (play(env, s, actions) for s in (3, 3, 4))
     np.testing.assert_array_equal(a, b)
     assert level_a == level_b != level_c
     assert not np.array_equal(a[0], c[0])

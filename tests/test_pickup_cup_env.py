@@ -12,6 +12,7 @@ from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCup
 from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT, CUP_RADIUS, MIN_CUP_DISTANCE
 from arp_lightning_plugins.envs.pickup_cup.layout import region_x, sample_layout
 from arp_lightning_plugins.envs.pickup_cup.vector import PickUpCupVectorEnv
+from tests.rollouts import play
 
 IDS = ["arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"]
 INSTRUCTION = "grasp the red cup and lift it off the surface with the robotic arm."
@@ -28,27 +29,17 @@ def test_registered_ids_pass_check_env(env_id):
     env.close()
 
 
-def _play(env, seed, actions):
-    frames = [env.reset(seed=seed)[0]]
-    for a in actions:
-        obs, _, terminated, truncated, _ = env.step(a)
-        frames.append(obs)
-        if terminated or truncated:
-            break
-    return np.stack(frames), env.unwrapped.level_seed
-
-
 def test_same_seed_same_frames_whatever_came_before():
     actions = np.random.default_rng(0).uniform(-1, 1, (4, 4)).astype(np.float32)
     env, fresh = PickUpCupEnv(), PickUpCupEnv()
-    a, level_a = _play(env, 3, actions)
-    _play(env, 4, actions[::-1])
-    b, level_b = _play(env, 3, actions)
-    c, level_c = _play(fresh, 3, actions)
+    a, level_a = play(env, 3, actions)
+    play(env, 4, actions[::-1])
+    b, level_b = play(env, 3, actions)
+    c, level_c = play(fresh, 3, actions)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(a, c)
     assert level_a == level_b == level_c
-    d, level_d = _play(fresh, 5, actions)
+    d, level_d = play(fresh, 5, actions)
     assert level_d != level_a and not np.array_equal(a[0], d[0])
 
 

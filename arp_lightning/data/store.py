@@ -595,16 +595,22 @@ def _close_readers(path: Path) -> None:
             store.close()
 
 
+def _h5_file(path: Path, mode: str) -> h5py.File:
+    """``h5py.File(path, mode)``; HDF5's own file lock held by another process is one line."""
+    try:
+        return h5py.File(path, mode)
+    except BlockingIOError:
+        raise StoreBusyError(f"{path}: open in another process (HDF5 file lock); wait for "
+                             "it to finish, then rerun") from None
+
+
 def _open_validated(path: Path) -> h5py.File:
     if not path.exists():
         partial = path.with_name(path.name + PARTIAL_SUFFIX)
         hint = f" (an unfinished {partial.name} exists: rerun the stage)" * partial.exists()
         raise StoreError(f"{path}: store not found{hint}")
     try:
-        f = h5py.File(path, "r")
-    except BlockingIOError:
-        raise StoreBusyError(f"{path}: being written by another process (HDF5 file lock); "
-                             "wait for it to finish, then rerun") from None
+        f = _h5_file(path, "r")
     except OSError as exc:
         raise StoreError(
             f"{path}: not a readable HDF5 store (truncated or corrupt): {exc}"
@@ -688,12 +694,7 @@ def _write_step_group(path: Path, group: str, name: str,
             raise StoreError(f"{path}: {where} has {len(values)} rows for {n} steps")
     tmp = f"{group}/.{name}{PARTIAL_SUFFIX}"
     final = f"{group}/{name}"
-    try:
-        handle = h5py.File(path, "r+")
-    except BlockingIOError:
-        raise StoreBusyError(f"{path}: open in another process (HDF5 file lock); wait for "
-                             "it to finish, then rerun") from None
-    with handle as f:
+    with _h5_file(path, "r+") as f:
         if tmp in f:
             del f[tmp]
         if isinstance(arrays, Mapping):
