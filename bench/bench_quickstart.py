@@ -1,10 +1,10 @@
-"""Wall time of ``make quickstart`` on a fresh clone, stage by stage (issue 6's 15-minute target).
+"""Wall time of ``make quickstart`` on a fresh clone, stage by stage (the 11-minute target).
 
     python3 bench/bench_quickstart.py [--repo .] [--keep /tmp/quickstart_clone]
 
-Clones the repository's HEAD into a new folder (no ``.venv``, no stores, no mini-CLIP
-checkpoint), runs ``make quickstart`` there, timestamps every output line and prints a
-Markdown table: install, start-up and collection, mini-CLIP pretraining, labelling and
+Clones the repository's HEAD into a new folder (no ``.venv``, no stores, no runs; the
+mini-CLIP ships in the repository), runs ``make quickstart`` there, timestamps every output
+line and prints a Markdown table: install, start-up and collection, labelling and
 fine-tuning, the fit and evaluate jobs (with the sum of each kind's own run times) and the
 total. The whole output goes to ``<clone>/bench_quickstart.log``.
 """
@@ -52,14 +52,13 @@ def stage_table(lines: list[tuple[float, str]]) -> str:
             job_seconds[m.group(1)] += int(m.group(2))
     total = lines[-1][0]
     last = max(starts)
-    with_finetune = last == 6
-    jobs_stage = 5 if with_finetune else 4
+    with_finetune = last == 5
+    jobs_stage = 4 if with_finetune else 3
     rows = [
         ("install (.venv, torch, -e .[dev])", launched),
         ("start-up + collect", starts[2] - launched),
-        ("mini-CLIP checkpoint (pretraining on a fresh clone)", starts[3] - starts[2]),
         ("label" + (", fine-tune, relabel" if with_finetune else ""),
-         starts[jobs_stage] - starts[3]),
+         starts[jobs_stage] - starts[2]),
         (f"fit + evaluate jobs (own times: fits {job_seconds['fit']} s, evaluations "
          f"{job_seconds['evaluate']} s)", starts[last] - starts[jobs_stage]),
         ("results table and report", total - starts[last]),
