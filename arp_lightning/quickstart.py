@@ -123,8 +123,8 @@ def _finetune(config: str, run_dir: Path, data_dir: Path, epochs: int,
         "init_args": {"dirpath": str(run_dir / "checkpoints"), "monitor": "val/loss",
                       "mode": "min", "filename": "best", "enable_version_counter": False},
     }
-    encoder = [] if mini_clip is None else [
-        "--model.init_args.encoder=" + json.dumps({"name": "mini_clip", "checkpoint": mini_clip})]
+    spec = _with_mini_clip({"name": "mini_clip"}, mini_clip)
+    encoder = [] if mini_clip is None else [f"--model.init_args.encoder={json.dumps(spec)}"]
     cli = ArpLightningCLI.run([
         "fit", "--config", config,
         f"--trainer.max_epochs={epochs}",
@@ -335,7 +335,7 @@ def quickstart(
     cached(data / ".quickstart_collect.json", fingerprint(env, splits),
            lambda: _collect(data, env, splits))
     mini_clip = mini_clip_checkpoint
-    encoder = {"name": "mini_clip", **({} if mini_clip is None else {"checkpoint": mini_clip})}
+    encoder = _with_mini_clip({"name": "mini_clip"}, mini_clip)
     encoder_fingerprint = build_encoder(encoder).fingerprint
     announce("label rewards and returns (and cache policy features)")
     stores = [str(data / f"{k}.h5") for k in splits]

@@ -29,14 +29,12 @@ from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.functional.classification import binary_auroc
 
 from arp_lightning.cli import stage
+from arp_lightning.data.label import DEFAULT_ENCODER, DEFAULT_REWARD
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
 from arp_lightning.expert import run_episode
 from arp_lightning.placement import AgentPlacements, adjacent, path_distances
 from arp_lightning.registry import EXPERTS
 from arp_lightning.reward_curves import episode_spearman
-
-DEFAULT_ENCODER = {"name": "mini_clip"}
-DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
 
 
 def goal_distances(placements: AgentPlacements) -> np.ndarray:
@@ -85,12 +83,9 @@ def nan_mean(values: list[float]) -> float | None:
     return float(np.mean(kept)) if kept else None
 
 
-def level_target(reward_target: str, instruction: str, env: gymnasium.Env, level: int,
-                 expert: Any):
-    """The reward's target on ``level``: the instruction, or for image rewards the expert's
-    last frame of that level (the goal image of the goal-conditioned baselines)."""
-    if reward_target == "text":
-        return instruction
+def goal_frame(env: gymnasium.Env, level: int, expert: Any):
+    """The expert's last frame of ``level``: an image reward's target there (the goal image
+    of the goal-conditioned baselines)."""
     if expert is None:
         raise EncoderError("reward-map: an image reward needs `expert` for its goal frames")
     return run_episode(expert, env, options={"level": level}).frames[-1]
@@ -197,8 +192,11 @@ def reward_map(
             first = env.unwrapped.variant.start_level if start_level is None else start_level
             seeds = [first + i for i in range(levels)]
 
-            def model_for(level: int, env=env, text=text) -> RewardModel:
-                return RewardModel(enc, rew, level_target(rew.target, text, env, level, policy))
+            # a text target is the same on every level: one model, one text embedding
+            text_model = RewardModel(enc, rew, text) if rew.target == "text" else None
+
+            def model_for(level: int, env=env, text_model=text_model) -> RewardModel:
+                return text_model or RewardModel(enc, rew, goal_frame(env, level, policy))
 
             if hasattr(env.unwrapped, "agent_placements"):
                 result, shown = placement_map(env, model_for, seeds)
