@@ -22,7 +22,7 @@ STAGES = Registry("stage")
 # Modules whose import registers stages with ``@stage``; a stage is shipped only once it works.
 STAGE_MODULES: tuple[str, ...] = (
     "arp_lightning.data.label", "arp_lightning.data.collect", "arp_lightning.evaluation.stages",
-    "arp_lightning.report", "arp_lightning.quickstart", "arp_lightning.reward_map",
+    "arp_lightning.report", "arp_lightning.experiments.runner", "arp_lightning.reward_map",
 )
 
 

@@ -46,15 +46,24 @@ class MultiscaleFeatures:
     """Features from every block of a tower plus its final embedding (section 3.3).
 
     ``blocks`` [B, num_blocks, width]: the class token after each vision block, or the
-    end-of-text token after each text block; ``final`` [B, D]: the (unnormalized) embedding.
+    end-of-text token after each text block; ``final`` [B, D]: the (unnormalized) embedding;
+    ``patches`` [B, h, w, width]: the last vision block's patch tokens, which keep where
+    things are in the frame (None for text, or for an encoder without a patch grid).
     """
 
     blocks: torch.Tensor
     final: torch.Tensor
+    patches: torch.Tensor | None = None
 
     def flat(self) -> torch.Tensor:
         """[B, num_blocks * width + D]: intermediate tokens concatenated with the embedding."""
         return torch.cat([self.blocks.flatten(1), self.final], dim=1)
+
+
+def patch_key(fingerprint: str) -> str:
+    """The key of an encoder's patch tokens among :meth:`Encoder.forward_pixels_with_bases`'s
+    outputs, beside its embedding's key (the fingerprint itself)."""
+    return f"{fingerprint}/patches"
 
 
 def _digest(*parts: Any) -> str:
@@ -125,11 +134,29 @@ class Encoder(torch.nn.Module):
         """What identifies the model and its weights besides their values (name, tag, path)."""
         raise NotImplementedError
 
-    def forward_pixels_with_bases(self, pixels: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward_pixels_with_bases(
+        self, pixels: torch.Tensor, patches: bool = False
+    ) -> dict[str, torch.Tensor]:
         """Image embeddings [B, D] of preprocessed pixels keyed by fingerprint: this encoder's
         and those of the encoders it is built on, from one pass of the tower they share.
-        An encoder built on none gives its own only."""
-        return {self.fingerprint: self.forward_pixels(pixels)}
+        An encoder built on none gives its own only. ``patches`` adds the patch tokens
+        [B, h, w, C] of the tower that made them, under :func:`patch_key` of its fingerprint."""
+        if not patches:
+            return {self.fingerprint: self.forward_pixels(pixels)}
+        features = self.multiscale_pixels(pixels)
+        return {self.fingerprint: features.final,
+                patch_key(self.patch_encoder.fingerprint): self.patches_of(features)}
+
+    @property
+    def patch_encoder(self) -> Encoder:
+        """The encoder whose patch tokens this one gives (itself; an adapter's base)."""
+        return self
+
+    def patches_of(self, features: MultiscaleFeatures) -> torch.Tensor:
+        if features.patches is None:
+            raise EncoderError(f"{type(self).__name__} gives no patch tokens (it has no patch "
+                               "grid); use a policy on its image embeddings instead")
+        return features.patches
 
     # --- preprocessing -----------------------------------------------------------------
     def check_frames(self, frames: Frames) -> torch.Tensor:
@@ -197,13 +224,26 @@ class Encoder(torch.nn.Module):
         out = [x.float() for x in self._per_batch(frames, self.forward_pixels)]
         return torch.cat(out) if out else torch.zeros(0, self.embed_dim, device=self.device)
 
-    def encode_images_with_bases(self, frames: Frames) -> dict[str, torch.Tensor]:
+    def encode_images_with_bases(
+        self, frames: Frames, patches: bool = False
+    ) -> dict[str, torch.Tensor]:
         """:meth:`encode_images` of this encoder and of the encoders it is built on, keyed by
-        fingerprint, with one vision-tower pass per batch (:meth:`forward_pixels_with_bases`)."""
-        batches = self._per_batch(frames, self.forward_pixels_with_bases)
+        fingerprint, with one vision-tower pass per batch (:meth:`forward_pixels_with_bases`);
+        ``patches`` adds the patch tokens."""
+        batches = self._per_batch(
+            frames, lambda pixels: self.forward_pixels_with_bases(pixels, patches)
+        )
         if not batches:
             raise EncoderError("frames must hold at least one frame, got an empty batch")
         return {key: torch.cat([b[key].float() for b in batches]) for key in batches[0]}
+
+    def encode_patch_tokens(self, frames: Frames) -> torch.Tensor:
+        """The vision tower's last-block patch tokens float32 [B, h, w, C] of uint8 frames."""
+        out = [x.float() for x in self._per_batch(
+            frames, lambda pixels: self.patches_of(self.multiscale_pixels(pixels)))]
+        if not out:
+            raise EncoderError("frames must hold at least one frame, got an empty batch")
+        return torch.cat(out)
 
     def encode_text(self, texts: Sequence[str]) -> torch.Tensor:
         """Text embeddings float32 [B, D] of a list of strings."""
@@ -326,10 +366,11 @@ class RewardModel(torch.nn.Module):
         return self.encoder.encode_images(frames)
 
     @torch.no_grad()
-    def embed_with_bases(self, frames: Frames) -> dict[str, torch.Tensor]:
+    def embed_with_bases(self, frames: Frames, patches: bool = False) -> dict[str, torch.Tensor]:
         """:meth:`embed` keyed by the encoder's fingerprint, together with the embeddings of
-        the encoders it is built on, from the same vision-tower pass."""
-        return self.encoder.encode_images_with_bases(frames)
+        the encoders it is built on (and with ``patches`` the patch tokens), from the same
+        vision-tower pass."""
+        return self.encoder.encode_images_with_bases(frames, patches)
 
     @torch.no_grad()
     def rewards_from_embeddings(

@@ -1,6 +1,6 @@
 """Independent stage runs side by side: a pool of worker processes, one log file per job.
 
-On a few CPU cores the quickstart's small models are fastest with one torch thread each,
+On a few CPU cores the experiments' small models are fastest with one torch thread each,
 which leaves the other cores idle unless runs go side by side. Workers are spawned (no
 forked torch state) and reused across jobs; a job's stdout and stderr, Lightning's
 progress bars included, go to its own log so runs do not interleave on the terminal.
@@ -25,9 +25,12 @@ def _set_torch_threads(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict) -> tuple[Any, float]:
+def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict,
+            threads: int | None = None) -> tuple[Any, float]:
     """``fn(*args, **kwargs)`` and the seconds it ran, with this process's file descriptors 1
-    and 2 sent to ``log``."""
+    and 2 sent to ``log`` (and ``threads`` torch threads, if given)."""
+    if threads is not None:
+        _set_torch_threads(threads)
     path = Path(log)
     path.parent.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
@@ -62,10 +65,11 @@ class JobPool:
         )
 
     def submit(self, log: str | os.PathLike, fn: Callable[..., Any], *args: Any,
-               **kwargs: Any) -> Future:
+               threads: int | None = None, **kwargs: Any) -> Future:
         """Run a module-level function in a worker; its output goes to ``log``. The future
-        gives ``(result, seconds)``: the job's own run time, not counting its wait in the queue."""
-        return self._pool.submit(_logged, str(log), fn, args, kwargs)
+        gives ``(result, seconds)``: the job's own run time, not counting its wait in the queue.
+        ``threads``: torch intra-op threads for this job (default: the pool's)."""
+        return self._pool.submit(_logged, str(log), fn, args, kwargs, threads)
 
     def __enter__(self) -> JobPool:
         return self

@@ -70,3 +70,99 @@ def idm_loss(prediction: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     if actions.dtype.is_floating_point:
         return F.mse_loss(prediction, actions)
     return F.cross_entropy(prediction, actions.long())
+
+
+# --- ARP-RSSM (appendix A, "RSSM-based policy") ---------------------------------------
+# L = sum_t [ -ln p(o_t | s_t) - ln p(R_t | s_t) - ln p(a*_t | s_t) + beta * KL(q || p) ].
+# Each term is a mean over steps: the True entries of ``mask`` (a bool over the leading
+# dims, e.g. [B, K] for windows), or all of them when ``mask`` is None. Gaussian likelihoods
+# have unit variance, so -ln N(x; mu, I) = 0.5 * ||x - mu||^2 plus a constant
+# (d / 2 * ln 2 pi), which is left out.
+
+
+def _mean_over_steps(per_step: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    return per_step.mean() if mask is None else per_step[mask].mean()
+
+
+def observation_nll(
+    prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """-ln p(o_t | s_t): the decoder's unit-variance Gaussian over the pixels of a frame.
+
+    ``prediction`` and ``target`` are [..., C, H, W] on one pixel scale; the squared errors
+    are summed over each frame's pixels.
+    """
+    return _mean_over_steps(0.5 * (prediction - target).pow(2).flatten(-3).sum(-1), mask)
+
+
+def return_nll(
+    prediction: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """-ln p(R_t | s_t): the return decoder's unit-variance Gaussian; both [...]."""
+    return _mean_over_steps(0.5 * (prediction - target).pow(2), mask)
+
+
+def action_nll(
+    prediction: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """-ln p(a*_t | s_t): cross entropy of logits [..., A] for integer actions [...]; for
+    float (continuous) actions [..., d], a unit-variance Gaussian around the predicted mean
+    [..., d]: half the squared error summed over the action's dims (the MSE of section 3.2
+    up to a factor; the gripper is one of the dims)."""
+    if actions.dtype.is_floating_point:
+        return _mean_over_steps(0.5 * (prediction - actions).pow(2).sum(-1), mask)
+    if mask is not None:
+        prediction, actions = prediction[mask], actions[mask]
+    return F.cross_entropy(prediction.reshape(-1, prediction.shape[-1]), actions.reshape(-1).long())
+
+
+def categorical_kl(logits_q: torch.Tensor, logits_p: torch.Tensor) -> torch.Tensor:
+    """KL(q || p) of independent categoricals [..., groups, classes], summed over groups."""
+    log_q, log_p = logits_q.log_softmax(-1), logits_p.log_softmax(-1)
+    return (log_q.exp() * (log_q - log_p)).sum((-2, -1))
+
+
+def kl_balanced(
+    posterior_logits: torch.Tensor,
+    prior_logits: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    balance: float = 0.8,
+    free_nats: float = 1.0,
+) -> torch.Tensor:
+    """KL(q(s_t | s_{t-1}, a_{t-1}, o_t, R_t) || p(s_t | s_{t-1}, a_{t-1})) with KL balancing
+    and free nats (DreamerV2, Hafner et al. 2021, eq. 2 and its KL-balancing algorithm):
+
+    balance * max(free, KL(sg(q) || p)) + (1 - balance) * max(free, KL(q || sg(p)))
+
+    per step. Its value is the KL, floored at ``free_nats``; ``balance`` > 0.5 moves the
+    prior toward the posterior faster than the posterior toward the prior. Logits are
+    [..., groups, classes].
+    """
+    prior_term = categorical_kl(posterior_logits.detach(), prior_logits).clamp(min=free_nats)
+    posterior_term = categorical_kl(posterior_logits, prior_logits.detach()).clamp(min=free_nats)
+    return _mean_over_steps(balance * prior_term + (1.0 - balance) * posterior_term, mask)
+
+
+def arp_rssm_loss(
+    observation: torch.Tensor,
+    return_: torch.Tensor | None,
+    action: torch.Tensor,
+    kl: torch.Tensor,
+    beta: float = 1.0,
+    return_weight: float = 1.0,
+    action_weight: float = 1.0,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """ARP-RSSM's objective (appendix A) from its terms: the NLLs of o_t, R_t and a*_t
+    (:func:`observation_nll`, :func:`return_nll`, :func:`action_nll`) plus beta times the
+    KL (:func:`kl_balanced`).
+
+    ``return_`` is None for the RSSM baseline (MV-MWM-like: no return decoder). The paper's
+    weights are all 1; ``return_weight`` and ``action_weight`` rescale those terms. Returns
+    the loss and its parts.
+    """
+    parts = {"observation_nll": observation, "action_nll": action, "kl": kl}
+    loss = observation + action_weight * action + beta * kl
+    if return_ is not None:
+        parts["return_nll"] = return_
+        loss = loss + return_weight * return_
+    return loss, parts

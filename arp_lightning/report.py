@@ -44,25 +44,31 @@ def results_table(evaluations: dict[str, list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
-def scores_figure(evaluations: dict[str, list[dict[str, Any]]]):
-    """Bars of the expert-normalized score on train and test levels per method."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def draw_scores(ax, evaluations: dict[str, list[dict[str, Any]]]) -> None:
+    """Bars of the expert-normalized score on train and test levels per method, with the
+    standard deviation over seeds as error bars."""
     methods = list(evaluations)
     x = np.arange(len(methods))
-    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=100)
     for i, env in enumerate(("train", "test")):
         values = [[r.get(f"{env}/expert_normalized_score") or 0.0 for r in evaluations[m]]
                   for m in methods]
         ax.bar(x + (i - 0.5) * 0.38, [np.mean(v) for v in values], 0.38,
                yerr=[np.std(v) for v in values], label=f"{env} levels", capsize=3)
-    ax.set_xticks(x, methods)
+    ax.set_xticks(x, methods, fontsize=8, rotation=20 if len(methods) > 3 else 0)
     ax.set_ylabel("expert-normalized score")
     ax.set_ylim(0, 1.1)
     ax.legend(fontsize=8)
+
+
+def scores_figure(evaluations: dict[str, list[dict[str, Any]]]):
+    """:func:`draw_scores` as a figure of its own."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=100)
+    draw_scores(ax, evaluations)
     fig.tight_layout()
     return fig
 

@@ -1,13 +1,14 @@
 """Training throughput and memory of ARP-DT with the streaming TrajectoryDataModule.
 
-    .venv/bin/python bench/bench_train.py [--episodes 100] [--input features|frames]
+    .venv/bin/python bench/bench_train.py [--episodes 100] [--input patches|features|frames]
 
 1. samples/s training on the DataModule (HDF5 windows, several workers) against the same
    model on the same windows preloaded as in-memory tensors (target: at least 0.8x);
 2. peak memory (this process plus its largest worker) training on a store with 10x more
    episodes (target: at most 1.2x).
-Stores are synthetic (random 64x64 frames and mini-CLIP-sized features, 40 steps per
-episode): the data path does not depend on what the frames show.
+Stores are synthetic (random 64x64 frames, mini-CLIP-sized embeddings and 8 x 8 x 128
+float16 patch tokens, 40 steps per episode): the data path does not depend on what the
+frames show.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from arp_lightning.models.arp_dt import ARPDecisionTransformer
 STEPS_PER_EPISODE = 40
 MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
 POLICIES = {
+    "patches": {"name": "frozen_patch_tokens", "encoder": MINI_CLIP, "channels": 32,
+                "out_dim": 128},
     "features": {"name": "frozen_features", "encoder": MINI_CLIP, "hidden_dim": 256,
                  "out_dim": 128},
     "frames": {"name": "impala_cnn", "channels": [16, 32, 32], "out_dim": 256},
@@ -51,9 +54,12 @@ def synthetic_store(path: Path, episodes: int, seed: int = 0) -> Path:
     returns = np.tile(np.linspace(1, 0, STEPS_PER_EPISODE, dtype=np.float32), episodes)
     write_step_group(path, "labels", "arp", {"reward": np.ones(n, np.float32), "return": returns},
                      {})
-    dim = build_encoder(MINI_CLIP).embed_dim
+    encoder = build_encoder(MINI_CLIP)
     write_step_group(path, "features", "mini_clip",
-                     rng.standard_normal((n, dim)).astype(np.float32), {})
+                     rng.standard_normal((n, encoder.embed_dim)).astype(np.float32), {})
+    grid = encoder.encode_patch_tokens(np.zeros((1, 64, 64, 3), np.uint8)).shape[1:]
+    write_step_group(path, "features", "mini_clip_patches",
+                     rng.standard_normal((n, *grid)).astype(np.float16), {})
     return path
 
 
@@ -63,8 +69,8 @@ def model(input_kind: str) -> ARPDecisionTransformer:
 
 
 def datamodule(store: Path, input_kind: str, workers: int) -> TrajectoryDataModule:
-    dm = TrajectoryDataModule(str(store), label="arp",
-                              features="mini_clip" if input_kind == "features" else None,
+    caches = {"patches": "mini_clip_patches", "features": "mini_clip"}
+    dm = TrajectoryDataModule(str(store), label="arp", features=caches.get(input_kind),
                               batch_size=64, num_workers=workers)
     dm.setup("fit")
     return dm
@@ -126,7 +132,7 @@ def peak_memory(store: Path, input_kind: str, steps: int, workers: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--input", choices=sorted(POLICIES), default="features")
+    parser.add_argument("--input", choices=sorted(POLICIES), default="patches")
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--peak-memory-of", help=argparse.SUPPRESS)

@@ -57,6 +57,16 @@ def test_action_sees_current_return_but_return_head_does_not():
     assert not torch.allclose(out["action_logits"][:, t], base["action_logits"][:, t])
 
 
+def test_without_the_timestep_embedding_actions_do_not_depend_on_t():
+    x = inputs()
+    later = dict(x, timesteps=x["timesteps"] + 37)
+    with_time, without = tiny_model(), tiny_model(timestep_embedding=False)
+    assert without.embed_timestep is None
+    assert torch.equal(without(**x)["action_logits"], without(**later)["action_logits"])
+    assert not torch.allclose(with_time(**x)["action_logits"],
+                              with_time(**later)["action_logits"])
+
+
 def test_padded_steps_are_invisible():
     model = tiny_model()
     x = inputs()

@@ -92,3 +92,28 @@ def test_datamodule_streams_with_workers(store):
     assert sum(len(b["mask"]) for b in batches) == 16
     assert batches[0]["frames"].shape == (5, 4, 1, 16, 16, 3)
     assert batches[0]["frames"].dtype == torch.uint8
+
+
+def test_continuous_actions_come_as_float_vectors_zeroed_before_the_episode(tmp_path):
+    from gymnasium import spaces
+
+    from arp_lightning.data.store import StoreWriter
+
+    rng = np.random.default_rng(0)
+    episodes = [rng.uniform(-1, 1, (t, 4)).astype(np.float32) for t in (3, 2)]
+    path = tmp_path / "box.h5"
+    with StoreWriter(path, env_id="tiny", instruction="lift the cup",
+                     action_space=spaces.Box(-1.0, 1.0, (4,), np.float32),
+                     frame_shape=(8, 8, 3)) as writer:
+        for e, actions in enumerate(episodes):
+            frames = np.full((len(actions) + 1, 8, 8, 3), e, np.uint8)
+            writer.add_episode(frames, actions, np.zeros(len(actions)), True, False, True, e)
+    ds = TrajectoryWindows(path, None, context_length=6)  # windows longer than the episodes
+    s = ds[3 + 1]  # the last step (t=1) of episode 1
+    assert s["actions"].dtype == torch.float32 and s["actions"].shape == (6, 4)
+    assert s["mask"].tolist() == [False] * 4 + [True] * 2
+    assert not s["actions"][:4].any()
+    assert torch.equal(s["actions"][4:], torch.from_numpy(episodes[1]))
+    batch = ds.__getitems__([0, 2])
+    assert batch["actions"].shape == (2, 6, 4)
+    assert torch.equal(batch["actions"][1, 3:], torch.from_numpy(episodes[0]))

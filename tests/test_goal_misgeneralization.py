@@ -7,7 +7,6 @@ Maze II / III test. Agents here are scripted, so every outcome is known in advan
 
 import json
 import math
-from concurrent.futures import Future
 from pathlib import Path
 
 import gymnasium
@@ -278,14 +277,14 @@ def test_report_shows_the_rate_beside_test_success(tmp_path):
     assert "test/goal_misgeneralization" in csv[0].split(",")
 
 
-def test_quickstart_prints_the_test_rate_with_each_evaluation(tmp_path, capsys):
-    from arp_lightning.quickstart import MethodRun, _collect_jobs
+def test_each_finished_evaluation_job_prints_the_test_rate():
+    from arp_lightning.experiments.steps import evaluation_summary
+    from arp_lightning.pipeline import Job, done_line
 
-    files = canned_evaluations(tmp_path)
-    scores = json.loads(Path(files["ARP-DT"][0]).read_text())
-    run = MethodRun("ARP-DT", "arp_dt.yaml", 0, tmp_path / "run", "key")
-    job: Future = Future()
-    job.set_result(({"outputs": [], "scores": scores}, 3.0))
-    _collect_jobs({job: (run, "evaluate", "key")}, [], lambda *_: None)
-    line = capsys.readouterr().out
-    assert "test 0.500 (goal misgeneralization 0.250)" in line
+    scores = {"train/expert_normalized_score": 0.9, "test/expert_normalized_score": 0.5,
+              "test/goal_misgeneralization": 0.25}
+    job = Job("evaluate ARP-DT seed 0 on Maze I", Path("m.json"), None, dict,
+              summary=evaluation_summary)
+    line = done_line(job, {"scores": scores}, 3.0)
+    assert line == ("evaluate ARP-DT seed 0 on Maze I done in 3 s: train 0.900, test 0.500 "
+                    "(goal misgeneralization 0.250)")

@@ -95,7 +95,8 @@ def test_caching_skips_and_recomputes_on_any_change(stores, monkeypatch):
     calls = []
     real = label_module.compute_rewards
     monkeypatch.setattr(label_module, "compute_rewards",
-                        lambda store, *a: calls.append(store.path.name) or real(store, *a))
+                        lambda store, *a, **kw: calls.append(store.path.name)
+                        or real(store, *a, **kw))
     label([stores[0]], encoder=ENCODER)
     assert calls == ["train.h5"]
     label([stores[0]], encoder=ENCODER)

@@ -8,8 +8,8 @@ import yaml
 from arp_lightning.cli import main
 
 ROOT = Path(__file__).parent.parent
-TINY_POLICY = {"name": "frozen_features", "encoder": {"name": "mini_clip", "checkpoint": None},
-               "hidden_dim": 16, "out_dim": 16}
+TINY_POLICY = {"name": "frozen_patch_tokens",
+               "encoder": {"name": "mini_clip", "checkpoint": None}, "channels": 4, "out_dim": 16}
 
 
 def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
@@ -21,7 +21,8 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
     }))
     main(["collect", "--config", "collect.yaml"])
     main(["label", "--stores", "[data/train.h5, data/val.h5]",
-          "--encoder", "{name: mini_clip, checkpoint: null}", "--features", "mini_clip"])
+          "--encoder", "{name: mini_clip, checkpoint: null}",
+          "--patch_tokens", "mini_clip_patches"])
     main([
         "fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
         "--trainer.max_epochs=1", "--trainer.callbacks=[]", "--trainer.enable_progress_bar=false",
@@ -53,21 +54,30 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
 def test_quickstart_yaml_is_the_stage_default():
     import inspect
 
-    from arp_lightning.quickstart import DEFAULT_METHODS, DEFAULT_SPLITS, quickstart
+    from arp_lightning.experiments.runner import (
+        DEFAULT_EPISODES,
+        DEFAULT_METHODS,
+        DEFAULT_TASKS,
+        experiment,
+    )
 
     shipped = yaml.safe_load((ROOT / "configs/quickstart.yaml").read_text())
-    defaults = {k: p.default for k, p in inspect.signature(quickstart).parameters.items()}
-    defaults.update(splits=DEFAULT_SPLITS, methods=DEFAULT_METHODS, seeds=[0, 1])
+    defaults = {k: p.default for k, p in inspect.signature(experiment).parameters.items()}
+    defaults.update(tasks=DEFAULT_TASKS, methods=DEFAULT_METHODS, episodes=DEFAULT_EPISODES,
+                    seeds=[0, 1])
     assert shipped == defaults
 
 
 def test_quickstart_refuses_an_arp_dt_plus_method_without_fine_tuning(tmp_path):
     import pytest
 
-    from arp_lightning.quickstart import quickstart
+    from arp_lightning.errors import ConfigError
+    from arp_lightning.experiments.runner import experiment
 
-    with pytest.raises(ValueError, match=r"methods.ARP-DT\+: .* trains on label 'arp_plus'"):
-        quickstart(out_dir=str(tmp_path), data_dir=str(tmp_path / "data"), finetune=None,
+    with pytest.raises(ConfigError, match=r"methods.ARP-DT\+: trains on label 'arp_plus', made "
+                                          r"by fine-tuning, but tasks.Maze I has no `finetune`"):
+        experiment(out_dir=str(tmp_path), data_dir=str(tmp_path / "data"),
+                   tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml")}},
                    methods={"ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml")})
     assert not (tmp_path / "data").exists()  # refused before any work
 
@@ -88,24 +98,22 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     broken["model"]["init_args"]["heads"] = 5  # width 128 is not divisible by 5
     settings = dict(
         out_dir=str(tmp_path / "runs"), data_dir=str(tmp_path / "data"),
-        splits={"train": {"episodes": 4, "seed": 0},
-                "val": {"episodes": 2, "seed": 1, "start_level": 500, "num_levels": 500},
-                "test": {"env": "arp/MazeI-test-v0", "episodes": 2, "seed": 2}},
-        mini_clip_checkpoint=str(checkpoint),
+        tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"),
+                          "finetune": str(ROOT / "configs/maze_i/finetune.yaml")}},
+        episodes={"train": 4, "val": 2, "test": 2}, mini_clip_checkpoint=str(checkpoint),
         methods={"Broken": _yaml(tmp_path / "broken.yaml", broken), "ARP-DT": methods["ARP-DT"]},
-        finetune=str(ROOT / "configs/maze_i/finetune.yaml"), finetune_epochs=1,
-        seeds=[0], max_epochs=1, eval_episodes=2, eval_batch_size=2, jobs=2,
+        finetune_epochs=1, seeds=[0], max_epochs=1, eval_episodes=2, eval_batch_size=2, jobs=2,
+        cache_dir=str(tmp_path / "cache"),
     )
-    runs = tmp_path / "runs"
-    # One worker makes the order certain: Broken fails first while ARP-DT's fit is already
-    # handed to the worker (the pool queues one job ahead), so that fit still runs and is kept.
-    with pytest.raises(RuntimeError, match=r"fit Broken seed 0 failed with \w+: .+ \(all of it "
-                                           r"in .*broken/seed_0/fit.log\)$"):
-        main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "jobs": 1})])
+    runs = tmp_path / "runs/maze_i"
+    # Both fits start together; Broken fails at once, ARP-DT's fit runs on and is kept, and
+    # no job starts after the failure.
+    with pytest.raises(RuntimeError, match=r"fit Broken seed 0 on maze_i failed with \w+: .+ "
+                                           r"\(all of it in .*broken/seed_0/fit.log\)$"):
+        main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", settings)])
     log = (runs / "broken/seed_0/fit.log").read_text()
     assert "Traceback" in log and "model.width (128) must be divisible by model.heads (5)" in log
-    assert (runs / "arp_dt/seed_0/quickstart_fit.json").is_file()  # already running, kept
-    assert not (runs / "arp_dt/seed_0/quickstart_evaluate.json").exists()  # none started
+    assert (runs / "arp_dt/seed_0/fit.marker.json").is_file()  # it was running: kept
     capsys.readouterr()
     stale = runs / "arp_dt_plus/seed_0/checkpoints/epoch=3-step=9.ckpt"  # an unfinished attempt
     stale.parent.mkdir(parents=True)
@@ -114,24 +122,25 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "methods": methods})])
     first = capsys.readouterr().out
     assert not stale.exists()  # a run without a finished marker starts afresh
-    assert "fit ARP-DT seed 0: up to date, skipped" in first
-    assert first.count(" done in ") == 5 + 1  # 2 fits, 3 evaluations, the whole quickstart
+    assert "fit ARP-DT seed 0 on maze_i: up to date, skipped" in first
+    assert "collect maze_i/train: up to date, skipped" in first
+    assert "fit ARP-DT+ seed 0 on maze_i done in " in first
     assert "Epoch 0" not in first  # Lightning's bars went to the job logs
     for slug in ("arp_dt", "arp_dt_plus", "instructrl"):
         run = runs / slug / "seed_0"
         assert "Epoch 0" in (run / "fit.log").read_text()
-        assert "arp evaluate: test: success" in (run / "evaluate.log").read_text()
-    report = (runs / "report.md").read_text()
+        assert "arp evaluate: test: success" in (run / "maze_i/evaluate.log").read_text()
+    report = (tmp_path / "runs/report.md").read_text()
     for method in methods:
-        assert f"| {method} | 0 |" in report
+        assert f"| {method} | 0 |" in report  # the quickstart's table, per task
 
     main(["quickstart", "--config", str(tmp_path / "qs.yaml")])
     second = capsys.readouterr().out
     for method in methods:
-        for job in ("fit", "evaluate"):
-            assert f"{job} {method} seed 0: up to date, skipped" in second
+        assert f"fit {method} seed 0 on maze_i: up to date, skipped" in second
+        assert f"evaluate {method} seed 0 on Maze I: up to date, skipped" in second
     assert " done in " not in second.replace("arp quickstart: done in", "")  # no job ran again
-    assert (runs / "report.md").read_text() == report
+    assert (tmp_path / "runs/report.md").read_text() == report
 
 
 def _yaml(path: Path, payload: dict) -> str:

@@ -2,9 +2,12 @@
 
 A sample is the context of K steps ending at step t of an episode: for each step its
 observation (the last S frames stacked), the return-to-go R from a named label, the
-expert action, the timestep, and a mask that is False on positions before the episode
-started (those are zeros, never repeated frames). Windows are read from the HDF5 store
-per sample, so DataLoader workers stream the data instead of loading it into memory.
+expert action (an integer for a Discrete action space, a float vector for a Box one), the
+timestep, and a mask that is False on positions before the episode started (those are
+zeros, never repeated frames). K may exceed an episode's length (the RSSM's sequence
+windows): a window then holds the whole episode so far, right-aligned. Windows are read
+from the HDF5 store per sample, so DataLoader workers stream the data instead of loading
+it into memory.
 """
 
 from __future__ import annotations
@@ -95,6 +98,8 @@ class TrajectoryWindows(Dataset):
             )
         # per-step scalars are small (bytes per step); only frames / features are streamed
         self.actions = self.store.read("actions")
+        # integer ids of a Discrete space -> long [K]; Box (continuous) actions -> float [K, d]
+        self.action_dtype = torch.float32 if self.actions.dtype.kind == "f" else torch.long
         self.returns = self.store.read(f"labels/{label}/return") if label else None
         # GC-InstructRL's goal image (appendix B): each demonstration's final frame o_T
         self.goal_frames = self.store.read("final_frames") if goal else None
@@ -128,11 +133,13 @@ class TrajectoryWindows(Dataset):
         rows = np.where(valid, self.store.offsets[episodes][:, None] + steps[:, None] + offset, 0)
 
         def last_k(values: np.ndarray, dtype: torch.dtype) -> torch.Tensor:
-            return torch.from_numpy(np.where(valid, values[rows], 0)[:, -k:]).to(dtype)
+            picked = values[rows]
+            keep = valid.reshape(*valid.shape, *([1] * (picked.ndim - 2)))
+            return torch.from_numpy(np.where(keep, picked, 0)[:, -k:]).to(dtype)
 
         batch = {
             self.input_key.split("/")[0]: stack_frames(per_frame, torch.from_numpy(valid), s),
-            "actions": last_k(self.actions, torch.long),
+            "actions": last_k(self.actions, self.action_dtype),
             "returns": (last_k(self.returns, torch.float32) if self.returns is not None
                         else torch.zeros(len(index), k)),
             "timesteps": torch.from_numpy(np.maximum(steps[:, None] + offset, 0)[:, -k:]),

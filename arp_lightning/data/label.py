@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from arp_lightning.cli import stage
 from arp_lightning.data.store import StoreLock, TrajectoryStore, write_step_group
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
 
 FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
 DEFAULT_ENCODER = {"name": "mini_clip"}
@@ -81,9 +81,11 @@ def _digest(*parts: Any) -> str:
 
 
 def compute_rewards(
-    store: TrajectoryStore, model: RewardModel, batch_size: int, progress: tqdm
-) -> tuple[np.ndarray, np.ndarray]:
-    """Rewards [N] and image embeddings [N, D] of every step, ``batch_size`` frames at a time.
+    store: TrajectoryStore, model: RewardModel, batch_size: int, progress: tqdm,
+    patches: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Rewards [N], image embeddings [N, D] and, with ``patches``, the vision tower's patch
+    tokens [N, h, w, C] of every step, ``batch_size`` frames at a time (one pass for all).
 
     Image rewards without a fixed target use each episode's final frame as its goal.
     """
@@ -94,14 +96,18 @@ def compute_rewards(
             model.embed(finals[a : a + batch_size]) for a in range(0, len(finals), batch_size)
         ])
         goals = goal_emb[store.episode_of_step]
-    rewards, features = [], []
+    own, tokens_key = model.encoder.fingerprint, patch_key(model.encoder.patch_encoder.fingerprint)
+    rewards, features, tokens = [], [], []
     for start, frames in store.iter_frames(batch_size):
-        emb = model.embed(frames)
+        out = model.embed_with_bases(frames, patches)
         target = goals[start : start + len(frames)] if goals is not None else None
-        rewards.append(model.rewards_from_embeddings(emb, target).cpu().numpy())
-        features.append(emb.cpu().numpy())
+        rewards.append(model.rewards_from_embeddings(out[own], target).cpu().numpy())
+        features.append(out[own].cpu().numpy())
+        if patches:
+            tokens.append(out[tokens_key].cpu().numpy().astype(np.float16))
         progress.update(len(frames))
-    return np.concatenate(rewards).astype(np.float32), np.concatenate(features)
+    return (np.concatenate(rewards).astype(np.float32), np.concatenate(features),
+            np.concatenate(tokens) if patches else None)
 
 
 @stage("label")
@@ -116,6 +122,7 @@ def label(
     return_scale: float | None = None,
     features: str | None = None,
     features_dtype: str = "float32",
+    patch_tokens: str | None = None,
     batch_size: int = 256,
     force: bool = False,
     report_dir: str | None = None,
@@ -136,6 +143,9 @@ def label(
         return_scale: divide returns by this; null picks a power of ten (recorded).
         features: also cache the image embeddings as ``features/<features>``.
         features_dtype: float32 or float16 for the cached features.
+        patch_tokens: also cache the vision tower's last-block patch tokens [h, w, C] per
+            step (float16) as ``features/<patch_tokens>``: the spatial view of the frame
+            that the ``frozen_patch_tokens`` policy reads.
         batch_size: frames per encoder call.
         force: recompute even when the fingerprints match.
         report_dir: write reward-curve PNGs, TensorBoard figures and the reward-quality
@@ -165,35 +175,47 @@ def label(
             model = RewardModel(enc, rew, target_of(store))
             return _digest(model.fingerprint, store_identity(store))
 
+        caches = {kind: cache for kind, cache in (("embedding", features),
+                                                    ("patches", patch_tokens)) if cache}
+        if len(set(caches.values())) < len(caches):
+            raise ValueError(f"patch_tokens: '{patch_tokens}' is also the features name; "
+                             "give the two caches different names")
+        dtypes = {"embedding": features_dtype, "patches": "float16"}
+        made_by = {"embedding": enc, "patches": enc.patch_encoder}
+
+        def cache_attrs(kind: str, store: TrajectoryStore) -> dict[str, Any]:
+            source = made_by[kind]
+            return {"fingerprint": _digest(source.fingerprint, kind, dtypes[kind],
+                                           store_identity(store)),
+                    "kind": kind, "encoder": encoder_spec,
+                    "encoder_fingerprint": source.fingerprint}
+
         rewards: list[np.ndarray | None] = []
         todo = []
         for store in opened:
             old = store.labels().get(name, {})
             reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
-            wants_features = features is not None and (
-                force or (store.features_attrs(features) or {}).get("fingerprint")
-                != _digest(enc.fingerprint, features_dtype, store_identity(store))
-            )
+            stale = {kind for kind, cache in caches.items()
+                     if force or (store.features_attrs(cache) or {}).get("fingerprint")
+                     != cache_attrs(kind, store)["fingerprint"]}
             rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
-            if not reusable or wants_features:
-                todo.append((len(rewards) - 1, wants_features))
+            if not reusable or stale:
+                todo.append((len(rewards) - 1, stale))
         with tqdm(total=sum(opened[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
                   disable=not todo) as progress:
-            for i, wants_features in todo:
+            for i, stale in todo:
                 store = opened[i]
                 progress.set_postfix_str(Path(store.path).name)
                 model = RewardModel(enc, rew, target_of(store))
-                r, emb = compute_rewards(store, model, batch_size, progress)
+                r, emb, tokens = compute_rewards(store, model, batch_size, progress,
+                                                 patches="patches" in stale)
                 rewards[i] = r
-                if wants_features:
+                values = {"embedding": emb.astype(FEATURE_DTYPES[features_dtype]),
+                          "patches": tokens}
+                for kind in sorted(stale):
                     store.close()
-                    write_step_group(store.path, "features", features,
-                                     emb.astype(FEATURE_DTYPES[features_dtype]), {
-                                         "fingerprint": _digest(enc.fingerprint, features_dtype,
-                                                                store_identity(store)),
-                                         "encoder": encoder_spec,
-                                         "encoder_fingerprint": enc.fingerprint,
-                                     })
+                    write_step_group(store.path, "features", caches[kind], values[kind],
+                                     cache_attrs(kind, store))
         train = opened[0]
         offset = float(rewards[0].min()) if subtract_min else 0.0
         scale = return_scale or auto_return_scale(

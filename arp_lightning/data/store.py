@@ -16,7 +16,8 @@ Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
     episodes/success  (E,) bool
     episodes/level_seed (E,) int64
     labels/<name>/reward, labels/<name>/return   (N,) float32, attrs say what made them
-    features/<name>   (N, D) float32 | float16, attrs say what made them
+    features/<name>   (N, D) float32 | float16 image embeddings, or (N, h, w, C) float16
+                      patch tokens (attrs "kind": embedding | patches), attrs say what made them
 
 A paper trajectory (o_0, a_0, ..., o_T) of T actions is T steps plus one final frame.
 
@@ -51,6 +52,7 @@ STEP_KEYS = ("frames", "actions", "env_rewards", "terminated", "truncated")
 EPISODE_KEYS = ("offsets", "length", "success", "level_seed")
 ROOT_ATTRS = ("schema_version", "env_id", "instruction", "action_space", "frame_shape")
 FRAME_CHUNK = 16
+CHUNK_BYTES = 1 << 16  # per-step item chunks (features, patch tokens)
 
 
 class StoreError(ValueError):
@@ -700,15 +702,25 @@ def _write_step_group(path: Path, group: str, name: str,
         if isinstance(arrays, Mapping):
             g = f.create_group(tmp)
             for key, values in arrays.items():
-                g.create_dataset(key, data=values, chunks=True)
+                g.create_dataset(key, data=values, chunks=step_chunks(values))
             target = g
         else:
-            target = f.create_dataset(tmp, data=arrays, chunks=True)
+            target = f.create_dataset(tmp, data=arrays, chunks=step_chunks(arrays))
         target.attrs.update({k: _attr(v) for k, v in attrs.items()})
         f.flush()
         if final in f:
             del f[final]
         f.move(tmp, final)
+
+
+def step_chunks(values: np.ndarray) -> tuple[int, ...] | bool:
+    """HDF5 chunks of whole steps, about 64 KiB each, for per-step items of more than one
+    value (patch tokens, embeddings): a training window reads a chunk or two, never a
+    slice across many; one-value steps get h5py's own choice."""
+    row = values[0].nbytes if len(values) else 0
+    if values.ndim < 2 or row == 0:
+        return True
+    return (max(1, min(len(values), CHUNK_BYTES // row)), *values.shape[1:])
 
 
 def _attr(value: Any) -> Any:

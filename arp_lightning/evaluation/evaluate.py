@@ -6,15 +6,17 @@ Both the :class:`~arp_lightning.callbacks.rollout.RolloutEvaluation` callback an
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from typing import Any
 
+import gymnasium
 import numpy as np
 import torch
 
 from arp_lightning.data.store import TrajectoryStore
-from arp_lightning.encoder import RewardModel
+from arp_lightning.encoder import RewardModel, build_encoder
 from arp_lightning.evaluation.cycle_consistency import Trajectory, cycle_consistency_table
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
@@ -36,34 +38,80 @@ class Deployment:
     label_attrs: dict[str, Any] | None
     initial_return: float
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    instruction: str | None = None  # the training store's (the task's) instruction
 
     @classmethod
     def from_store(cls, policy: Any, train_store: str, label: str | None,
                    quantile: float) -> Deployment:
         """The label's encoder, reward and normalization; R_0 = the returns' ``quantile``."""
         store = TrajectoryStore(train_store)
-        env_kwargs = store.env_kwargs
+        env_kwargs, instruction = store.env_kwargs, store.instruction
         if label is None:
             store.close()
-            return cls(None, None, 0.0, env_kwargs)
+            return cls(None, None, 0.0, env_kwargs, instruction)
         attrs = decoded_attrs(store.label_attrs(label))
         initial = target_return(store, label, quantile)
         store.close()
-        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, env_kwargs)
+        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, env_kwargs,
+                   instruction)
 
     def env_kwargs_with(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
         """The collection's env kwargs, with ``overrides`` (the caller's) winning per key."""
         return {**self.env_kwargs, **dict(overrides or {})}
 
+    def new_instruction(self, env_id: str, env_kwargs: Mapping[str, Any] | None) -> str | None:
+        """The env's own instruction where it is not the training task's (CoinRun-bluegem,
+        Maze III: section 4.3); None otherwise."""
+        text = env_instruction(env_id, env_kwargs)
+        return text if text and text != self.instruction else None
+
+    def with_instruction(self, text: str | None) -> Deployment:
+        """This deployment with its online reward measured against ``text`` instead of the
+        task's instruction; itself for image rewards and for labels against another text
+        (the random-text ablation keeps its text)."""
+        model = self.reward_model
+        if (text is None or model is None or model.reward.target != "text"
+                or model.target != self.instruction):
+            return self
+        return replace(self, reward_model=RewardModel(model.encoder, model.reward, text),
+                       label_attrs={**(self.label_attrs or {}), "instruction": text})
+
+    @contextmanager
+    def instructed(self, policy: Any, text: str | None) -> Iterator[None]:
+        """Within the block a text-conditioned policy (InstructRL, GC-InstructRL) trained on
+        the task's instruction is conditioned on ``text`` instead; others are left alone."""
+        hp = policy.hparams
+        if text is None or hp.get("conditioning") != "text" or hp.get("instruction") != \
+                self.instruction:
+            yield
+            return
+        saved = policy.instruction_embedding
+        with torch.no_grad():
+            embedding = build_encoder(hp.text_encoder).encode_text([text])[0].float()
+        policy.instruction_embedding = embedding.to(saved.device)
+        try:
+            yield
+        finally:
+            policy.instruction_embedding = saved
+
     def needs_goals(self, policy: Any) -> bool:
         image_reward = self.reward_model is not None and self.reward_model.reward.target == "image"
-        return bool(policy.hparams.goal_conditioned) or image_reward
+        return bool(policy.hparams.get("goal_conditioned")) or image_reward
 
     def play(self, policy: Any, env_id: str, levels, goal_frames, **kwargs) -> list[EpisodeRecord]:
         return rollout(
             policy, env_id, levels, self.reward_model, self.label_attrs, self.initial_return,
             goal_frames if self.needs_goals(policy) else None, **kwargs,
         )
+
+
+def env_instruction(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
+    """The instruction an env's variant declares (the unwrapped env's ``instruction``)."""
+    env = gymnasium.make(env_id, **dict(env_kwargs or {}))
+    try:
+        return getattr(env.unwrapped, "instruction", None)
+    finally:
+        env.close()
 
 
 def evaluate_policy(
@@ -79,11 +127,13 @@ def evaluate_policy(
     rank: int = 0,
     world_size: int = 1,
     env_kwargs: Mapping[str, Any] | None = None,
+    use_env_instruction: bool = False,
 ) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
     """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
     ``{"<env>/success_rate", "<env>/expert_normalized_score", "<env>/goal_misgeneralization",
     ...}`` and the episodes. The envs get the training store's ``env_kwargs`` updated with
-    ``env_kwargs``."""
+    ``env_kwargs``. ``use_env_instruction``: online rewards and text conditioning use each
+    env's own instruction (the training label's otherwise)."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     env_kwargs = deployment.env_kwargs_with(env_kwargs)
@@ -92,11 +142,13 @@ def evaluate_policy(
         levels = evaluation_levels(env_id, episodes, seed, env_kwargs)
         ref = expert_reference(env_id, levels, expert, cache_dir, env_kwargs)
         mine = np.arange(rank, len(levels), world_size)
-        records = deployment.play(
-            policy, env_id, [levels[i] for i in mine], ref.goal_frames[mine],
-            batch_size=batch_size, record=record if rank == 0 else 0, seed=seed + rank,
-            env_kwargs=env_kwargs,
-        )
+        text = deployment.new_instruction(env_id, env_kwargs) if use_env_instruction else None
+        with deployment.instructed(policy, text):
+            records = deployment.with_instruction(text).play(
+                policy, env_id, [levels[i] for i in mine], ref.goal_frames[mine],
+                batch_size=batch_size, record=record if rank == 0 else 0, seed=seed + rank,
+                env_kwargs=env_kwargs,
+            )
         scores = aggregate(records, policy.device)
         metrics.update({f"{name}/{k}": v for k, v in scores.items()})
         metrics[f"{name}/expert_success_rate"] = ref.success_rate
@@ -119,20 +171,24 @@ def policy_cycle_consistency(
     seed: int = 0,
     cache_dir: str | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
+    use_env_instruction: bool = False,
 ) -> dict[str, float]:
     """Cycle-consistency of the policy's hidden states on ``levels`` test levels (appendix D).
 
     Each level is played ``attempts`` times with sampled actions; its first success and
     first failure (where they exist) enter the three pair types of the paper's Table 5.
-    The env kwargs are as in :func:`evaluate_policy`.
+    The env kwargs and ``use_env_instruction`` are as in :func:`evaluate_policy`.
     """
     env_kwargs = deployment.env_kwargs_with(env_kwargs)
     level_ids = evaluation_levels(env_id, levels, seed, env_kwargs)
     ref = expert_reference(env_id, level_ids, expert, cache_dir, env_kwargs)
     repeated = [lv for lv in level_ids for _ in range(attempts)]
     goals = np.repeat(ref.goal_frames, attempts, axis=0)
-    records = deployment.play(policy, env_id, repeated, goals, batch_size=batch_size,
-                              keep_hidden=True, seed=seed, env_kwargs=env_kwargs)
+    text = deployment.new_instruction(env_id, env_kwargs) if use_env_instruction else None
+    with deployment.instructed(policy, text):
+        records = deployment.with_instruction(text).play(
+            policy, env_id, repeated, goals, batch_size=batch_size, keep_hidden=True, seed=seed,
+            env_kwargs=env_kwargs)
     chosen: dict[tuple[int, bool], Trajectory] = {}
     for r in records:
         chosen.setdefault((r.level, r.success), Trajectory(torch.stack(r.hidden), r.level,

@@ -7,7 +7,8 @@ frame: R_{t+1} = R_t - r_t, with r_t normalized exactly as the labels were (the 
 :class:`~arp_lightning.encoder.RewardModel` path as ``arp label``, one batched call per
 step for all running envs; the policy is called once per step for all of them too.
 When the policy's frozen encoder is the reward encoder or the base it is built on (ARP-DT+'s
-adapters over the policy's CLIP), that one reward pass also gives the policy's inputs.
+adapters over the policy's CLIP), that one reward pass also gives the policy's inputs (the
+image embeddings, or the patch tokens of the same pass).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch
 from arp_lightning.data.datamodule import stack_frames
 from arp_lightning.data.label import return_decrement
 from arp_lightning.data.store import TrajectoryStore
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
 
 
 @dataclass
@@ -126,6 +127,15 @@ class RolloutContext:
         self.embeddings[:, -1], self.mask[:, -1] = embedding, True
         self.returns[:, -1], self.actions[:, -1], self.timesteps[:, -1] = current_return, 0, t
 
+    # --- the rollout's policy protocol -------------------------------------------------
+    # A policy with ``rollout_context(batch)`` supplies its own per-batch context (e.g.
+    # ARP-RSSM's, which carries its recurrent state across steps); every other policy
+    # (ARP-DT) acts from this one through ``policy.act`` over the last K steps.
+    def act(self, policy: Any, generator: torch.Generator | None):
+        """Actions [B] (on the CPU) and hidden states [B, W] at the last step."""
+        return policy.act(self.embeddings, self.returns, self.actions, self.timesteps,
+                          self.mask, generator)
+
 
 @torch.no_grad()
 def rollout(
@@ -145,7 +155,8 @@ def rollout(
     """Play one episode per level with batched policy and reward calls.
 
     ``policy`` is an :class:`~arp_lightning.models.arp_dt.ARPDecisionTransformer` (its
-    ``act``, ``obs_encoder`` and hyperparameters). ``reward_model`` and ``label_attrs``
+    ``act``, ``obs_encoder`` and hyperparameters) or a policy with its own
+    ``rollout_context`` (:meth:`RolloutContext.act`). ``reward_model`` and ``label_attrs``
     give the online rewards and the return update; ``goal_frames`` [len(levels), H, W, 3]
     are the goals of goal-conditioned policies and image rewards. The first ``record``
     episodes keep their frames and reward curves; ``keep_hidden`` keeps hidden states.
@@ -172,9 +183,10 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
                               **env_kwargs)
     try:
         obs, _ = envs.reset(seed=first_index, options={"level": [r.level for r in chunk]})
-        context = RolloutContext(b, context_length, frame_stack, device)
+        context = (policy.rollout_context(b) if hasattr(policy, "rollout_context")
+                   else RolloutContext(b, context_length, frame_stack, device))
         goal_embedding = (
-            policy.embed_goal(policy.goal_inputs(goals)) if policy.hparams.goal_conditioned
+            policy.embed_goal(policy.goal_inputs(goals)) if policy.hparams.get("goal_conditioned")
             else None
         )
         reward_targets = None
@@ -182,25 +194,25 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             if goals is None:
                 raise ValueError(f"{env_id}: an image reward needs goal frames for its levels")
             reward_targets = reward_model.embed(goals)
-        policy_encoder = _frozen_encoder_fingerprint(policy)
+        shared_key = _shared_input_key(policy)
+        wants_patches = reward_model is not None and shared_key == patch_key(
+            reward_model.encoder.patch_encoder.fingerprint)
         current = torch.full((b,), float(initial_return), device=device)
         done = np.zeros(b, bool)
         t = 0
         while not done.all():
             active = torch.from_numpy(~done).to(device)
             frames = torch.from_numpy(np.asarray(obs)).to(device)[active]
-            embeddings = reward_model.embed_with_bases(frames) if reward_model is not None else {}
-            inputs = embeddings.get(policy_encoder)
+            embeddings = (reward_model.embed_with_bases(frames, wants_patches)
+                          if reward_model is not None else {})
+            inputs = embeddings.get(shared_key)
             if inputs is None:
                 inputs = policy.obs_encoder.frame_inputs(frames)
             stacked = context.push_frame(_scatter(inputs, active))[active]
             goal = goal_embedding[active] if goal_embedding is not None else None
             embedding = policy.embed_observations(stacked[:, None], goal)[:, 0]
             context.push_step(_scatter(embedding, active), current, t)
-            actions, hidden = policy.act(
-                context.embeddings, context.returns, context.actions, context.timesteps,
-                context.mask, generator,
-            )
+            actions, hidden = context.act(policy, generator)
             context.actions[:, -1] = actions.to(device)
             rewards = None
             if reward_model is not None:
@@ -237,11 +249,15 @@ def finish_episode(record: EpisodeRecord, info: Mapping[str, np.ndarray], i: int
         record.misgeneralized = bool(info["misgeneralized"][i])
 
 
-def _frozen_encoder_fingerprint(policy: Any) -> str | None:
-    """The fingerprint of the frozen encoder whose image embeddings are the policy's per-frame
-    inputs; None when they are something else (e.g. raw frames for a CNN)."""
+def _shared_input_key(policy: Any) -> str | None:
+    """Where the policy's per-frame inputs are among the reward pass's outputs: its frozen
+    encoder's embedding (the fingerprint) or patch tokens (:func:`patch_key`); None when
+    they are something else (e.g. raw frames for a CNN)."""
     encoder = getattr(policy.obs_encoder, "encoder", None)
-    return encoder.fingerprint if encoder is not None and policy.input_key == "features" else None
+    output = getattr(policy.obs_encoder, "encoder_output", None)
+    if encoder is None or output is None:
+        return None
+    return patch_key(encoder.fingerprint) if output == "patches" else encoder.fingerprint
 
 
 def _scatter(values: torch.Tensor, active: torch.Tensor) -> torch.Tensor:

@@ -149,3 +149,20 @@ def log_rollouts(writer: Any, env_name: str, records: Sequence[EpisodeRecord], s
     if recorded:
         writer.add_figure(f"rollout/{env_name}/reward_curves",
                           reward_curves_figure(recorded, env_name), step)
+
+
+def log_hparams(writer: Any, hparams: Mapping[str, Any], metrics: Mapping[str, float],
+                step: int = 0) -> None:
+    """``metrics`` as scalars and ``hparams`` as the run's HParams-tab session with them as
+    its metrics (NaN metrics, nothing to measure, are left out)."""
+    from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+    kept = {k: float(v) for k, v in metrics.items()
+            if v is not None and not math.isnan(float(v))}
+    values = {k: v if isinstance(v, int | float | str | bool) else json.dumps(v)
+              for k, v in hparams.items()}
+    file_writer = writer._get_file_writer()
+    for summary in hparams_summary(values, kept):
+        file_writer.add_summary(summary)
+    for tag, value in kept.items():
+        writer.add_scalar(tag, value, step)

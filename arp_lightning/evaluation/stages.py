@@ -3,6 +3,7 @@ cycle-consistency of its hidden states (paper, sections 4.1 and 4.5)."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import os
@@ -17,15 +18,27 @@ from arp_lightning.report import rate_text
 MAZE_I_ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
 
 
+# The policies a checkpoint may hold; one without a class path (a fit outside ``arp fit``)
+# holds the first.
+POLICY_CLASSES = (
+    "arp_lightning.models.arp_dt.ARPDecisionTransformer",
+    "arp_lightning.models.arp_rssm.ARPRSSM",
+)
+
+
 def load_policy(ckpt: str, device: str = "cpu"):
     """The policy of a checkpoint and its DataModule settings (train store, label, ...)."""
-    from arp_lightning.models.arp_dt import ARPDecisionTransformer
-
     path = Path(ckpt)
     data = read_checkpoint(path, "ckpt")
     if "datamodule_hyper_parameters" not in data:
         raise ValueError(f"ckpt: {ckpt} holds no TrajectoryDataModule settings (train store)")
-    policy = ARPDecisionTransformer.load_from_checkpoint(path, map_location=device).eval()
+    class_path = data.get("hyper_parameters", {}).get("_class_path", POLICY_CLASSES[0])
+    if class_path not in POLICY_CLASSES:
+        raise ValueError(f"ckpt: {ckpt} holds a {class_path}, not a policy (one of "
+                         f"{', '.join(POLICY_CLASSES)})")
+    module, name = class_path.rsplit(".", 1)
+    policy_class = getattr(importlib.import_module(module), name)
+    policy = policy_class.load_from_checkpoint(path, map_location=device).eval()
     return policy, dict(data["datamodule_hyper_parameters"])
 
 
@@ -59,6 +72,8 @@ def evaluate(
     cache_dir: str | None = "runs/cache/expert",
     device: str = "cpu",
     env_kwargs: dict[str, Any] | None = None,
+    env_instruction: bool = False,
+    hparams: dict[str, Any] | None = None,
 ) -> None:
     """Roll out a checkpoint on train and test envs: success, expert-normalized score, length
     and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none).
@@ -80,6 +95,11 @@ def evaluate(
         env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke runs),
             over those the training store was collected with (its ``provenance``), which
             apply otherwise.
+        env_instruction: online rewards and text conditioning use each env's own
+            instruction (a test env with a new one: CoinRun-bluegem, Maze III, section 4.3);
+            false: the training label's.
+        hparams: what identifies the run (method, task, seed, ...); written with the scores
+            to TensorBoard's HParams tab (the checkpoint and seed by default).
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
@@ -87,10 +107,11 @@ def evaluate(
         print(f"arp evaluate: env_kwargs {json.dumps(played_with)}")
     metrics, played = evaluate_policy(
         policy, deployment, envs or MAZE_I_ENVS, episodes, expert, batch_size, videos, seed,
-        cache_dir, env_kwargs=env_kwargs,
+        cache_dir, env_kwargs=env_kwargs, use_env_instruction=env_instruction,
     )
     out_path = Path(out) if out else _run_dir(ckpt) / "evaluation.json"
-    _log_evaluation(out_path.parent, played)
+    _log_evaluation(out_path.parent, played, metrics,
+                    {"ckpt": str(ckpt), "seed": seed, **(hparams or {})})
     payload = {**metrics, "ckpt": str(ckpt), "episodes": episodes, "seed": seed,
                "quantile": quantile, "initial_return": deployment.initial_return}
     write_json(out_path, payload)
@@ -102,18 +123,31 @@ def evaluate(
     print(f"arp evaluate: wrote {out_path}")
 
 
-def _log_evaluation(folder: Path, played) -> None:
+def _log_evaluation(folder: Path, played, metrics: dict[str, float],
+                    hparams: dict[str, Any]) -> None:
+    """Videos, reward curves, the scores as scalars, and ``hparams`` with the scores as the
+    metrics of TensorBoard's HParams tab (one session per evaluation folder)."""
     from torch.utils.tensorboard import SummaryWriter
 
-    from arp_lightning.evaluation.scores import log_rollouts, reward_curves_figure
+    from arp_lightning.evaluation.scores import log_hparams, log_rollouts, reward_curves_figure
 
     folder.mkdir(parents=True, exist_ok=True)
     with SummaryWriter(str(folder / "evaluation")) as writer:
+        log_hparams(writer, hparams, {f"eval/{k}": v for k, v in metrics.items()})
         for name, records in played.items():
             log_rollouts(writer, name, records, 0)
             recorded = [r for r in records if r.frames]
             if recorded:
                 reward_curves_figure(recorded, name).savefig(folder / f"reward_curves_{name}.png")
+
+
+def _log_scalars(folder: Path, scalars: dict[str, float]) -> None:
+    from torch.utils.tensorboard import SummaryWriter
+
+    with SummaryWriter(str(folder)) as writer:
+        for tag, value in scalars.items():
+            if not math.isnan(value):
+                writer.add_scalar(tag, value, 0)
 
 
 @stage("cycle")
@@ -131,6 +165,7 @@ def cycle(
     cache_dir: str | None = "runs/cache/expert",
     device: str = "cpu",
     env_kwargs: dict[str, Any] | None = None,
+    env_instruction: bool = False,
 ) -> None:
     """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5).
 
@@ -149,13 +184,17 @@ def cycle(
         device: torch device.
         env_kwargs: keyword arguments of the envs, over the training store's (as in
             ``arp evaluate``).
+        env_instruction: the env's own instruction for the online reward and text
+            conditioning (as in ``arp evaluate``).
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
     table = policy_cycle_consistency(policy, deployment, env, levels, attempts, last_steps,
-                                     expert, batch_size, seed, cache_dir, env_kwargs)
+                                     expert, batch_size, seed, cache_dir, env_kwargs,
+                                     env_instruction)
     out_path = Path(out) if out else _run_dir(ckpt) / "cycle_consistency.json"
     write_json(out_path, {**table, "ckpt": str(ckpt), "env": env, "seed": seed})
+    _log_scalars(out_path.parent / "evaluation", {f"cycle/{k}": v for k, v in table.items()})
     for key, value in table.items():
         print(f"arp cycle: {key}: {value:.1f}")
     print(f"arp cycle: wrote {out_path}")

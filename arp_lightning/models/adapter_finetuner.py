@@ -18,11 +18,12 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import numpy as np
 import torch
 import torch.nn.functional as F
 import torchmetrics
 
-from arp_lightning.encoder import Encoder, EncoderError, build_encoder
+from arp_lightning.encoder import Encoder, EncoderError, build_encoder, patch_key
 from arp_lightning.losses import idm_loss, vip_loss
 
 BASE_PREFIX = "encoder.base."
@@ -90,11 +91,21 @@ class AdaptedEncoder(Encoder):
     def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
         return self.image_adapter(self.base.multiscale_pixels(pixels).flat())
 
-    def forward_pixels_with_bases(self, pixels: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The adapted embedding and the base's, whose final embedding the adapter reads anyway."""
+    def forward_pixels_with_bases(
+        self, pixels: torch.Tensor, patches: bool = False
+    ) -> dict[str, torch.Tensor]:
+        """The adapted embedding and the base's, whose final embedding the adapter reads
+        anyway; ``patches``: the base's patch tokens too (the adapters do not change them)."""
         features = self.base.multiscale_pixels(pixels)
-        return {self.fingerprint: self.image_adapter(features.flat()),
-                self.base.fingerprint: features.final}
+        out = {self.fingerprint: self.image_adapter(features.flat()),
+               self.base.fingerprint: features.final}
+        if patches:
+            out[patch_key(self.base.fingerprint)] = self.base.patches_of(features)
+        return out
+
+    @property
+    def patch_encoder(self) -> Encoder:
+        return self.base
 
     def tokenize(self, texts):
         return self.base.tokenize(texts)
@@ -158,7 +169,8 @@ class AdapterFinetuner(pl.LightningModule):
     Args:
         encoder: spec of the frozen base encoder (``{name: mini_clip, ...}``).
         instruction: the task's instruction x.
-        num_actions: size of the discrete action space (the IDM head's outputs).
+        num_actions: the IDM head's outputs: the size of a discrete action space (logits,
+            cross entropy), or of a continuous action vector (Box; its prediction, MSE).
         adapter_hidden, adapter_ratio: CLIP-Adapter width (paper: 1024) and residual ratio.
         idm_hidden: width of the 2-layer IDM MLP.
         value_scale: v = value_scale * cos; CLIP's logit scale (100) as the reward uses.
@@ -235,13 +247,22 @@ class AdapterFinetuner(pl.LightningModule):
     def validation_step(self, batch, batch_idx):
         out = self.losses(batch)
         n = len(batch["action"])
-        self.val_idm_accuracy(out["logits"], batch["action"])
         self.log_dict({f"val/{k}": out[k] for k in ("loss", "vip", "idm")}, batch_size=n,
                       prog_bar=True, sync_dist=True)
-        self.log("val/idm_accuracy", self.val_idm_accuracy, batch_size=n)
+        if not batch["action"].dtype.is_floating_point:  # continuous actions: the MSE is idm
+            self.val_idm_accuracy(out["logits"], batch["action"])
+            self.log("val/idm_accuracy", self.val_idm_accuracy, batch_size=n)
 
     def setup(self, stage: str) -> None:
         dm = getattr(self.trainer, "datamodule", None)
+        if dm is not None:
+            dm.setup()
+            space = dm.train_set.store.action_space
+            outputs = getattr(space, "n", None) or int(np.prod(space.shape))
+            if outputs != self.hparams.num_actions:
+                raise ValueError(f"model.num_actions ({self.hparams.num_actions}) must be the "
+                                 f"IDM's outputs for the actions {space} of data.train_store "
+                                 f"({outputs})")
         if getattr(dm, "cache_features", False):
             dm.use_feature_cache(self.encoder.base)  # the frozen base: the same features always
 

@@ -92,7 +92,10 @@ class ARPDecisionTransformer(pl.LightningModule):
     ``obs_encoder`` is a ``POLICIES`` spec (``{name: impala_cnn}`` or ``{name:
     frozen_features, encoder: {...}}``). ``text_encoder`` and ``instruction`` give the
     static instruction embedding for ``conditioning: text``. Returns enter the model
-    divided by ``return_scale``.
+    divided by ``return_scale``. ``timestep_embedding`` adds the Decision Transformer's
+    learned embedding of t to every token; on the Procgen-like tasks it lets the policy fit
+    p(a_t | t) instead of reading the frame (measured: bench/RESULTS.md), so their configs
+    turn it off.
     """
 
     def __init__(
@@ -110,6 +113,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         heads: int = 4,
         dropout: float = 0.1,
         max_timestep: int = 500,
+        timestep_embedding: bool = True,
         return_weight: float = 0.001,
         return_scale: float = 1.0,
         lr: float = 5e-4,
@@ -127,7 +131,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         obs_dim = self.obs_encoder.out_dim * (2 if goal_conditioned else 1)
         self.embed_obs = nn.Linear(obs_dim, width)
         self.embed_action = nn.Embedding(num_actions, width)
-        self.embed_timestep = nn.Embedding(max_timestep + 1, width)
+        self.embed_timestep = nn.Embedding(max_timestep + 1, width) if timestep_embedding else None
         if conditioning == "return":
             self.embed_condition = nn.Linear(1, width)
         elif conditioning == "text":
@@ -212,7 +216,6 @@ class ARPDecisionTransformer(pl.LightningModule):
     ) -> dict[str, torch.Tensor | None]:
         """The causal transformer and heads over already-encoded observations [B, K, E]."""
         b, k = mask.shape
-        time = self.embed_timestep(timesteps.clamp(0, self.hparams.max_timestep))
         tokens = [self.embed_obs(obs_embeddings)]
         if self.hparams.conditioning == "return":
             scaled = returns.float() / self.hparams.return_scale
@@ -221,7 +224,10 @@ class ARPDecisionTransformer(pl.LightningModule):
             tokens.append(self.embed_condition(self.instruction_embedding).expand(b, k, -1))
         tokens.append(self.embed_action(actions.clamp(min=0)))
         n = self.tokens_per_step
-        x = torch.stack([t + time for t in tokens], dim=2).reshape(b, k * n, -1)
+        x = torch.stack(tokens, dim=2)
+        if self.embed_timestep is not None:
+            x = x + self.embed_timestep(timesteps.clamp(0, self.hparams.max_timestep))[:, :, None]
+        x = x.reshape(b, k * n, -1)
         valid = mask[:, :, None].expand(b, k, n).reshape(b, k * n)
         allowed = causal_attention_mask(valid)
         x = self.dropout(x)

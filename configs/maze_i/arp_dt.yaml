@@ -1,24 +1,27 @@
 # ARP-DT on Maze I (paper, appendix A): tokens (o_t, R_t, a_t), 2 layers, 4 heads, context 4,
 # CE(action) + 0.001 * MSE(return), AdamW lr 5e-4 wd 5e-5, warmup + cosine, batch 64.
 #   arp collect --config configs/maze_i/data.yaml
-#   arp label --config configs/maze_i/label.yaml --features mini_clip
+#   arp label --config configs/maze_i/label.yaml     (caches the patch tokens too)
 #   arp fit --config configs/maze_i/arp_dt.yaml
-# The policy sees frozen mini-CLIP features (the label's cache) through a trainable adapter;
-# model.init_args.obs_encoder: {name: impala_cnn} with data.init_args.features: null trains a
-# CNN on pixels instead.
+# The policy sees the frozen mini-CLIP's patch tokens (the label's cache, the same encoder pass
+# that gives the reward online) through a trainable conv pool. Other pathways:
+# obs_encoder {name: frozen_features, encoder: {name: mini_clip}} with data.init_args.features:
+# mini_clip reads the pooled embedding only (it cannot see where the walls are); {name:
+# impala_cnn} with data.init_args.features: null trains a CNN on pixels.
 seed_everything: 0
 trainer: trainer.yaml
 model:
   class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
   init_args:
-    obs_encoder:
-      name: frozen_features
+    obs_encoder:               # the frozen mini-CLIP's 8 x 8 patch tokens through a conv pool
+      name: frozen_patch_tokens
       encoder: {name: mini_clip}
-      hidden_dim: 256
+      channels: 32
       out_dim: 128
     conditioning: return
     context_length: 4
     frame_stack: 1
+    timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
     width: 128
     layers: 2
     heads: 4
@@ -32,7 +35,7 @@ data:
     train: data/maze_i/train.h5
     val: data/maze_i/val.h5
     label: arp
-    features: mini_clip
+    features: mini_clip_patches   # arp label --patch_tokens mini_clip_patches
     context_length: 4
     frame_stack: 1
     batch_size: 64

@@ -7,10 +7,10 @@ trainer: trainer.yaml
 model:
   class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
   init_args:
-    obs_encoder:
-      name: frozen_features
+    obs_encoder:               # the frozen mini-CLIP's 8 x 8 patch tokens through a conv pool
+      name: frozen_patch_tokens
       encoder: {name: mini_clip}
-      hidden_dim: 256
+      channels: 32
       out_dim: 128
     conditioning: text
     goal_conditioned: true
@@ -18,6 +18,7 @@ model:
     text_encoder: {name: mini_clip}
     context_length: 4
     frame_stack: 1
+    timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
     width: 128
     layers: 2
     heads: 4
@@ -31,7 +32,7 @@ data:
     train: data/maze_i/train.h5
     val: data/maze_i/val.h5
     label: arp
-    features: mini_clip
+    features: mini_clip_patches   # arp label --patch_tokens mini_clip_patches
     context_length: 4
     frame_stack: 1
     goal: true

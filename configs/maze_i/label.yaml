@@ -17,6 +17,7 @@ gamma: 1.0
 subtract_min: true
 return_scale: null          # null: a power of ten that brings training returns into [0, 1]
 features: null              # a name here caches image embeddings as features/<name>
+patch_tokens: mini_clip_patches   # the policies' spatial view: features/<name> [N, 8, 8, C]
 batch_size: 256
 report_dir: runs/maze_i/label   # reward curves (PNG + TensorBoard) and reward_quality.json
 plot_episodes: 3

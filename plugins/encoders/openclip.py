@@ -134,7 +134,8 @@ class OpenClipEncoder(Encoder):
             image=pixels, normalize=False, image_output_extra_tokens=True
         )
         blocks = torch.cat(out["image_intermediates_prefix"], dim=1)  # class token of each block
-        return MultiscaleFeatures(blocks.float(), out["image_features"].float())
+        patches = out["image_intermediates"][-1].permute(0, 2, 3, 1)  # NCHW -> [B, h, w, C]
+        return MultiscaleFeatures(blocks.float(), out["image_features"].float(), patches.float())
 
     def multiscale_tokens(self, tokens: torch.Tensor) -> MultiscaleFeatures:
         out = self.model.forward_intermediates(text=tokens, normalize=False)

@@ -22,6 +22,7 @@ class FrozenFeatures(nn.Module):
     """
 
     input_key = "features"
+    encoder_output = "embedding"
 
     def __init__(
         self,

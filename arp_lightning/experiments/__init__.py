@@ -1,0 +1,1 @@
+"""``arp experiment``: the paper's experiments as cached, resumable pipelines (section 4)."""

@@ -1,0 +1,366 @@
+"""An experiment as jobs, phase by phase: collect, label, fine-tune + relabel, fit + evaluate
+(+ cycle-consistency and reward maps). Each job's key covers its settings and the results
+it depends on, so changing a config file, a scale or an upstream output reruns exactly the
+jobs it affects.
+
+Layout: stores in ``<data>/<dataset>/<split>.h5``; per dataset ``<out>/<dataset>/`` holds the
+label reports, the fine-tuned adapters (``finetune_<label>/``) and one TensorBoard run per
+method and seed (``<method>/seed_<n>/``), inside which every task scored with that agent
+has its folder (``<task>/evaluation.json``, ``cycle_consistency.json``, TensorBoard events).
+Reward maps go to ``<out>/reward_maps/<task>/<label>/``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from arp_lightning.errors import ConfigError
+from arp_lightning.experiments import steps
+from arp_lightning.experiments.spec import (
+    BASE_LABEL,
+    Dataset,
+    Label,
+    Method,
+    Task,
+    label_caches,
+)
+from arp_lightning.pipeline import Job, file_digest
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The scale and machine settings every job shares (see ``arp experiment``)."""
+
+    out: Path
+    mini_clip_checkpoint: str | None
+    seeds: list[int]
+    finetune_epochs: int
+    max_epochs: int
+    num_workers: int
+    eval_episodes: int
+    eval_batch_size: int
+    eval_env_kwargs: dict[str, Any] | None
+    cycle: dict[str, Any] | None
+    reward_map_levels: int
+    accelerator: str
+    device: str
+    cache_dir: str | None
+    encoder_fingerprint: str
+    jobs: int
+
+
+@dataclass
+class Run:
+    """One method trained with one seed on one task's dataset, scored on that task."""
+
+    task: Task
+    method: Method
+    seed: int
+    dir: Path
+    evaluate: Job
+    cycle: Job | None
+
+    @property
+    def evaluation(self) -> Path:
+        return self.dir / self.task.slug / "evaluation.json"
+
+    @property
+    def cycle_consistency(self) -> Path | None:
+        return None if self.cycle is None else self.dir / self.task.slug / "cycle_consistency.json"
+
+
+@dataclass
+class Plan:
+    phases: list[tuple[str, list[Job]]] = field(default_factory=list)
+    runs: list[Run] = field(default_factory=list)
+    reward_maps: dict[str, dict[str, Path]] = field(default_factory=dict)
+
+
+def with_mini_clip(spec: dict[str, Any], checkpoint: str | None) -> dict[str, Any]:
+    """An encoder spec (or a policy spec holding one) pointed at the given mini-CLIP weights
+    (None: as the config has it, the shipped weights by default)."""
+    if checkpoint is None:
+        return spec
+    if spec.get("name") == "mini_clip":
+        return {**spec, "checkpoint": str(checkpoint)}
+    if isinstance(spec.get("encoder"), dict):
+        return {**spec, "encoder": with_mini_clip(spec["encoder"], checkpoint)}
+    return spec
+
+
+def _cli(overrides: dict[str, Any]) -> list[str]:
+    """``--key=value`` arguments; values other than strings as JSON (which YAML reads)."""
+    return [f"--{key}={value if isinstance(value, str) else json.dumps(value)}"
+            for key, value in overrides.items()]
+
+
+class _Jobs:
+    """Jobs by marker: one job per output, and two different settings for one output
+    (two tasks training the same agent differently) are refused."""
+
+    def __init__(self) -> None:
+        self.by_marker: dict[Path, Job] = {}
+
+    def add(self, job: Job, owner: str) -> Job:
+        known = self.by_marker.setdefault(job.marker, job)
+        if known is not job and json.dumps(known.settings, default=str) != json.dumps(
+                job.settings, default=str):
+            raise ConfigError(f"{owner}: '{job.name}' is made by two tasks with different "
+                              "settings; give one of them its own `dataset` name")
+        return known
+
+
+def build_plan(tasks: list[Task], methods: list[Method], labels: list[Label],
+               s: Settings) -> Plan:
+    """Every job of the experiment, in its phase: per dataset the collections, the labels
+    (chained: one writer per store at a time), the fine-tunings and relabels; per task,
+    method and seed the fit (shared by tasks on one dataset), evaluation and
+    cycle-consistency; per task and label a reward map."""
+    plan, jobs = Plan(), _Jobs()
+    encoder = with_mini_clip({"name": "mini_clip"}, s.mini_clip_checkpoint)
+    caches = label_caches(methods)
+    collects, label_jobs, finetunes = {}, {}, {}
+    phase = {k: [] for k in ("collect", "label", "finetune", "fit")}
+    datasets = list({t.dataset.name: t.dataset for t in tasks}.values())
+    for dataset in datasets:
+        collects[dataset.name] = [  # training split first: its instruction is the task's
+            _keep(phase["collect"], _collect_job(dataset, split))
+            for split in sorted(dataset.splits, key=lambda split: split != "train")]
+        previous: Job | None = None
+        for lb in labels:
+            if lb.finetune is None:
+                options = {**lb.options, **(caches if lb.name == BASE_LABEL else {})}
+                previous = _keep(phase["label"], _label_job(
+                    dataset, lb, s, collects[dataset.name], [previous] if previous else [],
+                    encoder, options))
+                label_jobs[dataset.name, lb.name] = previous
+    for task in tasks:
+        dataset = task.dataset
+        for lb in labels:
+            if lb.finetune is not None:  # once per dataset; tasks sharing it must agree
+                finetunes[dataset.name, lb.name] = _keep(phase["finetune"], jobs.add(
+                    _finetune_job(task, lb, s, collects[dataset.name], encoder),
+                    f"tasks.{task.name}"))
+    for dataset in datasets:
+        previous = None
+        tuned = [lb for lb in labels if lb.finetune is not None]
+        for lb in tuned:
+            tuning = finetunes[dataset.name, lb.name]
+            after = [finetunes[dataset.name, t.name] for t in tuned] + (
+                [previous] if previous else [])
+            previous = _keep(phase["finetune"], _relabel_job(dataset, lb, s,
+                                                             collects[dataset.name], tuning,
+                                                             after))
+            label_jobs[dataset.name, lb.name] = previous
+    for task in tasks:
+        for method in methods:
+            for seed in s.seeds:
+                run_dir = s.out / _dir(task.dataset) / method.slug / f"seed_{seed}"
+                fit_job = _keep(phase["fit"], jobs.add(_fit_job(
+                    task, method, seed, run_dir, s, label_jobs[task.dataset.name, method.label]),
+                    f"tasks.{task.name}"))
+                evaluate = _keep(phase["fit"], _evaluate_job(task, method, seed, run_dir, s,
+                                                             fit_job))
+                cycle = (_keep(phase["fit"], _cycle_job(task, method, seed, run_dir, s, fit_job))
+                         if s.cycle is not None else None)
+                plan.runs.append(Run(task, method, seed, run_dir, evaluate, cycle))
+        if s.reward_map_levels > 0:
+            for lb in labels:
+                tuning = finetunes.get((task.dataset.name, lb.name))
+                job = _reward_map_job(task, lb, s, encoder, tuning)
+                plan.reward_maps.setdefault(task.name, {})[lb.name] = job.marker.parent
+                _keep(phase["fit"], job)
+    plan.phases = [("collect expert demonstrations", phase["collect"]),
+                   ("label rewards and returns (and cache policy features)", phase["label"])]
+    if phase["finetune"]:
+        plan.phases.append(("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)",
+                            phase["finetune"]))
+    plan.phases.append((f"fit and evaluate {', '.join(m.name for m in methods)} on "
+                        f"{', '.join(t.name for t in tasks)} (seeds "
+                        f"{', '.join(map(str, s.seeds))}; {s.jobs} at a time)", phase["fit"]))
+    return plan
+
+
+def _keep(phase: list[Job], job: Job) -> Job:
+    if job not in phase:
+        phase.append(job)
+    return job
+
+
+def _dir(dataset: Dataset) -> str:
+    return dataset.dir.name
+
+
+def _markers(dataset: Dataset) -> Path:
+    return dataset.dir / "markers"
+
+
+def _collect_job(dataset: Dataset, split: str) -> Job:
+    settings = dict(dataset.splits[split])
+    return Job(
+        name=f"collect {_dir(dataset)}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
+        settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings],
+        fn=steps.collect_split,
+        args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
+                        settings))
+
+
+def _label_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], after: list[Job],
+               encoder: dict[str, Any], options: dict[str, Any]) -> Job:
+    report = s.out / _dir(dataset) / f"label_{lb.name}"
+    return Job(
+        name=f"label {_dir(dataset)} {lb.name}", marker=_markers(dataset) / f"label_{lb.name}.json",
+        settings=[lb.name, options, encoder, s.encoder_fingerprint, str(report)],
+        fn=steps.label_stores, deps=collects, after=after,
+        args=lambda _: (dataset.stores, lb.name, encoder, options, str(report)))
+
+
+def _finetune_job(task: Task, lb: Label, s: Settings, collects: list[Job],
+                  encoder: dict[str, Any]) -> Job:
+    """CLIP-Adapters for label ``lb``: the task's fine-tuning config with the label's
+    overrides (an ablation: ``model.init_args.beta: 0``; from random weights: ``encoder``)."""
+    dataset = task.dataset
+    run = s.out / _dir(dataset) / f"finetune_{lb.name}"
+    overrides = {"trainer.max_epochs": s.finetune_epochs, "trainer.accelerator": s.accelerator}
+    if s.mini_clip_checkpoint is not None:
+        overrides["model.init_args.encoder"] = encoder
+
+    def args(results: list[dict[str, Any]]) -> tuple:
+        instruction = {"model.init_args.instruction": results[0]["instruction"]}
+        return (task.finetune, str(run), dataset.store("train"), dataset.store("val"),
+                _cli({**overrides, **instruction, **(lb.finetune or {})}))
+
+    return Job(
+        name=f"fine-tune {_dir(dataset)} {lb.name}", marker=run.parent / f"finetune_{lb.name}.json",
+        settings=[file_digest(task.finetune), overrides, lb.finetune, s.encoder_fingerprint],
+        fn=steps.finetune, deps=collects, fresh=run,
+        log=run.parent / f"finetune_{lb.name}.log", args=args)
+
+
+def _relabel_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], tuning: Job,
+                 after: list[Job]) -> Job:
+    report = s.out / _dir(dataset) / f"label_{lb.name}"
+    return Job(
+        name=f"label {_dir(dataset)} {lb.name}", marker=_markers(dataset) / f"label_{lb.name}.json",
+        settings=[lb.name, lb.options, str(report)], fn=steps.label_stores,
+        deps=[*collects, tuning], after=after,
+        args=lambda results: (dataset.stores, lb.name,
+                              {"name": "adapter", "checkpoint": results[-1]["ckpt"]},
+                              lb.options, str(report)))
+
+
+def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
+                  instruction: str | None) -> list[str]:
+    """``arp fit`` arguments: the method's config with the task's data, instruction and lambda
+    (paper appendix A: 0.01 CoinRun, 0.001 Maze), then the task's and the method's overrides;
+    the policy's encoders point at the experiment's mini-CLIP."""
+    overrides: dict[str, Any] = {}
+    if "instruction" in method.model and instruction is not None:
+        overrides["model.init_args.instruction"] = instruction
+    has_return_head = (method.model.get("conditioning", "return") == "return"
+                       and (method.model.get("return_weight") or 0) > 0)
+    if task.return_weight is not None and has_return_head:
+        overrides["model.init_args.return_weight"] = task.return_weight
+    overrides.update(task.overrides)
+    overrides.update(method.overrides)
+    for key in ("obs_encoder", "text_encoder"):
+        spec = overrides.get(f"model.init_args.{key}", method.model.get(key))
+        if isinstance(spec, dict):
+            overrides[f"model.init_args.{key}"] = with_mini_clip(spec, s.mini_clip_checkpoint)
+    return [
+        "fit", "--config", method.config,
+        f"--seed_everything={seed}",
+        f"--trainer.max_epochs={s.max_epochs}",
+        f"--trainer.accelerator={s.accelerator}",
+        "--trainer.callbacks=[]",
+        f"--trainer.logger.init_args.save_dir={run_dir.parent.parent}",
+        f"--trainer.logger.init_args.name={run_dir.parent.name}",
+        f"--trainer.logger.init_args.version={run_dir.name}",
+        f"--data.init_args.train={task.dataset.store('train')}",
+        f"--data.init_args.val={task.dataset.store('val')}",
+        f"--data.init_args.num_workers={s.num_workers}",
+        f"--data.init_args.label={method.label}",
+        *_cli(overrides),
+    ]
+
+
+def _fit_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
+             label_job: Job) -> Job:
+    static = fit_arguments(task, method, seed, run_dir, s, None)
+    return Job(
+        name=f"fit {method.name} seed {seed} on {_dir(task.dataset)}",
+        marker=run_dir / "fit.marker.json", log=run_dir / "fit.log", fresh=run_dir,
+        settings=[file_digest(method.config), static, s.encoder_fingerprint],
+        fn=steps.fit, deps=[label_job],
+        args=lambda results: (fit_arguments(task, method, seed, run_dir, s,
+                                             results[0]["instruction"]),))
+
+
+def _scored(task: Task, method: Method, seed: int) -> str:
+    return f"{method.name} seed {seed} on {task.name}"
+
+
+def _evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
+                  fit_job: Job) -> Job:
+    """Scores on the task's envs; online rewards and text conditioning use each env's own
+    instruction (a new one on CoinRun-bluegem and Maze III, section 4.3)."""
+    folder = run_dir / task.slug
+    kwargs = dict(envs=task.envs, episodes=s.eval_episodes, batch_size=s.eval_batch_size,
+                  seed=seed, expert=task.dataset.expert, cache_dir=s.cache_dir,
+                  env_kwargs=s.eval_env_kwargs, env_instruction=True,
+                  hparams={"method": method.name, "task": task.name, "seed": seed,
+                           "dataset": _dir(task.dataset), "label": method.label})
+    return Job(
+        name=f"evaluate {_scored(task, method, seed)}", marker=folder / "evaluate.marker.json",
+        log=folder / "evaluate.log", settings=kwargs, fn=_evaluate_call, deps=[fit_job],
+        summary=steps.evaluation_summary,
+        args=lambda results: (str(folder / "evaluation.json"), results[0]["ckpt"], kwargs,
+                              s.device))
+
+
+def _evaluate_call(out: str, ckpt: str, kwargs: dict[str, Any], device: str) -> dict[str, Any]:
+    return steps.evaluate(out, ckpt=ckpt, device=device, **kwargs)
+
+
+def _cycle_call(out: str, ckpt: str, kwargs: dict[str, Any], device: str) -> dict[str, Any]:
+    return steps.cycle(out, ckpt=ckpt, device=device, **kwargs)
+
+
+def _cycle_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
+               fit_job: Job) -> Job:
+    folder = run_dir / task.slug
+    kwargs = dict(env=task.envs["test"], seed=seed, expert=task.dataset.expert,
+                  batch_size=s.eval_batch_size, cache_dir=s.cache_dir,
+                  env_kwargs=s.eval_env_kwargs, env_instruction=True, **(s.cycle or {}))
+    return Job(
+        name=f"cycle-consistency {_scored(task, method, seed)}",
+        marker=folder / "cycle.marker.json", log=folder / "cycle.log", settings=kwargs,
+        fn=_cycle_call, deps=[fit_job],
+        args=lambda results: (str(folder / "cycle_consistency.json"), results[0]["ckpt"],
+                              kwargs, s.device))
+
+
+def _reward_map_job(task: Task, lb: Label, s: Settings, encoder: dict[str, Any],
+                    tuning: Job | None) -> Job:
+    out = s.out / "reward_maps" / task.slug / lb.name
+    kwargs = dict(envs=list(dict.fromkeys(task.envs.values())), levels=s.reward_map_levels,
+                  reward=lb.options.get("reward"), instruction=lb.options.get("instruction"),
+                  expert=task.dataset.expert, env_kwargs=task.dataset.env_kwargs,
+                  plot_levels=min(s.reward_map_levels, 6))
+
+    def args(results: list[dict[str, Any]]) -> tuple:
+        spec = {"name": "adapter", "checkpoint": results[0]["ckpt"]} if tuning else encoder
+        return (str(out), spec, kwargs)
+
+    return Job(
+        name=f"reward map {task.name} {lb.name}", marker=out / "reward_map.marker.json",
+        settings=[kwargs, encoder, s.encoder_fingerprint], fn=_reward_map_call,
+        deps=[tuning] if tuning else [], args=args)
+
+
+def _reward_map_call(out_dir: str, encoder: dict[str, Any],
+                     kwargs: dict[str, Any]) -> dict[str, Any]:
+    return steps.reward_map(out_dir, encoder=encoder, **kwargs)

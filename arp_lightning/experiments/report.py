@@ -1,0 +1,287 @@
+"""An experiment's report in the paper's layout (section 4): a row per method, a column per
+task, train and test expert-normalized scores (mean ± std over seeds, in %), the
+goal-misgeneralization rate beside test success, the paper's numbers where it has them,
+cycle-consistency (Table 5's layout), reward maps, and each stated ordering checked.
+
+Inputs are files: per (task, method) the ``evaluation.json`` (and ``cycle_consistency.json``)
+of every seed, per task and label a reward-map folder. Writes ``report.md``,
+``results.csv`` and ``scores.png`` into one folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
+from arp_lightning.report import COLUMNS, draw_scores, results_table
+
+CYCLE_ARROWS = {"succ_succ_across_levels": "(succ, succ) across levels ↑",
+                "fail_fail_across_levels": "(fail, fail) across levels ↑",
+                "succ_fail_within_level": "(succ, fail) within a level ↓"}
+RELATIONS = {">=": np.greater_equal, ">": np.greater, "<=": np.less_equal, "<": np.less}
+DEFAULT_METRIC = "test/expert_normalized_score"
+MISGENERALIZATION = "test/goal_misgeneralization"
+
+
+@dataclass(frozen=True)
+class SeedRun:
+    """One seed's result files for one (task, method)."""
+
+    seed: int
+    evaluation: Path
+    cycle: Path | None = None
+
+    def scores(self) -> dict[str, Any]:
+        """The evaluation's scores, with the cycle-consistency table as ``cycle/<pair>``."""
+        scores = json.loads(self.evaluation.read_text())
+        if self.cycle is not None and self.cycle.is_file():
+            table = json.loads(self.cycle.read_text())
+            scores.update({f"cycle/{k}": table.get(k) for k in PAIR_TYPES})
+        return scores
+
+
+def _values(runs: Sequence[dict[str, Any]], key: str) -> list[float]:
+    return [float(r[key]) for r in runs if r.get(key) is not None and not math.isnan(r[key])]
+
+
+def _mean(runs: Sequence[dict[str, Any]], key: str) -> float | None:
+    values = _values(runs, key)
+    return float(np.mean(values)) if values else None
+
+
+def percent(runs: Sequence[dict[str, Any]], key: str, factor: float = 100.0) -> str:
+    """Mean ± std over seeds in %, e.g. ``63.3 ± 2.0`` ("n/a": nothing measured)."""
+    values = [v * factor for v in _values(runs, key)]
+    if not values:
+        return "n/a"
+    if len(values) == 1:
+        return f"{values[0]:.1f}"
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
+
+
+def _paper(paper: dict[str, dict[str, Any]], method: str, task: str, key: str) -> str:
+    """The paper's number for a cell, with where it is printed: ``72.36 ± 3.48 (Table 6)``."""
+    entry = paper.get(method, {}).get(task, {})
+    if key not in entry:
+        return "–"
+    return f"{entry[key]} ({entry['source']})" if entry.get("source") else str(entry[key])
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def score_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
+                 paper: dict[str, dict[str, Any]]) -> str:
+    """The test table (score, goal misgeneralization, paper) and the train table (score,
+    paper): expert-normalized scores in %, a row per method, columns per task."""
+    test_header, train_header = ["method"], ["method"]
+    for task in tasks:
+        test_header += [f"{task} test", f"{task} goal misgen.", f"{task} paper"]
+        train_header += [f"{task} train", f"{task} paper"]
+    test_rows, train_rows = [], []
+    for method in methods:
+        test_row, train_row = [method], [method]
+        for task in tasks:
+            runs = scores.get(task, {}).get(method, [])
+            test_row += [percent(runs, "test/expert_normalized_score"),
+                         percent(runs, MISGENERALIZATION),
+                         _paper(paper, method, task, "test")]
+            train_row += [percent(runs, "train/expert_normalized_score"),
+                          _paper(paper, method, task, "train")]
+        test_rows.append(test_row)
+        train_rows.append(train_row)
+    return "\n\n".join([
+        "## Test envs: expert-normalized score (%)", _table(test_header, test_rows),
+        "## Train envs: expert-normalized score (%)", _table(train_header, train_rows)])
+
+
+def cycle_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
+                 paper: dict[str, dict[str, Any]]) -> str:
+    """Table 5's layout per task with cycle-consistency results: a row per pair type, a
+    column per method (ours, then the paper's)."""
+    parts = []
+    for task in tasks:
+        by_method = scores.get(task, {})
+        if not any(f"cycle/{PAIR_TYPES[0]}" in r for m in methods for r in by_method.get(m, [])):
+            continue  # not measured on this task
+        header = ["pair"] + [h for m in methods for h in (m, f"{m} paper")]
+        rows = [[CYCLE_ARROWS[pair]] + [cell for m in methods for cell in (
+            percent(by_method.get(m, []), f"cycle/{pair}", factor=1.0),
+            _paper(paper, m, task, pair))] for pair in PAIR_TYPES]
+        parts += [f"## Cycle-consistency of hidden states on {task} test levels (%)",
+                  _table(header, rows)]
+    return "\n\n".join(parts)
+
+
+def parse_order(order: str) -> tuple[list[str], list[str]]:
+    """``"ARP-DT+ >= ARP-DT > InstructRL"`` -> (methods, relations)."""
+    parts = re.split(r"\s+(>=|<=|>|<)\s+", order.strip())
+    return parts[0::2], parts[1::2]
+
+
+def check_ordering(scores: dict[str, dict[str, list[dict]]], ordering: dict[str, Any],
+                   task: str) -> tuple[str, str]:
+    """(verdict, the numbers): "holds" / "does not hold" / "n/a" for one task."""
+    names, relations = parse_order(ordering["order"])
+    metric = ordering.get("metric", DEFAULT_METRIC)
+    means = [_mean(scores.get(task, {}).get(name, []), metric) for name in names]
+    numbers = " ".join(
+        [f"{names[0]} {_fmt(means[0])}"]
+        + [f"{rel} {name} {_fmt(m)}" for rel, name, m in zip(relations, names[1:], means[1:],
+                                                               strict=True)])
+    if any(m is None for m in means):
+        return "n/a (not measured)", numbers
+    holds = all(bool(RELATIONS[rel](a, b))
+                for rel, a, b in zip(relations, means[:-1], means[1:], strict=True))
+    return ("holds" if holds else "does not hold"), numbers
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[dict[str, Any]],
+                      tasks: list[str], reward_maps: dict[str, dict[str, Path]]) -> str:
+    """Each stated ordering per task, with the numbers; where it does not hold, the test
+    goal-misgeneralization rates and the reward maps' figures that may explain it."""
+    lines = ["## The paper's orderings, measured (means over seeds)"]
+    for ordering in orderings:
+        names, _ = parse_order(ordering["order"])
+        metric = ordering.get("metric", DEFAULT_METRIC)
+        lines.append(f"- **{ordering.get('claim', ordering['order'])}** ({metric}):")
+        for task in ordering.get("tasks") or tasks:
+            verdict, numbers = check_ordering(scores, ordering, task)
+            lines.append(f"  - {task}: {numbers}: **{verdict}**")
+            if verdict == "does not hold":
+                by_method = scores.get(task, {})
+                rates = ", ".join(f"{n} {_fmt(_mean(by_method.get(n, []), MISGENERALIZATION))}"
+                                  for n in names)
+                lines.append(f"    - test goal misgeneralization: {rates}")
+                if maps := reward_map_summary(reward_maps.get(task, {})):
+                    lines.append(f"    - reward maps: {maps}")
+    return "\n".join(lines)
+
+
+def _reward_map_results(folder: Path) -> dict[str, Any]:
+    path = folder / "reward_map.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def reward_map_summary(maps: dict[str, Path]) -> str:
+    """``arp: MazeI-test Spearman 0.01; ...``: each label's figures per env, in one line."""
+    parts = []
+    for label, folder in maps.items():
+        for env_id, result in _reward_map_results(folder).items():
+            auc = result.get("goal_vs_distractor_auc")
+            parts.append(f"{label} on {env_id}: Spearman {_fmt(result.get('spearman'))}"
+                         + ("" if auc is None else f", goal-vs-distractor AUC {_fmt(auc)}"))
+    return "; ".join(parts)
+
+
+def reward_map_section(reward_maps: dict[str, dict[str, Path]], folder: Path) -> str:
+    parts = []
+    for task, maps in reward_maps.items():
+        rows, images = [], []
+        for label, out in maps.items():
+            for env_id, result in _reward_map_results(out).items():
+                auc = result.get("goal_vs_distractor_auc")
+                rows.append([label, env_id, _fmt(result.get("spearman")), _fmt(auc)])
+                png = out / f"reward_map_{env_id.replace('/', '_')}.png"
+                if png.is_file():
+                    images.append(f"![{label} {env_id}]({os.path.relpath(png, folder)})")
+        if rows:
+            parts += [f"### {task}", _table(["label", "env", "Spearman", "goal-vs-distractor AUC"],
+                                            rows), "\n".join(images)]
+    if not parts:
+        return ""
+    return "\n\n".join(["## Reward maps (reward against minus the distance to the goal; "
+                        "CoinRun: against minus the steps left)", *parts])
+
+
+def scores_figure(scores: dict[str, dict[str, list[dict]]], tasks: list[str]):
+    """Bars with error bars (std over seeds): expert-normalized score per method, train and
+    test, one panel per task."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.5), dpi=100,
+                             squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        draw_scores(ax, scores.get(task, {}))
+        ax.set_title(task, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def csv_rows(scores: dict[str, dict[str, list[dict]]]) -> list[str]:
+    keys = [f"{e}/{m}" for e, m in COLUMNS] + [f"cycle/{p}" for p in PAIR_TYPES]
+    rows = ["task,method,seed," + ",".join(keys)]
+    for task, by_method in scores.items():
+        for method, runs in by_method.items():
+            for r in runs:
+                rows.append(",".join([task, method, str(r.get("seed"))]
+                                     + ["" if r.get(k) is None else str(r[k]) for k in keys]))
+    return rows
+
+
+def experiment_report(
+    out_dir: str | Path,
+    runs: dict[str, dict[str, list[SeedRun]]],
+    paper: dict[str, dict[str, Any]] | None = None,
+    orderings: list[dict[str, Any]] | None = None,
+    reward_maps: dict[str, dict[str, Path]] | None = None,
+    title: str = "Results",
+    notes: str = "",
+) -> str:
+    """Write ``report.md``, ``results.csv`` and ``scores.png`` for ``runs[task][method]``;
+    returns the per-task tables (the quickstart's layout) for the terminal."""
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    scores = {task: {m: [r.scores() for r in seeds] for m, seeds in by_method.items()}
+              for task, by_method in runs.items()}
+    tasks = list(runs)
+    methods = list(dict.fromkeys(m for by_method in runs.values() for m in by_method))
+    paper, reward_maps = paper or {}, reward_maps or {}
+    fig = scores_figure(scores, tasks)
+    fig.savefig(folder / "scores.png")
+    (folder / "results.csv").write_text("\n".join(csv_rows(scores)) + "\n")
+    per_task = "\n\n".join(f"### {task}\n\n{results_table(scores[task])}" for task in tasks)
+    episodes = sorted({r.get("episodes") for by in scores.values() for rs in by.values()
+                       for r in rs} - {None})
+    seeds = sorted({r.get("seed") for by in scores.values() for rs in by.values()
+                    for r in rs} - {None})
+    sections = [
+        f"# {title}",
+        (notes + "\n\n" if notes else "")
+        + f"Expert-normalized score = agent success / expert success on the same levels; "
+        f"goal misgeneralization = the fraction of test episodes that reached the training "
+        f"goal's place without success (n/a where the env declares none). Mean ± std over "
+        f"seeds {', '.join(map(str, seeds))}; {', '.join(map(str, episodes))} episodes per env "
+        f"and seed. The paper's numbers (3 seeds, ViT-B/16 CLIP, its scale) are given where "
+        f"it prints them; '–' where it shows them only in a figure or not at all.",
+        score_tables(scores, tasks, methods, paper),
+        "![expert-normalized scores](scores.png)",
+        cycle_tables(scores, tasks, methods, paper),
+        orderings_section(scores, orderings or [], tasks, reward_maps) if orderings else "",
+        reward_map_section(reward_maps, folder),
+        "## Per task: every score (fractions)",
+        per_task,
+    ]
+    text = "\n\n".join(s for s in sections if s) + "\n"
+    partial = folder / "report.md.partial"
+    partial.write_text(text)
+    os.replace(partial, folder / "report.md")
+    return per_task

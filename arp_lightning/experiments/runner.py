@@ -1,0 +1,178 @@
+"""``arp experiment`` (and ``arp quickstart``, the same runner on configs/quickstart.yaml):
+tasks x methods x seeds, end to end, every stage cached, then one report.
+
+Per task (paper, section 4): collect expert demonstrations, label them with the multimodal
+reward (section 3.1), fine-tune CLIP-Adapters and relabel for the "+" methods (section 3.3),
+fit every method with every seed, evaluate on the task's train and test envs (section 4.1),
+optionally measure cycle-consistency (section 4.5) and reward maps, then write the report.
+Jobs run ``jobs`` at a time in worker processes; a killed run resumes with what had not
+finished; ``--dry_run`` lists the jobs and which are cached.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from functools import wraps
+from pathlib import Path
+from typing import Any
+
+from arp_lightning.cli import stage
+
+DEFAULT_TASKS = {"Maze I": {"data": "configs/maze_i/data.yaml",
+                            "finetune": "configs/maze_i/finetune.yaml"}}
+DEFAULT_METHODS = {"ARP-DT": "configs/maze_i/arp_dt.yaml",
+                   "ARP-DT+": "configs/maze_i/arp_dt_plus.yaml",
+                   "InstructRL": "configs/maze_i/instructrl.yaml"}
+DEFAULT_EPISODES = {"train": 300, "val": 20, "test": 20}
+
+
+def _device(accelerator: str) -> str:
+    """Where evaluation runs: the GPU when the trainer's accelerator may use one."""
+    import torch
+
+    gpu = accelerator in ("auto", "gpu", "cuda") and torch.cuda.is_available()
+    return "cuda" if gpu else "cpu"
+
+
+@stage("experiment")
+def experiment(
+    tasks: dict[str, dict[str, Any]] | None = None,
+    methods: dict[str, str | dict[str, Any]] | None = None,
+    labels: dict[str, dict[str, Any]] | None = None,
+    orderings: list[dict[str, Any]] | None = None,
+    title: str = "Results",
+    notes: str = "",
+    out_dir: str = "runs/quickstart",
+    data_dir: str = "data/quickstart",
+    scale: str | None = None,
+    episodes: dict[str, int] | None = None,
+    mini_clip_checkpoint: str | None = None,
+    seeds: list[int] | None = None,
+    finetune_epochs: int = 3,
+    max_epochs: int = 15,
+    num_workers: int = 0,
+    eval_episodes: int = 50,
+    eval_batch_size: int = 50,
+    eval_env_kwargs: dict[str, Any] | None = None,
+    cycle: dict[str, Any] | None = None,
+    reward_map_levels: int = 0,
+    accelerator: str = "cpu",
+    cache_dir: str | None = "runs/cache/expert",
+    jobs: int = 2,
+    torch_threads: int = 1,
+    dry_run: bool = False,
+) -> None:
+    """Run an experiment: tasks x methods x seeds, every stage cached, one report.
+
+    Args:
+        tasks: task name -> ``{data: <arp collect config>, finetune: <fine-tuning config>,
+            envs: {train: id, test: id}, return_weight: lambda, dataset: name, overrides:
+            {dotted.key: value}}``; tasks with the same data share a dataset and its agents
+            (default: Maze I).
+        methods: method name -> its ``arp fit`` config, or ``{config, label, overrides,
+            paper: {<task>: {train, test, <cycle pair>, source}}}`` (default: ARP-DT,
+            ARP-DT+, InstructRL).
+        labels: label name -> ``{finetune: {dotted.key: value}}`` (CLIP-Adapters fine-tuned
+            with the task's config and these overrides) and/or ``arp label`` options
+            (reward, instruction, ...); ``arp`` (frozen) and ``arp_plus`` (fine-tuned) exist.
+        orderings: claims to check, ``{order: "A >= B > C", metric:
+            test/expert_normalized_score, tasks: [...], claim: text}``.
+        title: the report's heading.
+        notes: a paragraph under it (what the experiment reproduces).
+        out_dir: runs, reports and TensorBoard events (under ``<scale>/`` if given).
+        data_dir: the stores, ``<data_dir>[/<scale>]/<dataset>/<split>.h5``.
+        scale: the scale's name (``cpu``, ``paper``), a folder level of outputs and stores.
+        episodes: demonstrations per split name for every dataset (null: each data config's,
+            the paper's 500 CoinRun / 1000 Maze).
+        mini_clip_checkpoint: other mini-CLIP weights for every stage; null: the shipped ones.
+        seeds: training and evaluation seeds (default: [0, 1]).
+        finetune_epochs: fine-tuning epochs (the paper: 20).
+        max_epochs: training epochs per method (the paper: 50).
+        num_workers: DataLoader workers; on 2 cores, loading in the training process is
+            fastest.
+        eval_episodes: levels per env in the evaluation (the paper: 100).
+        eval_batch_size: envs stepped together in the evaluation.
+        eval_env_kwargs: env keyword arguments of evaluation (e.g. max_episode_steps).
+        cycle: ``arp cycle`` settings (levels, attempts, last_steps) to measure
+            cycle-consistency on each task's test env; null skips it.
+        reward_map_levels: levels per env of each task's reward maps (0 skips them).
+        accelerator: the trainer's accelerator (``auto`` uses a GPU where there is one;
+            evaluation follows it).
+        cache_dir: where the expert's results per level set are cached.
+        jobs: jobs going on at once, each in its own process with its own log; on a GPU
+            machine several fits share the GPU.
+        torch_threads: intra-op threads per job (a job running alone gets
+            ``jobs * torch_threads``).
+        dry_run: print the jobs and which are already cached, run nothing.
+    """
+    return run_experiment(dict(locals()), "experiment")
+
+
+def _quickstart(**settings: Any) -> None:
+    return run_experiment(settings, "quickstart")
+
+
+quickstart = wraps(experiment)(_quickstart)
+quickstart.__doc__ = ("Maze I end to end on CPU: collect, label, fine-tune, train ARP-DT(+) and "
+                      "InstructRL, report (`arp experiment` on configs/quickstart.yaml).\n"
+                      + experiment.__doc__.split("\n", 1)[1])
+stage("quickstart")(quickstart)
+
+
+def run_experiment(settings: dict[str, Any], command: str) -> None:
+    """Plan the jobs, run them phase by phase (or list them), then write the report."""
+    from arp_lightning.encoder import build_encoder
+    from arp_lightning.experiments.plan import Settings, build_plan, with_mini_clip
+    from arp_lightning.experiments.report import SeedRun, experiment_report
+    from arp_lightning.experiments.spec import parse_labels, parse_methods, parse_tasks
+    from arp_lightning.pipeline import Pipeline, dry_run_lines
+
+    defaults = {k: p.default for k, p in inspect.signature(experiment).parameters.items()}
+    a = {**defaults, **settings}
+    for field in ("jobs", "torch_threads"):
+        if a[field] < 1:
+            raise ValueError(f"{field} must be at least 1, got {a[field]}")
+    prefix = f"arp {command}"
+    started = time.time()
+    out, data = Path(a["out_dir"]), Path(a["data_dir"])
+    if a["scale"]:
+        out, data = out / a["scale"], data / a["scale"]
+    episodes = a["episodes"] if a["tasks"] else a["episodes"] or DEFAULT_EPISODES
+    tasks = parse_tasks(a["tasks"] or DEFAULT_TASKS, data, episodes)
+    methods = parse_methods(a["methods"] or DEFAULT_METHODS)
+    labels = parse_labels(a["labels"], methods, tasks)
+    seeds = a["seeds"] if a["seeds"] is not None else [0, 1]
+    encoder = with_mini_clip({"name": "mini_clip"}, a["mini_clip_checkpoint"])
+    s = Settings(out, a["mini_clip_checkpoint"], seeds, a["finetune_epochs"], a["max_epochs"],
+                 a["num_workers"], a["eval_episodes"], a["eval_batch_size"],
+                 a["eval_env_kwargs"], a["cycle"], a["reward_map_levels"], a["accelerator"],
+                 _device(a["accelerator"]), a["cache_dir"], build_encoder(encoder).fingerprint,
+                 a["jobs"])
+    plan = build_plan(tasks, methods, labels, s)
+    total = len(plan.phases) + 1
+    phases = [(f"[{i}/{total}] {title}", phase) for i, (title, phase) in enumerate(plan.phases, 1)]
+    pipeline = Pipeline(prefix, a["jobs"], a["torch_threads"])
+    if a["dry_run"]:
+        print("\n".join(dry_run_lines(pipeline, phases)))
+        every = [job for _, phase in phases for job in phase]
+        cached = sum(pipeline.cached(job) is not None for job in every)
+        print(f"{prefix}: dry run: {len(every)} jobs, {cached} cached, {len(every) - cached} to "
+              f"run; report {out / 'report.md'}")
+        return
+    try:
+        for title, phase in phases:
+            print(f"{prefix} {title}")
+            pipeline.run(phase)
+    finally:
+        pipeline.close()
+    print(f"{prefix} [{total}/{total}] results")
+    runs: dict[str, dict[str, list[SeedRun]]] = {}
+    for run in plan.runs:
+        runs.setdefault(run.task.name, {}).setdefault(run.method.name, []).append(
+            SeedRun(run.seed, run.evaluation, run.cycle_consistency))
+    tables = experiment_report(out, runs, {m.name: m.paper for m in methods}, a["orderings"],
+                               plan.reward_maps, a["title"], a["notes"])
+    print(tables)
+    print(f"{prefix}: done in {time.time() - started:.0f} s; report {out / 'report.md'}, "
+          f"TensorBoard: tensorboard --logdir {out}")

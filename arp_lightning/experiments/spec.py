@@ -1,0 +1,251 @@
+"""What an experiment file declares, checked and resolved: datasets, tasks, methods, labels.
+
+A **task** (paper, section 4.1) is a training dataset plus the envs its agents are scored
+on; tasks that train on the same demonstrations (CoinRun and CoinRun-bluegem; Maze II and
+Maze III, section 4.3) share one dataset, and so one set of fitted agents. A **method** is
+one ``arp fit`` config (the Maze I files serve every task: the runner sets the data paths,
+the training instruction and the task's lambda). A **label** is one way of computing
+rewards and returns on a dataset: with the frozen encoder, with CLIP-Adapters fine-tuned
+by the task's fine-tuning config (section 3.3), with another reward or text. Every mistake
+is one line naming the field.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from arp_lightning.errors import ConfigError
+
+DEFAULT_LABELS: dict[str, dict[str, Any]] = {"arp": {}, "arp_plus": {"finetune": {}}}
+BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
+TASK_FIELDS = ("data", "dataset", "envs", "finetune", "return_weight", "overrides")
+METHOD_FIELDS = ("config", "label", "overrides", "paper")
+# What a policy's frozen-encoder inputs are (its ``encoder_output``) -> the ``arp label``
+# option that caches them under the name the DataModule's ``features`` gives.
+LABEL_CACHES = {"embedding": "features", "patches": "patch_tokens"}
+
+
+def slug(name: str) -> str:
+    """A folder name for a method or task name: ``ARP-DT+`` -> ``arp_dt_plus``."""
+    out = name.lower().replace("+", "_plus").replace("(", "").replace(")", "")
+    return "_".join(part for part in out.replace("-", "_").replace(" ", "_").split("_") if part)
+
+
+def _read_yaml(path: str, field_name: str) -> dict[str, Any]:
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{field_name}: {path} not found")
+    loaded = yaml.safe_load(Path(path).read_text())
+    if not isinstance(loaded, dict):
+        raise ConfigError(f"{field_name}: {path} is not a YAML mapping")
+    return loaded
+
+
+def _check_fields(given: dict[str, Any], allowed: tuple[str, ...], where: str) -> None:
+    for key in given:
+        if key not in allowed:
+            raise ConfigError(f"{where}: unknown field '{key}'; expected one of "
+                              f"{', '.join(allowed)}")
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Expert demonstrations of one training env: ``<dir>/<split>.h5``."""
+
+    name: str
+    dir: Path
+    env: str
+    expert: Any
+    env_kwargs: dict[str, Any]
+    splits: dict[str, dict[str, Any]]
+
+    def store(self, split: str) -> str:
+        return str(self.dir / f"{split}.h5")
+
+    @property
+    def stores(self) -> list[str]:
+        """The store paths, training split first (its minimum reward scales all labels)."""
+        return [self.store(s) for s in sorted(self.splits, key=lambda s: s != "train")]
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    dataset: Dataset
+    envs: dict[str, str]
+    finetune: str | None
+    return_weight: float | None
+    overrides: dict[str, Any]
+
+    @property
+    def slug(self) -> str:
+        return slug(self.name)
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    config: str
+    label: str
+    model: dict[str, Any]
+    data: dict[str, Any]
+    overrides: dict[str, Any]
+    paper: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def slug(self) -> str:
+        return slug(self.name)
+
+
+@dataclass(frozen=True)
+class Label:
+    """``finetune``: overrides of the task's fine-tuning config (None: the frozen encoder);
+    ``options``: ``arp label`` arguments (reward, instruction, gamma, ...)."""
+
+    name: str
+    finetune: dict[str, Any] | None
+    options: dict[str, Any]
+
+
+def dataset_of(entry: dict[str, Any], where: str, data_dir: Path,
+               episodes: dict[str, int] | None) -> Dataset:
+    """The dataset a task entry trains on: its collect config, with ``episodes`` per split."""
+    if "data" not in entry:
+        raise ConfigError(f"{where}.data: missing; give an `arp collect` config "
+                          "(e.g. configs/maze_i/data.yaml)")
+    data = _read_yaml(entry["data"], f"{where}.data")
+    for key in ("env", "expert", "splits"):
+        if key not in data:
+            raise ConfigError(f"{where}.data: {entry['data']} has no '{key}'")
+    for split in ("train", "val"):
+        if split not in data["splits"]:
+            raise ConfigError(f"{where}.data: {entry['data']} has no '{split}' split (training "
+                              "and validation demonstrations)")
+    name = entry.get("dataset") or Path(data.get("out_dir", entry["data"])).name
+    splits = {split: {**value, "episodes": (episodes or {}).get(split, value["episodes"])}
+              for split, value in data["splits"].items()}
+    return Dataset(name, data_dir / slug(name), data["env"], data["expert"],
+                   dict(data.get("env_kwargs") or {}), splits)
+
+
+def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
+                episodes: dict[str, int] | None) -> list[Task]:
+    if not tasks:
+        raise ConfigError("tasks: give at least one task, e.g. {Maze I: {data: "
+                          "configs/maze_i/data.yaml}}")
+    out, datasets = [], {}
+    for name, entry in tasks.items():
+        where = f"tasks.{name}"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: expected a mapping with at least 'data'")
+        _check_fields(entry, TASK_FIELDS, where)
+        dataset = dataset_of(entry, where, data_dir, episodes)
+        if datasets.setdefault(dataset.name, dataset) != dataset:
+            raise ConfigError(f"{where}: dataset '{dataset.name}' is collected with other "
+                              "settings by another task; give this one its own `dataset` name")
+        envs = entry.get("envs") or {"train": dataset.env,
+                                     "test": dataset.splits.get("test", {}).get("env")}
+        for env_name, env_id in envs.items():
+            if not env_id:
+                raise ConfigError(f"{where}.envs.{env_name}: no env id (give envs)")
+        finetune = entry.get("finetune")
+        if finetune is not None and not Path(finetune).is_file():
+            raise FileNotFoundError(f"{where}.finetune: {finetune} not found")
+        out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
+                        dict(entry.get("overrides") or {})))
+    return out
+
+
+def parse_methods(methods: dict[str, str | dict[str, Any]]) -> list[Method]:
+    if not methods:
+        raise ConfigError("methods: give at least one method, e.g. {ARP-DT: "
+                          "configs/maze_i/arp_dt.yaml}")
+    out = []
+    for name, entry in methods.items():
+        where = f"methods.{name}"
+        spec = {"config": entry} if isinstance(entry, str) else dict(entry or {})
+        _check_fields(spec, METHOD_FIELDS, where)
+        if "config" not in spec:
+            raise ConfigError(f"{where}.config: missing; give an `arp fit` config")
+        config = _read_yaml(spec["config"], f"{where}.config")
+        try:
+            model, data = config["model"]["init_args"], config["data"]["init_args"]
+        except (KeyError, TypeError):
+            raise ConfigError(f"{where}.config: {spec['config']} has no model.init_args and "
+                              "data.init_args") from None
+        overrides = dict(spec.get("overrides") or {})
+        model = {**model, **_section(overrides, "model.init_args.")}
+        data = {**data, **_section(overrides, "data.init_args.")}
+        label = spec.get("label") or data.get("label") or BASE_LABEL
+        out.append(Method(name, spec["config"], label, model, data, overrides,
+                          dict(spec.get("paper") or {})))
+    return out
+
+
+def _section(overrides: dict[str, Any], prefix: str) -> dict[str, Any]:
+    return {k[len(prefix):]: v for k, v in overrides.items()
+            if k.startswith(prefix) and "." not in k[len(prefix):]}
+
+
+def parse_labels(labels: dict[str, dict[str, Any]] | None, methods: list[Method],
+                 tasks: list[Task]) -> list[Label]:
+    """The labels the methods train on (and the base label), checked against ``arp label``."""
+    from arp_lightning.data.label import label as label_stage
+
+    allowed = tuple(p for p in inspect.signature(label_stage).parameters
+                    if p not in ("stores", "name", "encoder", "report_dir", *LABEL_CACHES.values()))
+    specs = {**DEFAULT_LABELS, **(labels or {})}
+    if "finetune" in (specs[BASE_LABEL] or {}):
+        raise ConfigError(f"labels.{BASE_LABEL}: the base label uses the frozen encoder (it "
+                          "writes the policy's feature caches); name a fine-tuned label otherwise")
+    wanted = [BASE_LABEL] + [m.label for m in methods if m.label != BASE_LABEL]
+    out = []
+    for name in dict.fromkeys(wanted):
+        users = [m.name for m in methods if m.label == name]
+        if name not in specs:
+            raise ConfigError(f"methods.{users[0]}: trains on label '{name}', which `labels` "
+                              f"does not define (defined: {', '.join(specs)})")
+        spec = dict(specs[name] or {})
+        finetune = spec.pop("finetune", None)
+        for key in spec:
+            if key not in allowed:
+                raise ConfigError(f"labels.{name}: unknown field '{key}'; expected finetune or "
+                                  f"an `arp label` option ({', '.join(allowed)})")
+        if finetune is not None:
+            for task in tasks:
+                if task.finetune is None:
+                    raise ConfigError(f"methods.{users[0]}: trains on label '{name}', made by "
+                                      f"fine-tuning, but tasks.{task.name} has no `finetune` "
+                                      "config")
+        out.append(Label(name, None if finetune is None else dict(finetune), spec))
+    return out
+
+
+def label_caches(methods: list[Method]) -> dict[str, str]:
+    """The ``arp label`` cache options (``features: mini_clip``, ``patch_tokens: ...``) that
+    the methods' DataModules read (``data.init_args.features``), each written by the option
+    for what the method's policy reads (its ``encoder_output``); the base label writes them."""
+    from arp_lightning.registry import POLICIES
+
+    caches: dict[str, str] = {}
+    for method in methods:
+        name = method.data.get("features")
+        if name is None:
+            continue
+        spec = method.model.get("obs_encoder") or {}
+        policy = POLICIES.get(spec if isinstance(spec, str) else spec.get("name"))
+        output = getattr(policy, "encoder_output", "embedding")
+        if output not in LABEL_CACHES:
+            raise ConfigError(f"methods.{method.name}: its policy reads '{output}' encoder "
+                              f"outputs, which `arp label` does not cache (it caches "
+                              f"{', '.join(LABEL_CACHES)})")
+        option = LABEL_CACHES[output]
+        if caches.setdefault(option, name) != name:
+            raise ConfigError(f"methods.{method.name}: data.init_args.features is '{name}' but "
+                              f"another method reads '{caches[option]}' from the same kind of "
+                              "cache; the methods of one experiment share one")
+    return caches

@@ -1,0 +1,48 @@
+# Pre-trained representations (section 4.6, Table 4): ARP-DT+ whose reward model is the
+# pretrained mini-CLIP with fine-tuned CLIP-Adapters, against ARP-DT+ (scratch), whose reward
+# model starts from random mini-CLIP weights and is trained with the same VIP + IDM objectives.
+#   arp experiment --config configs/experiments/ablation_pretrain.yaml --config configs/experiments/scales/cpu.yaml
+title: Pre-trained multimodal representations (paper, section 4.6, Table 4)
+notes: >-
+  ARP-DT+ (scratch) fine-tunes the same CLIP-Adapters (L_VIP + beta L_IDM) over a mini-CLIP
+  with random weights, so its reward owes nothing to pre-training; the policy's own
+  observation features are the pretrained encoder's in both rows (only the reward differs).
+out_dir: runs/experiments/ablation_pretrain
+data_dir: data/experiments/ablation_pretrain
+seeds: [0, 1, 2]
+accelerator: auto
+tasks:
+  CoinRun:
+    data: configs/coinrun/data.yaml
+    finetune: configs/coinrun/finetune.yaml
+    envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
+    return_weight: 0.01
+  Maze I:
+    data: configs/maze_i/data.yaml
+    finetune: configs/maze_i/finetune.yaml
+  Maze II:
+    data: configs/maze_ii/data.yaml
+    finetune: configs/maze_ii/finetune.yaml
+labels:
+  arp_plus_scratch:
+    finetune: {model.init_args.encoder: {name: mini_clip, checkpoint: null}}
+methods:
+  ARP-DT+:
+    config: configs/maze_i/arp_dt_plus.yaml
+    paper:
+      CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 4}
+      Maze I: {train: 75.47 ± 2.33, test: 36.13 ± 0.78, source: Table 4}
+      Maze II: {train: 64.18 ± 3.62, test: 40.95 ± 2.97, source: Table 4}
+  ARP-DT+ (scratch):
+    config: configs/maze_i/arp_dt_plus.yaml
+    label: arp_plus_scratch
+    paper:
+      CoinRun: {train: 77.08 ± 1.04, test: 62.48 ± 5.32, source: Table 4}
+      Maze I: {train: 18.87 ± 5.87, test: 32.52 ± 2.71, source: Table 4}
+      Maze II: {train: 22.51 ± 9.78, test: 37.62 ± 8.73, source: Table 4}
+orderings:
+  - order: ARP-DT+ > ARP-DT+ (scratch)
+    claim: pre-training helps on the test envs (Table 4)
+  - order: ARP-DT+ > ARP-DT+ (scratch)
+    metric: train/expert_normalized_score
+    claim: pre-training helps on the train envs, most on the mazes (Table 4)

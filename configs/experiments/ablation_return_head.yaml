@@ -1,0 +1,38 @@
+# Return prediction (appendix E, Table 7): ARP-DT and ARP-DT+ with the return-prediction loss
+# (lambda = 0.01 on CoinRun) and without it (lambda = 0).
+#   arp experiment --config configs/experiments/ablation_return_head.yaml --config configs/experiments/scales/cpu.yaml
+title: Return prediction (paper, appendix E, Table 7)
+notes: >-
+  lambda weighs MSE(R_hat_t, R_t) in L = CE(a_t) + lambda MSE (appendix A); lambda = 0 trains
+  no return head. Both with the frozen encoder's rewards (ARP-DT) and the fine-tuned ones
+  (ARP-DT+).
+out_dir: runs/experiments/ablation_return_head
+data_dir: data/experiments/ablation_return_head
+seeds: [0, 1, 2]
+accelerator: auto
+tasks:
+  CoinRun:
+    data: configs/coinrun/data.yaml
+    finetune: configs/coinrun/finetune.yaml
+    envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
+    return_weight: 0.01
+methods:
+  ARP-DT (lambda 0):
+    config: configs/maze_i/arp_dt.yaml
+    overrides: {model.init_args.return_weight: 0.0}
+    paper: {CoinRun: {train: 90.28 ± 4.21, test: 56.32 ± 3.55, source: Table 7}}
+  ARP-DT:
+    config: configs/maze_i/arp_dt.yaml
+    paper: {CoinRun: {train: 89.58 ± 2.08, test: 63.32 ± 2.01, source: Table 7}}
+  ARP-DT+ (lambda 0):
+    config: configs/maze_i/arp_dt_plus.yaml
+    overrides: {model.init_args.return_weight: 0.0}
+    paper: {CoinRun: {train: 92.01 ± 3.18, test: 56.28 ± 2.01, source: Table 7}}
+  ARP-DT+:
+    config: configs/maze_i/arp_dt_plus.yaml
+    paper: {CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 7}}
+orderings:
+  - order: ARP-DT > ARP-DT (lambda 0)
+    claim: the return head helps (frozen encoder, Table 7)
+  - order: ARP-DT+ > ARP-DT+ (lambda 0)
+    claim: the return head helps (fine-tuned encoder, Table 7)

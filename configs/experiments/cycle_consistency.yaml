@@ -1,0 +1,41 @@
+# Cycle-consistency of the policies' hidden states (section 4.5, Table 3): on 10 CoinRun test
+# levels, each level's first success and first failure among sampled rollouts; the last 10
+# steps of (succ, succ) and (fail, fail) pairs across levels and (succ, fail) pairs within a
+# level.
+#   arp experiment --config configs/experiments/cycle_consistency.yaml --config configs/experiments/scales/cpu.yaml
+title: Cycle-consistency of hidden states (paper, section 4.5, Table 3)
+notes: >-
+  InstructRL, ARP-DT and ARP-DT+ on CoinRun; higher is better for the pairs across levels,
+  lower for (succ, fail) within a level. Levels where the policy never succeeds (or never
+  fails) in `attempts` tries give no within-level pair.
+out_dir: runs/experiments/cycle_consistency
+data_dir: data/experiments/cycle_consistency
+seeds: [0, 1, 2]
+accelerator: auto
+cycle: {levels: 10, attempts: 8, last_steps: 10}
+tasks:
+  CoinRun:
+    data: configs/coinrun/data.yaml
+    finetune: configs/coinrun/finetune.yaml
+    envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
+    return_weight: 0.01
+methods:
+  InstructRL:
+    config: configs/maze_i/instructrl.yaml
+    paper:
+      CoinRun: {succ_succ_across_levels: 22.66 ± 4.26, fail_fail_across_levels: 14.12 ± 2.18,
+                succ_fail_within_level: 35.09 ± 2.05, source: Table 3}
+  ARP-DT:
+    config: configs/maze_i/arp_dt.yaml
+    paper:
+      CoinRun: {succ_succ_across_levels: 24.75 ± 1.91, fail_fail_across_levels: 24.95 ± 0.46,
+                succ_fail_within_level: 30.18 ± 1.21, source: Table 3}
+  ARP-DT+:
+    config: configs/maze_i/arp_dt_plus.yaml
+    paper:
+      CoinRun: {succ_succ_across_levels: 29.07 ± 1.39, fail_fail_across_levels: 24.29 ± 0.90,
+                succ_fail_within_level: 5.65 ± 0.25, source: Table 3}
+orderings:
+  - order: ARP-DT+ < InstructRL
+    metric: cycle/succ_fail_within_level
+    claim: (succ, fail) cycle-consistency is lower for ARP-DT+ than for InstructRL (Table 3)

@@ -1,0 +1,12 @@
+# The `cpu` scale of every experiment file: small enough that paper_main (3 datasets,
+# 6 methods, 3 seeds) is meant to finish in about 2 hours on 2 CPU cores.
+#   arp experiment --config configs/experiments/<name>.yaml --config configs/experiments/scales/cpu.yaml
+scale: cpu                      # outputs in <out_dir>/cpu, stores in <data_dir>/cpu
+episodes: {train: 200, val: 20, test: 10, test_bluegem: 10}
+finetune_epochs: 3
+max_epochs: 10
+eval_episodes: 30               # levels per env and seed
+eval_batch_size: 30
+reward_map_levels: 5
+jobs: 2                         # 2 cores: two jobs of one torch thread each
+torch_threads: 1

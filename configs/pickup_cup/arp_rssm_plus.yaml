@@ -1,0 +1,43 @@
+# ARP-RSSM+ on Pick Up Cup (sections 3.3 and 4.2): ARP-RSSM trained on returns from the
+# fine-tuned encoder (CLIP-Adapters with L_VIP + beta * L_IDM, a continuous IDM head).
+#   arp fit --config configs/pickup_cup/finetune.yaml
+#   arp label --config configs/pickup_cup/label.yaml --config configs/pickup_cup/label_plus.yaml
+#   arp fit --config configs/pickup_cup/arp_rssm_plus.yaml
+#   arp evaluate --config configs/pickup_cup/evaluate.yaml --ckpt runs/tensorboard/<version>/checkpoints/last.ckpt
+# Only the reward changes: the label `arp_plus`, whose attributes name the adapter encoder,
+# so evaluation measures online rewards with it too.
+seed_everything: 0
+trainer: trainer.yaml
+model:
+  class_path: arp_lightning.models.arp_rssm.ARPRSSM
+  init_args:
+    action_type: continuous
+    action_dim: 4
+    conditioning: return
+    context_length: 8
+    frame_stack: 1
+    depth: 32
+    deter: 256
+    groups: 16
+    classes: 16
+    hidden: 256
+    return_embed: 32
+    beta: 1.0
+    kl_balance: 0.8
+    free_nats: 1.0
+    return_weight: 1.0
+    action_weight: 1.0
+    lr: 0.0003
+    weight_decay: 0.0
+    warmup_steps: 100
+data:
+  class_path: arp_lightning.data.datamodule.TrajectoryDataModule
+  init_args:
+    train: data/pickup_cup/train.h5
+    val: data/pickup_cup/val.h5
+    label: arp_plus
+    features: null
+    context_length: 8
+    frame_stack: 1
+    batch_size: 16
+    num_workers: 2

@@ -1,0 +1,285 @@
+"""ARP-RSSM and the RSSM baseline: loss terms, the return's path into the posterior, the
+recurrent state carried through batched rollouts, and tiny fits and evaluations on Pick Up
+Cup (ARP-RSSM+ pipeline included) and on Maze I through the CLI."""
+
+import json
+import math
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from arp_lightning.cli import main
+from arp_lightning.data.datamodule import TrajectoryDataModule
+from arp_lightning.evaluation.rollout import reward_model_from_label, rollout
+from arp_lightning.losses import (
+    action_nll,
+    arp_rssm_loss,
+    categorical_kl,
+    kl_balanced,
+    observation_nll,
+    return_nll,
+)
+from arp_lightning.models.arp_rssm import ARPRSSM
+
+ROOT = Path(__file__).parent.parent
+TINY = {"depth": 4, "deter": 16, "groups": 4, "classes": 4, "hidden": 16, "return_embed": 4}
+TINY_ARGS = [f"--model.init_args.{k}={v}" for k, v in TINY.items()]
+PICKUP = {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"}
+LABEL = {"encoder": '{"name": "mini_clip", "checkpoint": null}',
+         "reward": '{"name": "cosine", "scale": 100.0}',
+         "instruction": "grasp the red cup and lift it off the surface with the robotic arm.",
+         "reward_offset": 20.0, "return_scale": 100.0}
+
+
+def tiny_model(**kwargs) -> ARPRSSM:
+    torch.manual_seed(0)
+    return ARPRSSM(**{**TINY, **kwargs})
+
+
+def window_batch(b=2, k=3, action_type="continuous", seed=0):
+    g = torch.Generator().manual_seed(seed)
+    actions = (torch.rand(b, k, 4, generator=g) * 2 - 1 if action_type == "continuous"
+               else torch.randint(0, 4, (b, k), generator=g))
+    return {"frames": torch.randint(0, 256, (b, k, 1, 64, 64, 3), generator=g, dtype=torch.uint8),
+            "returns": torch.rand(b, k, generator=g), "actions": actions,
+            "mask": torch.ones(b, k, dtype=torch.bool)}
+
+
+# --- the loss terms ---------------------------------------------------------------------
+def test_gaussian_nll_terms_match_hand_computations():
+    pred = torch.tensor([[[[0.5, -0.5]]], [[[0.0, 1.0]]]])  # two frames [1, 1, 2]
+    target = torch.zeros(2, 1, 1, 2)
+    # 0.5 * summed squared error per frame: 0.25 and 0.5, mean 0.375
+    assert observation_nll(pred, target).item() == pytest.approx(0.375)
+    assert observation_nll(pred, target, torch.tensor([False, True])).item() == pytest.approx(0.5)
+    r_hat, r = torch.tensor([[1.0, 2.0], [0.0, 0.0]]), torch.tensor([[0.0, 0.0], [0.0, 3.0]])
+    mask = torch.tensor([[True, True], [False, True]])
+    assert return_nll(r_hat, r, mask).item() == pytest.approx((0.5 + 2.0 + 4.5) / 3)
+    a_hat, a = torch.tensor([[0.5, 0.0, 0.0, 1.0]]), torch.tensor([[0.0, 0.0, 1.0, -1.0]])
+    assert action_nll(a_hat, a).item() == pytest.approx(0.5 * (0.25 + 1.0 + 4.0))
+
+
+def test_discrete_action_nll_is_cross_entropy_over_valid_steps():
+    logits = torch.tensor([[[2.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    actions, mask = torch.tensor([[0, 1]]), torch.tensor([[False, True]])
+    assert action_nll(logits, actions, mask).item() == pytest.approx(
+        -math.log(math.e / (math.e + 2)), rel=1e-6)
+
+
+def test_kl_balancing_with_free_nats_matches_a_hand_computation():
+    q = torch.log(torch.tensor([[[0.5, 0.5]], [[0.9, 0.1]]]))  # two steps, one group of 2
+    p = torch.log(torch.tensor([[[0.9, 0.1]], [[0.5, 0.5]]]))
+    kl = [0.5 * math.log(0.5 / 0.9) + 0.5 * math.log(0.5 / 0.1),
+          0.9 * math.log(0.9 / 0.5) + 0.1 * math.log(0.1 / 0.5)]
+    assert categorical_kl(q, p).tolist() == pytest.approx(kl, rel=1e-5)
+    assert kl_balanced(q, p, free_nats=0.0).item() == pytest.approx(sum(kl) / 2, rel=1e-5)
+    floor = 0.45  # between the two KLs (0.51 and 0.37): the second step counts 0.45
+    assert kl_balanced(q, p, free_nats=floor).item() == pytest.approx((kl[0] + floor) / 2, rel=1e-5)
+    # the balance splits the gradient (prior 0.8, posterior 0.2), not the value
+    q, p = q.clone().requires_grad_(), p.clone().requires_grad_()
+    kl_balanced(q, p, balance=0.8, free_nats=0.0).backward()
+    qa, pa = q.grad.clone(), p.grad.clone()
+    q.grad, p.grad = None, None
+    categorical_kl(q, p).mean().backward()
+    assert torch.allclose(qa, 0.2 * q.grad, atol=1e-6) and torch.allclose(pa, 0.8 * p.grad,
+                                                                           atol=1e-6)
+
+
+def test_arp_rssm_loss_sums_the_weighted_terms():
+    obs, ret, act, kl = (torch.tensor(x) for x in (10.0, 2.0, 3.0, 4.0))
+    loss, parts = arp_rssm_loss(obs, ret, act, kl, beta=0.5, return_weight=2.0, action_weight=3.0)
+    assert loss.item() == pytest.approx(10 + 4 + 9 + 2)
+    assert set(parts) == {"observation_nll", "return_nll", "action_nll", "kl"}
+    loss, parts = arp_rssm_loss(obs, None, act, kl)
+    assert loss.item() == pytest.approx(17.0) and "return_nll" not in parts
+
+
+# --- the model ----------------------------------------------------------------------------
+def test_the_posterior_uses_the_return_only_under_return_conditioning():
+    for conditioning in ("return", "none"):
+        model = tiny_model(conditioning=conditioning)  # training: straight-through latents
+        batch = window_batch()
+        returns = batch["returns"].requires_grad_()
+        out = model(batch["frames"], returns, batch["actions"], batch["mask"])
+        grad = torch.autograd.grad(out["posterior_logits"][:, 0].sum(), returns,
+                                   allow_unused=True, retain_graph=True)[0]
+        if conditioning == "none":
+            assert grad is None or not grad.any()
+            assert "return_pred" not in out and model.return_head is None
+        else:
+            assert grad[:, 0].abs().sum() > 0 and not grad[:, 1:].any()
+            # the prior p(s_t | s_{t-1}, a_{t-1}) never sees R_t
+            prior = torch.autograd.grad(out["prior_logits"][:, 1].sum(), returns)[0]
+            assert prior[:, 0].abs().sum() > 0 and not prior[:, 1:].any()
+            assert out["return_pred"].shape == (2, 3)
+
+
+def test_padded_steps_leave_the_initial_state_so_windows_begin_like_episodes():
+    model = tiny_model(action_type="discrete").eval()
+    batch = window_batch(k=4, action_type="discrete")
+    padded = {**batch, "mask": torch.tensor([[False, False, True, True]] * 2)}
+    out = model(padded["frames"], padded["returns"], padded["actions"], padded["mask"])
+    plain = model(*(batch[k][:, 2:] for k in ("frames", "returns", "actions", "mask")))
+    assert torch.allclose(out["features"][:, 2:], plain["features"], atol=1e-6)
+    assert torch.allclose(out["action"][:, 2:], plain["action"], atol=1e-6)
+
+
+def test_training_loss_backpropagates_into_every_part():
+    model = tiny_model()
+    loss, parts, _ = model.loss(window_batch())
+    loss.backward()
+    assert set(parts) == {"observation_nll", "return_nll", "action_nll", "kl"}
+    assert all(p.grad is not None for name, p in model.named_parameters()), [
+        name for name, p in model.named_parameters() if p.grad is None]
+
+
+def test_bad_settings_are_one_line_errors(pickup_stores):
+    with pytest.raises(ValueError, match="model.conditioning must be 'return' or 'none'"):
+        ARPRSSM(conditioning="text")
+    with pytest.raises(ValueError, match="model.action_type must be"):
+        ARPRSSM(action_type="box")
+    model = tiny_model(action_type="discrete", action_dim=15)
+    dm = TrajectoryDataModule(str(pickup_stores / "train.h5"), context_length=8, num_workers=0)
+    trainer = pl.Trainer(fast_dev_run=1, logger=False, enable_progress_bar=False,
+                         enable_model_summary=False)
+    with pytest.raises(ValueError, match=r"has actions Box\(.*model predicts Discrete\(15\)"):
+        trainer.fit(model, datamodule=dm)
+    model = tiny_model(context_length=4)
+    with pytest.raises(ValueError, match=r"data.context_length \(8\) must equal model.context"):
+        trainer.fit(model, datamodule=dm)
+
+
+# --- rollouts -----------------------------------------------------------------------------
+def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_episodes():
+    policy = tiny_model().eval()
+    steps = []
+    act_step = policy.act_step
+
+    def recording(*args, **kwargs):
+        actions, features, state = act_step(*args, **kwargs)
+        steps.append(actions)
+        return actions, features, state
+
+    levels = [3, 4, 5]
+    kwargs = dict(reward_model=reward_model_from_label(LABEL), label_attrs=LABEL,
+                  initial_return=1.0, record=3, keep_hidden=True,
+                  env_kwargs={"max_episode_steps": 4})
+    batched = rollout(policy, PICKUP["train"], levels, batch_size=3, **kwargs)
+    policy.act_step = recording
+    single = rollout(policy, PICKUP["train"], levels, batch_size=1, **kwargs)
+    for a, b in zip(batched, single, strict=True):
+        assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
+        assert np.allclose(a.rewards, b.rewards, atol=1e-4)
+        assert np.allclose(a.returns, b.returns, atol=1e-4)
+        assert torch.allclose(torch.stack(a.hidden), torch.stack(b.hidden), atol=1e-4)
+    # the state carried step by step is the model's over the whole episode (training path)
+    for r in single:
+        taken = torch.cat([steps.pop(0) for _ in range(r.length)])
+        frames = torch.from_numpy(np.stack(r.frames[:-1]))[None, :, None]
+        out = policy(frames, torch.tensor([r.returns]), taken[None],
+                     torch.ones(1, r.length, dtype=torch.bool))
+        assert torch.allclose(out["features"][0], torch.stack(r.hidden), atol=1e-4)
+    assert not steps
+
+
+# --- through the CLI ------------------------------------------------------------------------
+def _collect(root: Path, env: str, expert: str, train: int, val: int) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    config = root / "collect.yaml"
+    config.write_text(yaml.safe_dump({
+        "env": env, "expert": expert, "out_dir": str(root), "env_kwargs": {"frame_size": 64},
+        "splits": {"train": {"episodes": train, "seed": 0},
+                   "val": {"episodes": val, "seed": 1, "start_level": 500, "num_levels": 500}},
+    }))
+    main(["collect", "--config", str(config)])
+    main(["label", "--stores", f"[{root}/train.h5, {root}/val.h5]",
+          "--encoder", "{name: mini_clip, checkpoint: null}"])
+    return root
+
+
+@pytest.fixture(scope="module")
+def pickup_stores(tmp_path_factory):
+    return _collect(tmp_path_factory.mktemp("pickup"), PICKUP["train"], "pickup_cup_script", 4, 2)
+
+
+def _fit(config: str, root: Path, name: str, stores: Path, *extra: str) -> Path:
+    main(["fit", "--config", str(ROOT / config), "--trainer.max_epochs=1",
+          "--trainer.enable_progress_bar=false", f"--trainer.logger.init_args.save_dir={root}",
+          f"--trainer.logger.init_args.version={name}",
+          f"--data.init_args.train={stores}/train.h5", f"--data.init_args.val={stores}/val.h5",
+          "--data.init_args.num_workers=0", "--data.init_args.batch_size=4", *TINY_ARGS, *extra])
+    (ckpt,) = (root / "tensorboard" / name / "checkpoints").glob("*.ckpt")
+    return ckpt
+
+
+def _tags(run: Path) -> dict:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    return EventAccumulator(str(run)).Reload().Tags()
+
+
+def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_cli(
+        pickup_stores, tmp_path):
+    stores = pickup_stores
+    rollouts = {"class_path": "arp_lightning.callbacks.rollout.RolloutEvaluation",
+                "init_args": {"envs": {"test": PICKUP["test"]}, "episodes": 2, "quantile": 0.5,
+                              "expert": "pickup_cup_script", "videos": 1,
+                              "cache_dir": str(tmp_path / "cache"),
+                              "env_kwargs": {"max_episode_steps": 3}}}
+    # ARP-RSSM+: adapters fine-tuned with VIP + a continuous IDM head, relabel, train
+    best = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+            "init_args": {"dirpath": str(tmp_path / "finetune"), "monitor": "val/loss",
+                          "filename": "best"}}
+    main(["fit", "--config", str(ROOT / "configs/pickup_cup/finetune.yaml"),
+          "--trainer.limit_train_batches=2", "--trainer.max_epochs=1", "--trainer.logger=false",
+          "--trainer.enable_progress_bar=false",
+          f"--trainer.callbacks=[{json.dumps(best)}]",
+          "--model.init_args.encoder={name: mini_clip, checkpoint: null}",
+          "--model.init_args.adapter_hidden=16", "--model.init_args.idm_hidden=8",
+          f"--data.init_args.train_store={stores}/train.h5",
+          f"--data.init_args.val_store={stores}/val.h5", "--data.init_args.batch_size=4"])
+    main(["label", "--config", str(ROOT / "configs/pickup_cup/label.yaml"),
+          "--config", str(ROOT / "configs/pickup_cup/label_plus.yaml"),
+          "--stores", f"[{stores}/train.h5, {stores}/val.h5]", "--report_dir", "null",
+          "--encoder", f"{{name: adapter, checkpoint: {tmp_path}/finetune/best.ckpt}}"])
+    plus = _fit("configs/pickup_cup/arp_rssm_plus.yaml", tmp_path, "plus", stores,
+                f"--trainer.callbacks=[{json.dumps(rollouts)}]")
+    tags = _tags(tmp_path / "tensorboard" / "plus")
+    assert "val/frames_reconstruction_open_loop" in tags["images"]
+    assert "rollout/test/video_0" in tags["images"]
+    assert {"val/return_prediction", "rollout/test/reward_curves"} <= set(tags["images"])
+    assert {"val/return_nll", "val/kl", "eval/test/success_rate"} <= set(tags["scalars"])
+    baseline = _fit("configs/pickup_cup/rssm.yaml", tmp_path, "rssm", stores,
+                    "--trainer.callbacks=[]")
+    common = ["--config", str(ROOT / "configs/pickup_cup/evaluate.yaml"), "--episodes", "2",
+              "--env_kwargs", "{max_episode_steps: 3}", "--cache_dir", str(tmp_path / "cache")]
+    for name, ckpt in (("plus", plus), ("rssm", baseline)):
+        out = tmp_path / name / "evaluation.json"
+        main(["evaluate", "--ckpt", str(ckpt), *common, "--out", str(out)])
+        result = json.loads(out.read_text())
+        assert result["quantile"] == 0.5
+        for env in ("train", "test"):
+            assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
+            assert result[f"{env}/episode_length"] <= 3
+    main(["cycle", "--ckpt", str(plus), "--env", PICKUP["test"], "--expert", "pickup_cup_script",
+          "--levels", "2", "--attempts", "2", "--env_kwargs", "{max_episode_steps: 3}",
+          "--cache_dir", str(tmp_path / "cache"), "--out", str(tmp_path / "cycle.json")])
+    assert "succ_fail_within_level" in json.loads((tmp_path / "cycle.json").read_text())
+
+
+def test_maze_arp_rssm_fits_and_evaluates_through_the_cli(tmp_path):
+    stores = _collect(tmp_path / "data", "arp/MazeI-train-v0", "maze_bfs", 2, 1)
+    ckpt = _fit("configs/maze_i/arp_rssm.yaml", tmp_path, "maze", stores,
+                "--trainer.callbacks=[]", "--trainer.limit_train_batches=3",
+                "--trainer.limit_val_batches=1", "--model.init_args.context_length=6",
+                "--data.init_args.context_length=6")
+    out = tmp_path / "evaluation.json"
+    main(["evaluate", "--ckpt", str(ckpt), "--episodes", "2", "--env_kwargs",
+          "{max_episode_steps: 5}", "--cache_dir", str(tmp_path / "cache"), "--out", str(out)])
+    result = json.loads(out.read_text())
+    for env in ("train", "test"):
+        assert result[f"{env}/episode_length"] <= 5

@@ -1,0 +1,299 @@
+"""``arp experiment``: the job scheduler, the experiment files, the report, and a tiny
+two-task, two-method experiment end to end through the CLI (dry run, run, cached rerun)."""
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from arp_lightning.cli import main
+from arp_lightning.experiments.report import SeedRun, check_ordering, experiment_report
+from arp_lightning.pipeline import Job, Pipeline
+
+ROOT = Path(__file__).parent.parent
+EXPERIMENTS = sorted((ROOT / "configs/experiments").glob("*.yaml"))
+TINY_POLICY = {"name": "frozen_features", "encoder": {"name": "mini_clip", "checkpoint": None},
+               "hidden_dim": 16, "out_dim": 16}
+
+
+def write_text(path: str, text: str) -> dict:
+    Path(path).write_text(text)
+    return {"outputs": [path], "text": text}
+
+
+def fail(message: str) -> dict:
+    raise ValueError(message)
+
+
+def _job(tmp_path, name, fn, args, deps=()):
+    return Job(name, tmp_path / f"{name}.json", [name, args], fn, lambda _: args, deps=deps,
+               log=tmp_path / f"{name}.log")
+
+
+def test_a_failed_job_stops_what_follows_and_a_rerun_resumes_with_the_unfinished(tmp_path,
+                                                                                   capsys):
+    a = _job(tmp_path, "a", write_text, (str(tmp_path / "a.txt"), "A"))
+    broken = _job(tmp_path, "broken", fail, ("bad input",))
+    b = _job(tmp_path, "b", write_text, (str(tmp_path / "b.txt"), "B"), deps=[a])
+    pipeline = Pipeline("arp test", jobs=1)  # one at a time: a, then broken, then (not) b
+    with pytest.raises(RuntimeError, match=r"^arp test: broken failed with ValueError: bad "
+                                           r"input \(all of it in .*broken.log\)$"):
+        pipeline.run([a, broken, b])
+    pipeline.close()
+    assert (tmp_path / "a.json").is_file()  # finished before the failure: kept
+    assert not (tmp_path / "b.json").exists()  # nothing starts after a failure
+    capsys.readouterr()
+
+    fixed = _job(tmp_path, "broken", write_text, (str(tmp_path / "c.txt"), "C"))
+    again = Pipeline("arp test", jobs=2)
+    again.run([a, fixed, b])
+    again.close()
+    out = capsys.readouterr().out
+    assert "a: up to date, skipped" in out
+    assert "broken done in" in out and "b done in" in out
+    assert again.results[b]["text"] == "B"
+
+    changed = _job(tmp_path, "a", write_text, (str(tmp_path / "a.txt"), "A2"))
+    b_after = _job(tmp_path, "b", write_text, (str(tmp_path / "b.txt"), "B"), deps=[changed])
+    third = Pipeline("arp test")
+    assert third.cached(b_after) is None  # an upstream change reruns what depends on it
+    assert third.cached(fixed) is not None
+
+
+@pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: p.stem)
+def test_every_experiment_file_plans_at_both_scales(path, capsys):
+    for scale in ("cpu", "paper"):
+        main(["experiment", "--config", str(path), "--config",
+              str(ROOT / f"configs/experiments/scales/{scale}.yaml"), "--dry_run", "true",
+              "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data"])
+        out = capsys.readouterr().out
+        assert f"/nonexistent/runs/{scale}/report.md" in out
+        assert " 0 cached" in out and "fit " in out and "evaluate " in out
+
+
+def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys):
+    bluegem = {"data": str(ROOT / "configs/coinrun/data.yaml"), "return_weight": 0.01,
+               "finetune": str(ROOT / "configs/coinrun/finetune.yaml")}
+    tasks = {"CoinRun": bluegem,
+             "CoinRun-bluegem": {**bluegem, "envs": {"train": "arp/CoinRun-train-v0",
+                                                     "test": "arp/CoinRunBluegem-test-v0"}}}
+    common = ["--out_dir", str(tmp_path), "--data_dir", str(tmp_path), "--dry_run", "true",
+              "--seeds", "[0]", "--methods", f"{{ARP-DT: {ROOT / 'configs/maze_i/arp_dt.yaml'}}}"]
+    main(["experiment", "--tasks", json.dumps(tasks), *common])
+    out = capsys.readouterr().out
+    assert out.count("fit ARP-DT seed 0 on coinrun ") == 1
+    assert "evaluate ARP-DT seed 0 on CoinRun-bluegem" in out
+    tasks["CoinRun-bluegem"]["return_weight"] = 0.001
+    with pytest.raises(SystemExit, match=r"tasks.CoinRun-bluegem: 'fit ARP-DT seed 0 on coinrun' "
+                                         r"is made by two tasks with different settings"):
+        main(["experiment", "--tasks", json.dumps(tasks), *common])
+
+
+@pytest.mark.parametrize("tasks, methods, message", [
+    ({"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"), "finetun": "x"}}, None,
+     r"tasks.Maze I: unknown field 'finetun'; expected one of data, dataset,"),
+    ({"Maze I": {"finetune": "configs/maze_i/finetune.yaml"}}, None,
+     r"tasks.Maze I.data: missing"),
+    (None, {"ARP-DT": {"config": str(ROOT / "configs/maze_i/arp_dt.yaml"), "label": "nope"}},
+     r"methods.ARP-DT: trains on label 'nope', which `labels` does not define"),
+    (None, {"ARP-DT": "configs/maze_i/missing.yaml"},
+     r"methods.ARP-DT.config: configs/maze_i/missing.yaml not found"),
+])
+def test_bad_experiment_settings_are_one_line(tmp_path, tasks, methods, message):
+    args = ["experiment", "--dry_run", "true", "--out_dir", str(tmp_path)]
+    args += ["--tasks", json.dumps(tasks)] if tasks else []
+    args += ["--methods", json.dumps(methods)] if methods else []
+    with pytest.raises(SystemExit, match=message) as err:
+        main(args)
+    assert "\n" not in str(err.value)
+
+
+def canned_runs(tmp_path) -> dict:
+    """Two tasks x two methods x two seeds of evaluation (and cycle) files."""
+    scores = {  # task, method -> per seed (train score, test score, test goal misgen.)
+        ("Maze I", "ARP-DT"): [(0.9, 0.4, 0.2), (0.8, 0.6, 0.4)],
+        ("Maze I", "InstructRL"): [(0.9, 0.3, 0.5), (0.9, 0.3, 0.7)],
+        ("CoinRun", "ARP-DT"): [(1.0, 0.5, None), (1.0, 0.5, None)],
+        ("CoinRun", "InstructRL"): [(1.0, 0.7, None), (0.8, 0.5, None)],
+    }
+    runs: dict = {}
+    for (task, method), seeds in scores.items():
+        for seed, (train, test, misgen) in enumerate(seeds):
+            folder = tmp_path / task / method / str(seed)
+            folder.mkdir(parents=True)
+            (folder / "evaluation.json").write_text(json.dumps({
+                "seed": seed, "episodes": 10, "train/success_rate": train,
+                "train/expert_normalized_score": train, "test/success_rate": test,
+                "test/expert_normalized_score": test, "test/goal_misgeneralization": misgen,
+                "test/episode_length": 50.0}))
+            cycle = None
+            if task == "CoinRun":
+                cycle = folder / "cycle_consistency.json"
+                cycle.write_text(json.dumps({
+                    "succ_succ_across_levels": 20.0 + seed, "fail_fail_across_levels": None,
+                    "succ_fail_within_level": 10.0 if method == "ARP-DT" else 30.0}))
+            runs.setdefault(task, {}).setdefault(method, []).append(
+                SeedRun(seed, folder / "evaluation.json", cycle))
+    return runs
+
+
+def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path):
+    runs = canned_runs(tmp_path / "runs")
+    paper = {"ARP-DT": {"CoinRun": {"train": "89.58 ± 2.08", "test": "63.32 ± 2.01",
+                                    "succ_fail_within_level": "30.18 ± 1.21",
+                                    "source": "Table 5"}}}
+    orderings = [{"order": "ARP-DT > InstructRL", "claim": "ARP-DT beats InstructRL"},
+                 {"order": "ARP-DT < InstructRL", "metric": "cycle/succ_fail_within_level",
+                  "tasks": ["CoinRun"]}]
+    experiment_report(tmp_path / "out", runs, paper, orderings, title="Canned")
+    text = (tmp_path / "out/report.md").read_text()
+    expected_test = "\n".join([
+        "| method | Maze I test | Maze I goal misgen. | Maze I paper | CoinRun test | "
+        "CoinRun goal misgen. | CoinRun paper |",
+        "|---|---|---|---|---|---|---|",
+        "| ARP-DT | 50.0 ± 10.0 | 30.0 ± 10.0 | – | 50.0 ± 0.0 | n/a | 63.32 ± 2.01 (Table 5) |",
+        "| InstructRL | 30.0 ± 0.0 | 60.0 ± 10.0 | – | 60.0 ± 10.0 | n/a | – |",
+    ])
+    expected_train = "\n".join([
+        "| method | Maze I train | Maze I paper | CoinRun train | CoinRun paper |",
+        "|---|---|---|---|---|",
+        "| ARP-DT | 85.0 ± 5.0 | – | 100.0 ± 0.0 | 89.58 ± 2.08 (Table 5) |",
+        "| InstructRL | 90.0 ± 0.0 | – | 90.0 ± 10.0 | – |",
+    ])
+    expected_cycle = "\n".join([
+        "| pair | ARP-DT | ARP-DT paper | InstructRL | InstructRL paper |",
+        "|---|---|---|---|---|",
+        "| (succ, succ) across levels ↑ | 20.5 ± 0.5 | – | 20.5 ± 0.5 | – |",
+        "| (fail, fail) across levels ↑ | n/a | – | n/a | – |",
+        "| (succ, fail) within a level ↓ | 10.0 ± 0.0 | 30.18 ± 1.21 (Table 5) | 30.0 ± 0.0 | – |",
+    ])
+    expected_orderings = "\n".join([
+        "- **ARP-DT beats InstructRL** (test/expert_normalized_score):",
+        "  - Maze I: ARP-DT 0.500 > InstructRL 0.300: **holds**",
+        "  - CoinRun: ARP-DT 0.500 > InstructRL 0.600: **does not hold**",
+        "    - test goal misgeneralization: ARP-DT n/a, InstructRL n/a",
+        "- **ARP-DT < InstructRL** (cycle/succ_fail_within_level):",
+        "  - CoinRun: ARP-DT 10.000 < InstructRL 30.000: **holds**",
+    ])
+    for block in (expected_test, expected_train, expected_cycle, expected_orderings):
+        assert block in text
+    assert "## Per task: every score (fractions)" in text and "| ARP-DT | 0, 1 |" in text
+    csv = (tmp_path / "out/results.csv").read_text().splitlines()
+    assert csv[0].startswith("task,method,seed,train/expert_normalized_score,")
+    assert csv[1].startswith("Maze I,ARP-DT,0,0.9,0.4,")
+    assert len(csv) == 1 + 8 and (tmp_path / "out/scores.png").is_file()
+
+
+def test_an_ordering_without_a_measurement_is_not_judged(tmp_path):
+    runs = canned_runs(tmp_path)
+    scores = {t: {m: [r.scores() for r in rs] for m, rs in by.items()} for t, by in runs.items()}
+    verdict, numbers = check_ordering(scores, {"order": "ARP-DT >= GC-DT"}, "Maze I")
+    assert verdict == "n/a (not measured)" and numbers == "ARP-DT 0.500 >= GC-DT n/a"
+
+
+def _events(folder: Path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(folder))
+    acc.Reload()
+    return acc
+
+
+def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys):
+    from arp_lightning.models.clip_pretrain import export_open_clip_weights
+    from arp_lightning_plugins.encoders.mini_clip import mini_clip
+
+    checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
+    tiny = {"model.init_args.width": 16, "model.init_args.obs_encoder": TINY_POLICY,
+            "data.init_args.features": "mini_clip"}
+    experiment = {
+        "title": "Tiny",
+        "tasks": {
+            "Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"),
+                       "finetune": str(ROOT / "configs/maze_i/finetune.yaml")},
+            "Maze III": {"data": str(ROOT / "configs/maze_ii/data.yaml"),
+                         "finetune": str(ROOT / "configs/maze_ii/finetune.yaml"),
+                         "envs": {"train": "arp/MazeII-train-v0",
+                                  "test": "arp/MazeIII-test-v0"}},
+        },
+        "methods": {
+            "ARP-DT+": {"config": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
+                        "overrides": tiny},
+            "InstructRL": {"config": str(ROOT / "configs/maze_i/instructrl.yaml"),
+                           "overrides": tiny},
+        },
+        "orderings": [{"order": "ARP-DT+ >= InstructRL"}],
+        "out_dir": str(tmp_path / "runs"), "data_dir": str(tmp_path / "data"), "scale": "tiny",
+        "episodes": {"train": 4, "val": 2, "test": 2}, "mini_clip_checkpoint": str(checkpoint),
+        "seeds": [0], "finetune_epochs": 1, "max_epochs": 1, "eval_episodes": 2,
+        "eval_batch_size": 2, "eval_env_kwargs": {"max_episode_steps": 10},
+        "cycle": {"levels": 2, "attempts": 2}, "reward_map_levels": 1,
+        "cache_dir": str(tmp_path / "cache"), "jobs": 2,
+    }
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(experiment, sort_keys=False, allow_unicode=True))
+
+    main(["experiment", "--config", str(config), "--dry_run", "true"])
+    planned = capsys.readouterr().out
+    assert "to run  fit ARP-DT+ seed 0 on maze_i " in planned
+    assert "to run  evaluate InstructRL seed 0 on Maze III " in planned
+    assert "to run  fine-tune maze_ii arp_plus " in planned
+    assert " 0 cached" in planned
+
+    main(["experiment", "--config", str(config)])
+    out = capsys.readouterr().out
+    assert "arp experiment [5/5] results" in out and "Epoch 0" not in out
+    runs = tmp_path / "runs/tiny"
+    report = (runs / "report.md").read_text()
+    assert report.startswith("# Tiny")
+    for header in ("Maze I test", "Maze III test", "Maze III goal misgen.",
+                   "(succ, fail) within a level", "ARP-DT+ >= InstructRL"):
+        assert header in report
+    assert len((runs / "results.csv").read_text().splitlines()) == 1 + 4
+    assert (runs / "reward_maps/maze_iii/arp_plus/reward_map.json").is_file()
+    evaluation = runs / "maze_ii/instructrl/seed_0/maze_iii"
+    scores = json.loads((evaluation / "evaluation.json").read_text())
+    assert 0.0 <= scores["test/goal_misgeneralization"] <= 1.0
+    events = _events(evaluation / "evaluation")
+    assert "eval/test/success_rate" in events.Tags()["scalars"]
+    assert "cycle/succ_succ_across_levels" in events.Tags()["scalars"] or \
+        json.loads((evaluation / "cycle_consistency.json").read_text())[
+            "succ_succ_across_levels"] is None
+    hparams = events.PluginTagToContent("hparams")
+    session = next(c for t, c in hparams.items() if t.endswith("session_start_info"))
+    assert b"InstructRL" in session and b"Maze III" in session
+
+    main(["experiment", "--config", str(config), "--dry_run", "true"])
+    assert " 0 to run" in capsys.readouterr().out
+
+
+def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_own():
+    import torch
+
+    from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+    from arp_lightning.evaluation.evaluate import Deployment
+    from arp_lightning.models.arp_dt import ARPDecisionTransformer
+
+    encoder = build_encoder({"name": "mini_clip", "checkpoint": None})
+    cosine = build_reward({"name": "cosine", "scale": 100.0})
+    task = "The goal is to collect the coin."
+    deployment = Deployment(RewardModel(encoder, cosine, task), {"instruction": task}, 0.5, {},
+                            task)
+    bluegem = deployment.new_instruction("arp/CoinRunBluegem-test-v0", {})
+    assert bluegem == "The goal is to collect the blue gem."
+    assert deployment.new_instruction("arp/CoinRun-test-v0", {}) is None  # the task's own
+    swapped = deployment.with_instruction(bluegem)
+    assert swapped.reward_model.target == bluegem == swapped.label_attrs["instruction"]
+    random_text = Deployment(RewardModel(encoder, cosine, "The sky is blue."),
+                             {"instruction": "The sky is blue."}, 0.5, {}, task)
+    assert random_text.with_instruction(bluegem) is random_text
+
+    policy = ARPDecisionTransformer(
+        obs_encoder=TINY_POLICY, conditioning="text", instruction=task,
+        text_encoder={"name": "mini_clip", "checkpoint": None}, width=16)
+    trained = policy.instruction_embedding.clone()
+    with deployment.instructed(policy, bluegem):
+        assert not torch.equal(policy.instruction_embedding, trained)
+        assert torch.allclose(policy.instruction_embedding, encoder.encode_text([bluegem])[0])
+    assert torch.equal(policy.instruction_embedding, trained)

@@ -1,0 +1,136 @@
+"""The spatial observation pathway: the frozen encoder's patch tokens, cached or on the fly."""
+
+import json
+from unittest.mock import Mock
+
+import numpy as np
+import pytest
+import torch
+
+from arp_lightning.data.datamodule import TrajectoryWindows
+from arp_lightning.data.label import label
+from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward, patch_key
+from arp_lightning.evaluation.rollout import rollout
+from arp_lightning.models.adapter_finetuner import AdaptedEncoder
+from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from tests.tiny_store import write_tiny_store
+
+RANDOM_MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
+POLICY = {"name": "frozen_patch_tokens", "encoder": RANDOM_MINI_CLIP, "channels": 4,
+          "out_dim": 8}
+
+
+def frames(n=5, seed=0):
+    rng = np.random.default_rng(seed)
+    return torch.from_numpy(rng.integers(0, 256, (n, 64, 64, 3), np.uint8))
+
+
+def tiny_policy(**kwargs) -> ARPDecisionTransformer:
+    torch.manual_seed(0)
+    settings = dict(obs_encoder=POLICY, width=16, heads=2, dropout=0.0, sample_actions=False)
+    return ARPDecisionTransformer(**{**settings, **kwargs}).eval()
+
+
+def test_the_reward_pass_gives_the_patch_tokens_of_its_tower():
+    encoder = build_encoder(RANDOM_MINI_CLIP)
+    x = frames()
+    out = encoder.encode_images_with_bases(x, patches=True)
+    assert list(out) == [encoder.fingerprint, patch_key(encoder.fingerprint)]
+    tokens = out[patch_key(encoder.fingerprint)]
+    assert tokens.shape == (5, 8, 8, 128)  # 64 px frames in 8 px patches, width 128
+    assert torch.allclose(out[encoder.fingerprint], encoder.encode_images(x), atol=1e-5)
+    assert torch.allclose(tokens, encoder.encode_patch_tokens(x), atol=1e-5)
+    # a token describes its own patch: changing one corner patch moves its token most
+    changed = x.clone()
+    changed[:, :8, :8] = 255 - changed[:, :8, :8]
+    delta = (encoder.encode_patch_tokens(changed) - tokens).norm(dim=-1).mean(0)
+    assert delta[0, 0] == delta.max()
+    # adapters leave the tokens alone: the adapted encoder gives its base's
+    adapted = AdaptedEncoder(RANDOM_MINI_CLIP, hidden=16)
+    both = adapted.encode_images_with_bases(x, patches=True)
+    assert set(both) == {adapted.fingerprint, adapted.base.fingerprint,
+                         patch_key(adapted.base.fingerprint)}
+    assert torch.allclose(both[patch_key(adapted.base.fingerprint)], tokens, atol=1e-5)
+
+
+def test_label_caches_the_tokens_the_policy_computes_on_the_fly(tmp_path):
+    store = write_tiny_store(tmp_path / "train.h5", size=64)
+    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP, features="mini_clip",
+          patch_tokens="mini_clip_patches")
+    opened = TrajectoryStore(store)
+    attrs = opened.features_attrs("mini_clip_patches")
+    assert attrs["kind"] == "patches" and opened.features_attrs("mini_clip")["kind"] == "embedding"
+    cached = opened.read("features/mini_clip_patches")
+    assert cached.dtype == np.float16 and cached.shape == (opened.num_steps, 8, 8, 128)
+    policy = tiny_policy()
+    all_frames = torch.from_numpy(opened.read("frames"))
+    on_the_fly = policy.obs_encoder.frame_inputs(all_frames)
+    assert torch.allclose(torch.from_numpy(cached).float(), on_the_fly, rtol=1e-2, atol=1e-2)
+    # a training batch from the cache plays as the same batch computed from frames
+    from_cache = TrajectoryWindows(store, "arp", "mini_clip_patches").__getitems__([3, 9, 14])
+    from_frames = TrajectoryWindows(store, "arp").__getitems__([3, 9, 14])
+    with torch.no_grad():
+        a = policy.forward_batch(from_cache)["action_logits"]
+        b = policy.forward_batch(from_frames)["action_logits"]
+    assert torch.allclose(a, b, atol=1e-2)
+    opened.close()
+    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP, features="mini_clip",
+          patch_tokens="mini_clip_patches")  # up to date: nothing rewritten
+    assert TrajectoryStore(store).features_attrs("mini_clip_patches") == attrs
+
+
+def test_patch_token_policy_shapes_and_causality():
+    policy = tiny_policy()
+    b, k = 2, 4
+    tokens = torch.randn(b, k, 1, 8, 8, 128, generator=torch.Generator().manual_seed(0))
+    args = dict(returns=torch.rand(b, k), actions=torch.randint(0, 15, (b, k)),
+                timesteps=torch.arange(k).repeat(b, 1), mask=torch.ones(b, k, dtype=torch.bool))
+    with torch.no_grad():
+        out = policy(tokens, **args)
+        later = tokens.clone()
+        later[:, 2:] = torch.randn_like(later[:, 2:])
+        changed = policy(later, **args)
+    assert out["action_logits"].shape == (b, k, 15) and out["hidden"].shape == (b, k, 16)
+    assert torch.equal(out["action_logits"][:, :2], changed["action_logits"][:, :2])
+    assert not torch.allclose(out["action_logits"][:, 2:], changed["action_logits"][:, 2:])
+    with pytest.raises(ValueError, match=r"frozen_patch_tokens expects \[N, 1, 8, 8, 128\] "
+                                         r"patch tokens, got \[8, 1, 128\].*--patch_tokens"):
+        policy(torch.randn(b, k, 1, 128), **args)
+
+
+def test_the_rollout_reads_the_policy_tokens_from_the_reward_pass(monkeypatch):
+    policy = tiny_policy()
+    label_attrs = {"encoder": json.dumps(RANDOM_MINI_CLIP), "reward_offset": 0.0,
+                   "return_scale": 100.0}
+    reward_model = RewardModel(AdaptedEncoder(RANDOM_MINI_CLIP, hidden=16),
+                               build_reward({"name": "cosine", "scale": 100.0}),
+                               "collect the yellow cheese")
+    kwargs = dict(reward_model=reward_model, label_attrs=label_attrs, initial_return=1.0,
+                  record=2, env_kwargs={"max_episode_steps": 8})
+    levels = [100003, 100004]
+    own_pass = Mock(wraps=policy.obs_encoder.encoder.encode_patch_tokens)
+    monkeypatch.setattr(policy.obs_encoder.encoder, "encode_patch_tokens", own_pass)
+    shared = rollout(policy, "arp/MazeI-test-v0", levels, **kwargs)
+    assert not own_pass.called  # one vision pass per step served reward and policy
+    # the two-pass path: the policy encodes its frames itself
+    monkeypatch.setattr("arp_lightning.evaluation.rollout._shared_input_key", lambda p: None)
+    separate = rollout(policy, "arp/MazeI-test-v0", levels, **kwargs)
+    assert own_pass.call_count == max(r.length for r in separate)
+    for a, b in zip(shared, separate, strict=True):
+        assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
+        assert a.rewards == b.rewards and a.returns == b.returns
+
+
+def test_an_encoder_without_a_patch_grid_is_one_clear_error():
+    encoder = build_encoder(RANDOM_MINI_CLIP)
+    features = encoder.multiscale_pixels(encoder.preprocess(frames(1)))
+    without = type(features)(features.blocks, features.final)
+    with pytest.raises(EncoderError, match="gives no patch tokens"):
+        encoder.patches_of(without)
+
+
+def test_label_refuses_one_name_for_two_caches(tmp_path):
+    store = write_tiny_store(tmp_path / "train.h5", size=64)
+    with pytest.raises(ValueError, match="patch_tokens: 'x' is also the features name"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, features="x", patch_tokens="x")
