@@ -9,11 +9,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from arp_lightning.registry import ENCODERS, POLICIES
+from arp_lightning.registry import POLICIES
+from arp_lightning_plugins.policies.frozen import FrozenEncoderPolicy
 
 
 @POLICIES.register("frozen_features")
-class FrozenFeatures(nn.Module):
+class FrozenFeatures(FrozenEncoderPolicy):
     """Image embeddings of a frozen encoder (computed here, or read from the store's
     ``features/<name>`` cache by the DataModule) through a trainable two-layer adapter.
 
@@ -21,7 +22,6 @@ class FrozenFeatures(nn.Module):
     ``[N, D]`` that the cache holds; ``forward`` takes ``[N, S, D]`` (S stacked frames).
     """
 
-    input_key = "features"
     encoder_output = "embedding"
 
     def __init__(
@@ -31,19 +31,13 @@ class FrozenFeatures(nn.Module):
         hidden_dim: int = 256,
         out_dim: int = 256,
     ) -> None:
-        super().__init__()
-        self.encoder = ENCODERS.build(encoder).eval().requires_grad_(False)
+        super().__init__(encoder)
         dim = self.encoder.embed_dim * frame_stack
         self.adapter = nn.Sequential(
             nn.Linear(dim, hidden_dim), nn.GELU(), nn.Linear(hidden_dim, out_dim), nn.GELU()
         )
         self.frame_stack = frame_stack
         self.out_dim = out_dim
-
-    def train(self, mode: bool = True) -> FrozenFeatures:
-        super().train(mode)
-        self.encoder.eval()
-        return self
 
     @torch.no_grad()
     def frame_inputs(self, frames: torch.Tensor) -> torch.Tensor:

@@ -15,11 +15,12 @@ from typing import Any
 import torch
 from torch import nn
 
-from arp_lightning.registry import ENCODERS, POLICIES
+from arp_lightning.registry import POLICIES
+from arp_lightning_plugins.policies.frozen import FrozenEncoderPolicy
 
 
 @POLICIES.register("frozen_patch_tokens")
-class FrozenPatchTokens(nn.Module):
+class FrozenPatchTokens(FrozenEncoderPolicy):
     """Patch tokens [N, S, h, w, C] (S stacked frames) -> [N, out_dim].
 
     The S frames' tokens are concatenated per patch and mixed by a 1x1 conv to ``channels``,
@@ -29,7 +30,6 @@ class FrozenPatchTokens(nn.Module):
     ``frame_inputs`` maps ``uint8`` frames [N, H, W, 3] to the tokens the cache holds.
     """
 
-    input_key = "features"
     encoder_output = "patches"
 
     def __init__(
@@ -39,8 +39,7 @@ class FrozenPatchTokens(nn.Module):
         channels: int = 32,
         out_dim: int = 128,
     ) -> None:
-        super().__init__()
-        self.encoder = ENCODERS.build(encoder).eval().requires_grad_(False)
+        super().__init__(encoder)
         probe = torch.zeros(1, *self.encoder.image_size, 3, dtype=torch.uint8)
         self.grid = tuple(self.encoder.encode_patch_tokens(probe).shape[1:])  # (h, w, C)
         h, w, c = self.grid
@@ -52,11 +51,6 @@ class FrozenPatchTokens(nn.Module):
         )
         self.frame_stack = frame_stack
         self.out_dim = out_dim
-
-    def train(self, mode: bool = True) -> FrozenPatchTokens:
-        super().train(mode)
-        self.encoder.eval()
-        return self
 
     @torch.no_grad()
     def frame_inputs(self, frames: torch.Tensor) -> torch.Tensor:
