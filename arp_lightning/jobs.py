@@ -25,6 +25,14 @@ def _set_torch_threads(threads: int) -> None:
     torch.set_num_threads(threads)
 
 
+def _close_stores() -> None:
+    """Close the store handles a job left open: workers are reused, and a reader kept open
+    here would make a later job's writer in another worker fail on HDF5's file lock."""
+    from arp_lightning.data.store import close_readers
+
+    close_readers()
+
+
 def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict,
             threads: int | None = None) -> tuple[Any, float]:
     """``fn(*args, **kwargs)`` and the seconds it ran, with this process's file descriptors 1
@@ -46,6 +54,7 @@ def _logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict,
             traceback.print_exc()  # the whole error stays in the log; the caller gets it too
             raise
         finally:
+            _close_stores()
             sys.stdout.flush()
             sys.stderr.flush()
             for fd, original in zip((1, 2), saved, strict=True):

@@ -2,9 +2,12 @@
 
 import os
 
+import numpy as np
 import pytest
 
+from arp_lightning.data.store import TrajectoryStore, write_step_group
 from arp_lightning.jobs import JobPool
+from tests.store_fixtures import write_store
 
 
 def say_and_return(text: str) -> tuple[str, int]:
@@ -13,6 +16,15 @@ def say_and_return(text: str) -> tuple[str, int]:
     print(text)
     os.write(2, b"from C-level stderr\n")
     return text.upper(), torch.get_num_threads()
+
+
+_KEPT_ALIVE = []  # like a trainer and its datamodule in a reference cycle not yet collected
+
+
+def read_frames(path: str) -> int:
+    store = TrajectoryStore(path)
+    _KEPT_ALIVE.append(store)
+    return int(store.read("frames", 0).sum())
 
 
 def fail(message: str) -> None:
@@ -44,3 +56,14 @@ def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
 def test_jobs_must_be_positive():
     with pytest.raises(ValueError, match="jobs must be at least 1, got 0"):
         JobPool(0)
+
+
+def test_a_job_leaves_no_store_open_in_its_reused_worker(tmp_path):
+    """A fine-tune reading a store, then a label writing it from another process: the
+    quickstart's relabel failed on HDF5's file lock while the reused worker held the store."""
+    path = tmp_path / "train.h5"
+    write_store(path)
+    with JobPool(1) as pool:
+        pool.submit(tmp_path / "read.log", read_frames, str(path)).result()
+        write_step_group(path, "labels", "late", {"rewards": np.zeros(15, np.float32)}, {})
+    assert TrajectoryStore(path).label_attrs("late") == {}

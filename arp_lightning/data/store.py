@@ -589,11 +589,12 @@ class TrajectoryStore:
 _OPEN_STORES: weakref.WeakSet[TrajectoryStore] = weakref.WeakSet()
 
 
-def _close_readers(path: Path) -> None:
-    """Close this process's read handles on ``path`` (HDF5 refuses a writer beside them);
-    the readers reopen lazily on their next access."""
+def close_readers(path: Path | None = None) -> None:
+    """Close this process's read handles on ``path`` (every store's if None): HDF5 refuses a
+    writer beside them, in this process or another. The readers reopen lazily on their next
+    access."""
     for store in list(_OPEN_STORES):
-        if store.path.resolve() == path.resolve():
+        if path is None or store.path.resolve() == path.resolve():
             store.close()
 
 
@@ -688,7 +689,7 @@ def _write_step_group(path: Path, group: str, name: str,
                       arrays: Mapping[str, np.ndarray] | np.ndarray,
                       attrs: Mapping[str, Any]) -> None:
     n = TrajectoryStore(path).num_steps
-    _close_readers(path)
+    close_readers(path)
     items = arrays.items() if isinstance(arrays, Mapping) else [(None, arrays)]
     for key, values in items:
         if len(values) != n:
