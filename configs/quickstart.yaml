@@ -18,10 +18,10 @@ notes: ''
 out_dir: runs/quickstart        # TensorBoard runs, evaluations, report.md
 data_dir: data/quickstart       # trajectory stores
 scale: null
-episodes: {train: 500, val: 20, test: 20}    # the paper: 1000 Maze demonstrations
+episodes: {train: 400, val: 20, test: 20}    # the paper: 1000 Maze demonstrations
 mini_clip_checkpoint: null      # null: the shipped mini-CLIP (plugins/encoders/weights/)
 seeds: [0, 1]
-finetune_epochs: 3              # the paper: 20 at full scale
+finetune_epochs: 2              # the paper: 20 at full scale
 max_epochs: 3                   # the paper: 50; 1000 demos x 15 epochs reach 0.90 on the train
                                 # env, 1000 x 5 reach 0.8, but not within 11 minutes (bench/RESULTS.md)
 num_workers: 0                  # on 2 cores loading in the training process is fastest

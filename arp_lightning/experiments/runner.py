@@ -24,7 +24,7 @@ DEFAULT_TASKS = {"Maze I": {"data": "configs/maze_i/data.yaml",
 DEFAULT_METHODS = {"ARP-DT": "configs/maze_i/arp_dt.yaml",
                    "ARP-DT+": "configs/maze_i/arp_dt_plus.yaml",
                    "InstructRL": "configs/maze_i/instructrl.yaml"}
-DEFAULT_EPISODES = {"train": 500, "val": 20, "test": 20}
+DEFAULT_EPISODES = {"train": 400, "val": 20, "test": 20}
 
 
 def _device(accelerator: str) -> str:
@@ -49,7 +49,7 @@ def experiment(
     episodes: dict[str, int] | None = None,
     mini_clip_checkpoint: str | None = None,
     seeds: list[int] | None = None,
-    finetune_epochs: int = 3,
+    finetune_epochs: int = 2,
     max_epochs: int = 3,
     num_workers: int = 0,
     eval_episodes: int = 30,
