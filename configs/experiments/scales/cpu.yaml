@@ -1,5 +1,7 @@
-# The `cpu` scale of every experiment file: small enough that paper_main (3 datasets,
-# 6 methods, 3 seeds) is meant to finish in about 2 hours on 2 CPU cores.
+# The `cpu` scale of every experiment file. Meant to let paper_main (3 datasets, 6 methods,
+# 3 seeds) finish in about 2 hours on 2 CPU cores; with the patch-token policies the
+# per-job costs measured put it at about 3 hours (bench/RESULTS.md, issue 13), mostly the
+# CoinRun fits, and at 200 demos the policies do not yet learn the training levels.
 #   arp experiment --config configs/experiments/<name>.yaml --config configs/experiments/scales/cpu.yaml
 scale: cpu                      # outputs in <out_dir>/cpu, stores in <data_dir>/cpu
 episodes: {train: 200, val: 20, test: 10, test_bluegem: 10}
