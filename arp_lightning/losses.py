@@ -122,12 +122,27 @@ def categorical_kl(logits_q: torch.Tensor, logits_p: torch.Tensor) -> torch.Tens
     return (log_q.exp() * (log_q - log_p)).sum((-2, -1))
 
 
+def gaussian_parameters(stats: torch.Tensor, min_std: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean and std of a diagonal Gaussian latent from its parameters [..., dims, 2]:
+    std = softplus(raw) + min_std (DreamerV1's floor, so the KL stays finite)."""
+    return stats[..., 0], F.softplus(stats[..., 1]) + min_std
+
+
+def gaussian_kl(stats_q: torch.Tensor, stats_p: torch.Tensor, min_std: float = 0.1) -> torch.Tensor:
+    """KL(q || p) of diagonal Gaussians given as [..., dims, 2] (the mean and the pre-softplus
+    std: std = softplus(raw) + min_std, PlaNet / DreamerV1's latent), summed over dims."""
+    (mq, sq), (mp, sp) = (gaussian_parameters(x, min_std) for x in (stats_q, stats_p))
+    return (torch.log(sp / sq) + (sq.pow(2) + (mq - mp).pow(2)) / (2 * sp.pow(2)) - 0.5).sum(-1)
+
+
 def kl_balanced(
     posterior_logits: torch.Tensor,
     prior_logits: torch.Tensor,
     mask: torch.Tensor | None = None,
     balance: float = 0.8,
     free_nats: float = 1.0,
+    latent: str = "categorical",
+    min_std: float = 0.1,
 ) -> torch.Tensor:
     """KL(q(s_t | s_{t-1}, a_{t-1}, o_t, R_t) || p(s_t | s_{t-1}, a_{t-1})) with KL balancing
     and free nats (DreamerV2, Hafner et al. 2021, eq. 2 and its KL-balancing algorithm):
@@ -136,10 +151,14 @@ def kl_balanced(
 
     per step. Its value is the KL, floored at ``free_nats``; ``balance`` > 0.5 moves the
     prior toward the posterior faster than the posterior toward the prior. Logits are
-    [..., groups, classes].
+    [..., groups, classes]; with ``latent="gaussian"`` they are Gaussian parameters
+    [..., dims, 2] (:func:`gaussian_kl`).
     """
-    prior_term = categorical_kl(posterior_logits.detach(), prior_logits).clamp(min=free_nats)
-    posterior_term = categorical_kl(posterior_logits, prior_logits.detach()).clamp(min=free_nats)
+    def kl(q: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        return categorical_kl(q, p) if latent == "categorical" else gaussian_kl(q, p, min_std)
+
+    prior_term = kl(posterior_logits.detach(), prior_logits).clamp(min=free_nats)
+    posterior_term = kl(posterior_logits, prior_logits.detach()).clamp(min=free_nats)
     return _mean_over_steps(balance * prior_term + (1.0 - balance) * posterior_term, mask)
 
 

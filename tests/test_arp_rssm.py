@@ -10,6 +10,7 @@ import lightning.pytorch as pl
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 import yaml
 
 from arp_lightning.cli import main
@@ -19,6 +20,7 @@ from arp_lightning.losses import (
     action_nll,
     arp_rssm_loss,
     categorical_kl,
+    gaussian_kl,
     kl_balanced,
     observation_nll,
     return_nll,
@@ -89,6 +91,18 @@ def test_kl_balancing_with_free_nats_matches_a_hand_computation():
                                                                            atol=1e-6)
 
 
+def test_gaussian_kl_matches_torch_and_is_balanced_and_floored_like_the_categorical_one():
+    g = torch.Generator().manual_seed(0)
+    q, p = torch.randn(3, 5, 2, generator=g), torch.randn(3, 5, 2, generator=g)  # 3 steps, 5 dims
+    normal = [torch.distributions.Normal(x[..., 0], F.softplus(x[..., 1]) + 0.1) for x in (q, p)]
+    expected = torch.distributions.kl_divergence(*normal).sum(-1)
+    assert torch.allclose(gaussian_kl(q, p, 0.1), expected, atol=1e-5)
+    assert torch.allclose(gaussian_kl(q, q, 0.1), torch.zeros(3), atol=1e-6)
+    floor = float(expected.median())
+    value = kl_balanced(q, p, free_nats=floor, latent="gaussian", min_std=0.1)
+    assert value.item() == pytest.approx(expected.clamp(min=floor).mean().item(), rel=1e-5)
+
+
 def test_arp_rssm_loss_sums_the_weighted_terms():
     obs, ret, act, kl = (torch.tensor(x) for x in (10.0, 2.0, 3.0, 4.0))
     loss, parts = arp_rssm_loss(obs, ret, act, kl, beta=0.5, return_weight=2.0, action_weight=3.0)
@@ -99,9 +113,10 @@ def test_arp_rssm_loss_sums_the_weighted_terms():
 
 
 # --- the model ----------------------------------------------------------------------------
-def test_the_posterior_uses_the_return_only_under_return_conditioning():
+@pytest.mark.parametrize("latent", ["categorical", "gaussian"])
+def test_the_posterior_uses_the_return_only_under_return_conditioning(latent):
     for conditioning in ("return", "none"):
-        model = tiny_model(conditioning=conditioning)  # training: straight-through latents
+        model = tiny_model(conditioning=conditioning, latent=latent)  # training: sampled latents
         batch = window_batch()
         returns = batch["returns"].requires_grad_()
         out = model(batch["frames"], returns, batch["actions"], batch["mask"])
@@ -128,8 +143,9 @@ def test_padded_steps_leave_the_initial_state_so_windows_begin_like_episodes():
     assert torch.allclose(out["action"][:, 2:], plain["action"], atol=1e-6)
 
 
-def test_training_loss_backpropagates_into_every_part():
-    model = tiny_model()
+@pytest.mark.parametrize("latent", ["categorical", "gaussian"])
+def test_training_loss_backpropagates_into_every_part(latent):
+    model = tiny_model(latent=latent)
     loss, parts, _ = model.loss(window_batch())
     loss.backward()
     assert set(parts) == {"observation_nll", "return_nll", "action_nll", "kl"}
@@ -137,7 +153,51 @@ def test_training_loss_backpropagates_into_every_part():
         name for name, p in model.named_parameters() if p.grad is None]
 
 
+def test_gaussian_latents_are_sampled_in_training_and_their_mean_in_eval():
+    model = tiny_model(latent="gaussian", groups=6)
+    assert model.rssm.feature_dim == TINY["deter"] + 6
+    assert model.rssm.initial(2, "cpu")[1].shape == (2, 6)
+    stats = torch.randn(2, 6, 2)
+    a, b = model.rssm.latent(stats), model.rssm.latent(stats)
+    assert a.shape == (2, 6) and not torch.allclose(a, b)
+    model.eval()
+    assert torch.equal(model.rssm.latent(stats), stats[..., 0])
+    out = model(*(window_batch()[k] for k in ("frames", "returns", "actions", "mask")))
+    assert out["posterior_logits"].shape == (2, 3, 6, 2) and out["features"].shape == (2, 3, 22)
+
+
+def _saturate_posterior(model: ARPRSSM) -> None:
+    """Make the posterior ignore its inputs and sit at one code (categorical: every softmax
+    saturated on class 0) or at the Gaussian's std floor: the collapsed state of Pick Up Cup."""
+    last = model.rssm.posterior[-1]
+    with torch.no_grad():
+        last.weight.mul_(1e-3)
+        bias = last.bias.view(model.rssm.groups, model.rssm.stats)
+        bias.zero_()
+        bias[:, 0] = 50.0 if model.rssm.kind == "categorical" else 0.0
+        if model.rssm.kind == "gaussian":
+            bias[:, 1] = -50.0
+
+
+def test_a_collapsed_categorical_posterior_passes_the_action_loss_no_gradient_a_gaussian_does():
+    """Why Pick Up Cup uses Gaussian latents: once the categorical posterior of o_0 saturates,
+    the straight-through gradient of the action NLL to the encoder is zero, so the state can
+    never learn the cup's position again; the Gaussian's pathwise gradient survives."""
+    batch = window_batch()
+    grads = {}
+    for latent in ("categorical", "gaussian"):
+        model = tiny_model(latent=latent)
+        _saturate_posterior(model)
+        out = model(batch["frames"], batch["returns"], batch["actions"], batch["mask"])
+        loss = action_nll(out["action"], batch["actions"], batch["mask"])
+        grads[latent] = torch.autograd.grad(loss, list(model.obs_encoder.parameters()))
+    assert all(g.abs().max() < 1e-12 for g in grads["categorical"])
+    assert sum(g.abs().sum() for g in grads["gaussian"]) > 1e-6
+
+
 def test_bad_settings_are_one_line_errors(pickup_stores):
+    with pytest.raises(ValueError, match="model.latent must be 'categorical' or 'gaussian'"):
+        ARPRSSM(latent="vq")
     with pytest.raises(ValueError, match="model.conditioning must be 'return' or 'none'"):
         ARPRSSM(conditioning="text")
     with pytest.raises(ValueError, match="model.action_type must be"):
@@ -154,8 +214,9 @@ def test_bad_settings_are_one_line_errors(pickup_stores):
 
 
 # --- rollouts -----------------------------------------------------------------------------
-def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_episodes():
-    policy = tiny_model().eval()
+@pytest.mark.parametrize("latent", ["categorical", "gaussian"])
+def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_episodes(latent):
+    policy = tiny_model(latent=latent).eval()
     steps = []
     act_step = policy.act_step
 
@@ -283,3 +344,22 @@ def test_maze_arp_rssm_fits_and_evaluates_through_the_cli(tmp_path):
     result = json.loads(out.read_text())
     for env in ("train", "test"):
         assert result[f"{env}/episode_length"] <= 5
+
+
+def test_the_pickup_cup_rssm_configs_differ_only_in_the_return_and_gaussian_latents_fit():
+    """RSSM, ARP-RSSM and ARP-RSSM+ on Pick Up Cup share every model setting but the return's
+    (a fair side by side), and all use the Gaussian latents and the action weight of issue 15,
+    which the model builds and trains with."""
+    def model_args(name):
+        config = yaml.safe_load((ROOT / "configs/pickup_cup" / name).read_text())
+        return config["model"]["init_args"]
+
+    arp, plus, rssm = (model_args(n) for n in ("arp_rssm.yaml", "arp_rssm_plus.yaml", "rssm.yaml"))
+    assert plus == arp
+    assert {**rssm, "conditioning": "return"} == {k: v for k, v in arp.items()
+                                                 if k not in ("return_embed", "return_weight")}
+    assert arp["latent"] == "gaussian" and arp["action_weight"] > 1
+    model = ARPRSSM(**{**arp, **TINY, "groups": arp["groups"]})
+    assert model.rssm.kind == "gaussian" and model.rssm.stoch == arp["groups"]
+    loss, parts, _ = model.loss(window_batch())
+    assert torch.isfinite(loss) and parts["kl"] >= arp["free_nats"] - 1e-6

@@ -18,6 +18,12 @@ stochastic latent z_t of ``groups`` categoricals with ``classes`` classes each, 
 straight-through gradients in training and taken at its mode in eval mode (deployment);
 the KL is balanced and floored at free nats; the conv encoder and transposed-conv decoder
 are DreamerV2's on 64x64 frames (pixels scaled to [-0.5, 0.5]); the heads read [h_t, z_t].
+``latent: gaussian`` instead gives z_t the diagonal Gaussian of the RSSM paper the appendix
+cites (PlaNet, Hafner et al., 2019; std = softplus + a floor, as in DreamerV1), sampled with
+the reparameterization trick in training and taken at its mean in eval mode. Pick Up Cup
+needs it: the categorical posterior of o_0 collapses to one deterministic code (all softmaxes
+saturated, so no gradient reaches the encoder again) before the heads learn to use the cup's
+position, while a Gaussian's pathwise gradient never vanishes (configs/pickup_cup/arp_rssm.yaml).
 
 A window of the :class:`~arp_lightning.data.datamodule.TrajectoryDataModule` starts from the
 initial state (zeros) and no previous action, exactly as an episode does at deployment;
@@ -43,6 +49,7 @@ from arp_lightning.evaluation.rollout import RolloutContext
 from arp_lightning.losses import (
     action_nll,
     arp_rssm_loss,
+    gaussian_parameters,
     kl_balanced,
     observation_nll,
     return_nll,
@@ -108,31 +115,46 @@ def mlp(n_in: int, hidden: int, n_out: int) -> nn.Sequential:
 
 class RSSM(nn.Module):
     """The recurrent state-space model: one :meth:`step` per time step, :meth:`observe` over
-    windows. The state is ``(h, z)``: h [B, deter], z [B, groups * classes] (one-hot)."""
+    windows. The state is ``(h, z)``: h [B, deter], z [B, stoch]: ``groups`` one-hots of
+    ``classes`` (categorical, stoch = groups * classes) or ``groups`` Gaussian dims (gaussian).
+
+    The posterior and prior "logits" are the distributions' parameters [B, groups, classes]
+    (categorical) or [B, groups, 2] (gaussian: the mean and the pre-softplus std)."""
 
     def __init__(self, action_dim: int, embed_dim: int, condition_dim: int, deter: int,
-                 groups: int, classes: int, hidden: int) -> None:
+                 groups: int, classes: int, hidden: int,
+                 latent: Literal["categorical", "gaussian"] = "categorical",
+                 min_std: float = 0.1) -> None:
         super().__init__()
+        if latent not in ("categorical", "gaussian"):
+            raise ValueError(f"model.latent must be 'categorical' or 'gaussian', got '{latent}'")
         self.groups, self.classes, self.deter = groups, classes, deter
-        stoch = groups * classes
-        self.input = nn.Sequential(nn.Linear(stoch + action_dim, hidden), nn.ELU())
+        self.kind, self.min_std = latent, min_std
+        self.stats = classes if latent == "categorical" else 2
+        self.stoch = groups * classes if latent == "categorical" else groups
+        out = groups * self.stats
+        self.input = nn.Sequential(nn.Linear(self.stoch + action_dim, hidden), nn.ELU())
         self.gru = nn.GRUCell(hidden, deter)
-        self.prior = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, stoch))
+        self.prior = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, out))
         self.posterior = nn.Sequential(
-            nn.Linear(deter + embed_dim + condition_dim, hidden), nn.ELU(), nn.Linear(hidden, stoch)
+            nn.Linear(deter + embed_dim + condition_dim, hidden), nn.ELU(), nn.Linear(hidden, out)
         )
 
     @property
     def feature_dim(self) -> int:
-        return self.deter + self.groups * self.classes
+        return self.deter + self.stoch
 
     def initial(self, batch: int, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
         return (torch.zeros(batch, self.deter, device=device),
-                torch.zeros(batch, self.groups * self.classes, device=device))
+                torch.zeros(batch, self.stoch, device=device))
 
     def latent(self, logits: torch.Tensor) -> torch.Tensor:
         """z from logits [B, groups, classes]: a straight-through one-hot sample in training,
-        the mode in eval mode; flattened to [B, groups * classes]."""
+        the mode in eval mode; flattened to [B, groups * classes]. Gaussian parameters
+        [B, groups, 2]: mean + std * noise in training (reparameterized), the mean in eval."""
+        if self.kind == "gaussian":
+            mean, std = gaussian_parameters(logits, self.min_std)
+            return mean + std * torch.randn_like(std) if self.training else mean
         if self.training:
             probs = logits.softmax(-1)
             index = torch.distributions.Categorical(probs=probs).sample()
@@ -147,9 +169,10 @@ class RSSM(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """h_t = GRU(h_{t-1}, [z_{t-1}, a_{t-1}]); the prior's logits from h_t and the
         posterior's from [h_t, embed(o_t), embed(R_t)] (without R_t when ``condition`` is
-        None). Returns h_t and the posterior and prior logits [B, groups, classes]."""
+        None). Returns h_t and the posterior and prior logits [B, groups, classes] (gaussian:
+        [B, groups, 2])."""
         h = self.gru(self.input(torch.cat([z, action], -1)), h)
-        shape = (len(h), self.groups, self.classes)
+        shape = (len(h), self.groups, self.stats)
         seen = [h, embedding] if condition is None else [h, embedding, condition]
         return h, self.posterior(torch.cat(seen, -1)).view(shape), self.prior(h).view(shape)
 
@@ -216,6 +239,8 @@ class ARPRSSM(pl.LightningModule):
         frame_stack: frames stacked into one observation (``data.frame_stack``; 1 in Dreamer).
         depth: conv width d (DreamerV2: 48); deter: GRU state size (DreamerV2: 600);
         groups, classes: the categorical latent (DreamerV2: 32 x 32); hidden: MLP width.
+        latent: ``categorical`` (DreamerV2) or ``gaussian`` (PlaNet: ``groups`` Gaussian dims,
+            ``classes`` unused); min_std: the Gaussian's std floor (DreamerV1: 0.1).
         return_embed: width of the R_t embedding the posterior reads.
         beta: KL weight; kl_balance, free_nats: DreamerV2's 0.8 and 1.0.
         return_weight, action_weight: weights of the return and action NLLs (paper: 1).
@@ -246,6 +271,8 @@ class ARPRSSM(pl.LightningModule):
         weight_decay: float = 0.0,
         warmup_steps: int = 100,
         sample_actions: bool = True,
+        latent: Literal["categorical", "gaussian"] = "categorical",
+        min_std: float = 0.1,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -262,7 +289,7 @@ class ARPRSSM(pl.LightningModule):
         self.obs_encoder = ConvEncoder(depth, frame_stack)
         self.embed_return = nn.Linear(1, return_embed) if with_return else None
         self.rssm = RSSM(action_dim, self.obs_encoder.out_dim, return_embed if with_return else 0,
-                         deter, groups, classes, hidden)
+                         deter, groups, classes, hidden, latent, min_std)
         features = self.rssm.feature_dim
         self.decoder = ConvDecoder(features, depth)
         self.return_head = mlp(features, hidden, 1) if with_return else None
@@ -319,7 +346,7 @@ class ARPRSSM(pl.LightningModule):
         loss, parts = arp_rssm_loss(
             observation, returns, action_nll(out["action"], batch["actions"], mask),
             kl_balanced(out["posterior_logits"], out["prior_logits"], mask, h.kl_balance,
-                        h.free_nats),
+                        h.free_nats, self.rssm.kind, self.rssm.min_std),
             h.beta, h.return_weight, h.action_weight,
         )
         return loss, parts, out

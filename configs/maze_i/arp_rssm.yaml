@@ -1,6 +1,8 @@
 # ARP-RSSM on Maze I (appendix A "RSSM-based policy"; the paper runs it on RLBench, this shows
 # it on a Procgen-like task): discrete actions through a categorical policy head (cross
-# entropy), the rest as configs/pickup_cup/arp_rssm.yaml.
+# entropy), the rest as configs/pickup_cup/arp_rssm.yaml except its latents and action weight:
+# DreamerV2's categorical latents and weight 1 here (Pick Up Cup's Gaussian latents and weight
+# 1000 answer its 1 cm grasp precision, issue 15; not measured on Maze).
 #   arp collect --config configs/maze_i/data.yaml
 #   arp label --config configs/maze_i/label.yaml
 #   arp fit --config configs/maze_i/arp_rssm.yaml

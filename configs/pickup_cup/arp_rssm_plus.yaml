@@ -18,15 +18,17 @@ model:
     frame_stack: 1
     depth: 32
     deter: 256
-    groups: 16
+    latent: gaussian          # as configs/pickup_cup/arp_rssm.yaml (issue 15)
+    groups: 32
     classes: 16
+    min_std: 0.1
     hidden: 256
     return_embed: 32
     beta: 1.0
     kl_balance: 0.8
     free_nats: 1.0
     return_weight: 1.0
-    action_weight: 1.0
+    action_weight: 1000.0     # as configs/pickup_cup/arp_rssm.yaml (issue 15)
     lr: 0.0003
     weight_decay: 0.0
     warmup_steps: 100

@@ -4,6 +4,9 @@
 #   arp evaluate --config configs/pickup_cup/evaluate.yaml --ckpt runs/tensorboard/<version>/checkpoints/last.ckpt
 # It keeps data.label, as the BC baseline does: evaluation then measures (and plots) the
 # online reward too, though the policy never sees it.
+# Issue 15, with the Gaussian latents and action weight of arp_rssm.yaml at its CPU scale (1000
+# demos, 12 epochs, seed 0, 50 rollouts): train-region success 1.00, test 0.00, as ARP-RSSM
+# (the shipped categorical settings at 100 demos: 0.06 and 0.00).
 seed_everything: 0
 trainer: trainer.yaml
 model:
@@ -16,13 +19,15 @@ model:
     frame_stack: 1
     depth: 32
     deter: 256
-    groups: 16
+    latent: gaussian          # as configs/pickup_cup/arp_rssm.yaml (issue 15)
+    groups: 32
     classes: 16
+    min_std: 0.1
     hidden: 256
     beta: 1.0
     kl_balance: 0.8
     free_nats: 1.0
-    action_weight: 1.0
+    action_weight: 1000.0     # as configs/pickup_cup/arp_rssm.yaml (issue 15)
     lr: 0.0003
     weight_decay: 0.0
     warmup_steps: 100
