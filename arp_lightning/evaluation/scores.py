@@ -151,18 +151,26 @@ def log_rollouts(writer: Any, env_name: str, records: Sequence[EpisodeRecord], s
                           reward_curves_figure(recorded, env_name), step)
 
 
-def log_hparams(writer: Any, hparams: Mapping[str, Any], metrics: Mapping[str, float],
-                step: int = 0) -> None:
-    """``metrics`` as scalars and ``hparams`` as the run's HParams-tab session with them as
-    its metrics (NaN metrics, nothing to measure, are left out)."""
-    from torch.utils.tensorboard.summary import hparams as hparams_summary
-
+def log_scalars(writer: Any, metrics: Mapping[str, float | None],
+                step: int = 0) -> dict[str, float]:
+    """``metrics`` as scalars, leaving out None and NaN ones (nothing to measure); returns
+    those it wrote."""
     kept = {k: float(v) for k, v in metrics.items()
             if v is not None and not math.isnan(float(v))}
+    for tag, value in kept.items():
+        writer.add_scalar(tag, value, step)
+    return kept
+
+
+def log_hparams(writer: Any, hparams: Mapping[str, Any], metrics: Mapping[str, float],
+                step: int = 0) -> None:
+    """``metrics`` as scalars (:func:`log_scalars`) and ``hparams`` as the run's HParams-tab
+    session with them as its metrics."""
+    from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+    kept = log_scalars(writer, metrics, step)
     values = {k: v if isinstance(v, int | float | str | bool) else json.dumps(v)
               for k, v in hparams.items()}
     file_writer = writer._get_file_writer()
     for summary in hparams_summary(values, kept):
         file_writer.add_summary(summary)
-    for tag, value in kept.items():
-        writer.add_scalar(tag, value, step)

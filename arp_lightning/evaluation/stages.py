@@ -144,10 +144,10 @@ def _log_evaluation(folder: Path, played, metrics: dict[str, float],
 def _log_scalars(folder: Path, scalars: dict[str, float]) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
+    from arp_lightning.evaluation.scores import log_scalars
+
     with SummaryWriter(str(folder)) as writer:
-        for tag, value in scalars.items():
-            if not math.isnan(value):
-                writer.add_scalar(tag, value, 0)
+        log_scalars(writer, scalars)
 
 
 @stage("cycle")
