@@ -185,3 +185,22 @@ def arp_rssm_loss(
         parts["return_nll"] = return_
         loss = loss + return_weight * return_
     return loss, parts
+
+
+def agent_locating_loss(patch_logits: torch.Tensor, agent_pixels: torch.Tensor,
+                        image_size: tuple[int, int]) -> torch.Tensor:
+    """Cross entropy of the patch that holds the agent, over a frame's patch grid.
+
+    ``patch_logits`` float [B, h, w] (one logit per patch token), ``agent_pixels`` long
+    [B, 2] (row, column in the frame; -1 where there is nothing to locate, left out). The
+    mini-CLIP pretraining's auxiliary loss: the patch tokens must say where the agent is, so
+    that the contrastive loss over scene groups (hard negatives that differ only there) can
+    use it. Zero when no frame of the batch has an agent to locate.
+    """
+    b, h, w = patch_logits.shape
+    rows = (agent_pixels[:, 0] * h).div(image_size[0], rounding_mode="floor")
+    cols = (agent_pixels[:, 1] * w).div(image_size[1], rounding_mode="floor")
+    target = torch.where(agent_pixels[:, 0] >= 0, rows * w + cols, torch.full_like(rows, -100))
+    if not bool((target >= 0).any()):
+        return patch_logits.sum() * 0.0
+    return F.cross_entropy(patch_logits.reshape(b, h * w), target, ignore_index=-100)

@@ -11,9 +11,12 @@ values are drawn as a heat map over the level. Per level:
   the goal (positives) against those on the cells next to a distractor (negatives); 1 means
   every cell beside the goal scores above every cell beside a distractor.
 
-Other envs (CoinRun): the expert plays each level, and per successful episode the Spearman
-of the reward against minus the steps left (the progress figure of ``arp label``'s
-``reward_quality.json``, here on fresh levels). Figures are averaged over levels.
+Other envs (CoinRun, Pick Up Cup): the expert plays each level, and per successful episode
+the Spearman of the reward against minus the steps left (the progress figure of ``arp
+label``'s ``reward_quality.json``, here on fresh levels) and the goal frame's lift over the
+frame before it (the cup lifted against held); with a ``distractor_expert`` that reaches the
+wrong goal (the other cup), the AUC of the goal frames against the wrong-goal frames.
+Figures are averaged over levels.
 """
 
 from __future__ import annotations
@@ -62,13 +65,20 @@ def goal_vs_distractor_auc(rewards: np.ndarray, placements: AgentPlacements) -> 
     goal = adjacent(placements.cells, placements.goal)
     distractor = np.any([adjacent(placements.cells, d) for d in placements.distractors], 0)
     pos, neg = goal & ~distractor, distractor & ~goal
-    if not pos.any() or not neg.any():
+    return reward_auc(rewards[pos], rewards[neg])
+
+
+def reward_auc(positives: np.ndarray, negatives: np.ndarray) -> float:
+    """AUC of rewards that should be higher (``positives``) against the others (NaN if a
+    side is empty): the chance that a positive outscores a negative."""
+    if not len(positives) or not len(negatives):
         return float("nan")
-    kept = torch.as_tensor(rewards[pos | neg], dtype=torch.float64)
+    kept = torch.as_tensor(np.concatenate([positives, negatives]), dtype=torch.float64)
     # binary_auroc squashes scores outside [0, 1] with a sigmoid, which ties rewards near
     # 100 * cos; an order-keeping rescale into [0, 1] leaves the AUC exact.
     scores = (kept - kept.min()) / (kept.max() - kept.min()).clamp_min(1e-12)
-    return float(binary_auroc(scores, torch.as_tensor(pos[pos | neg].astype(np.int64))))
+    labels = torch.cat([torch.ones(len(positives)), torch.zeros(len(negatives))]).long()
+    return float(binary_auroc(scores, labels))
 
 
 def heat_grid(placements: AgentPlacements, rewards: np.ndarray) -> np.ndarray:
@@ -106,18 +116,36 @@ def placement_map(env, model_for, levels: list[int]) -> tuple[dict[str, Any], li
             "auc_per_level": auc}, shown
 
 
-def expert_progress(env, model_for, levels: list[int], expert: Any) -> tuple[dict[str, Any], list]:
-    """Rewards along the expert's episode on each level; per-episode progress Spearman."""
-    spearman, shown = [], []
+def expert_progress(env, model_for, levels: list[int], expert: Any,
+                    distractor_expert: Any = None) -> tuple[dict[str, Any], list]:
+    """Rewards along the expert's episode on each level (every frame, the goal frame too):
+    per-episode progress Spearman (of the frames before the goal, as ``arp label`` rates
+    them), and the goal frame's lift: its reward minus the frame's before it (Pick Up Cup:
+    lifted against grasped). With ``distractor_expert`` (one that reaches the wrong goal,
+    e.g. the other cup) the goal-vs-distractor AUC of last frames: the expert's goal frames
+    against the frames where the distractor expert ended at its wrong goal."""
+    spearman, lift, goal_last, wrong_last, shown = [], [], [], [], []
     for level in levels:
         rollout = run_episode(expert, env, options={"level": level})
         if not rollout.success:
             continue
-        rewards = model_for(level).rewards(rollout.frames[:-1]).numpy()
-        spearman.append(episode_spearman(rewards))
-        shown.append((rollout.frames[0], rewards, None))
+        rewards = model_for(level).rewards(rollout.frames).numpy()
+        spearman.append(episode_spearman(rewards[:-1]))
+        lift.append(float(rewards[-1] - rewards[-2]))
+        goal_last.append(rewards[-1])
+        wrong = None
+        if distractor_expert is not None:
+            other = run_episode(distractor_expert, env, options={"level": level})
+            if other.terminated and not other.success:
+                wrong = model_for(level).rewards(other.frames).numpy()
+                wrong_last.append(wrong[-1])
+        shown.append((rollout.frames[0], (rewards, wrong), None))
+    auc = reward_auc(np.array(goal_last), np.array(wrong_last))
     return {"kind": "expert", "spearman": nan_mean(spearman), "spearman_per_level": spearman,
-            "goal_vs_distractor_auc": None, "auc_per_level": []}, shown
+            "goal_frame_lift": nan_mean(lift),
+            "goal_frame_lift_share": float(np.mean(np.array(lift) > 0)) if lift else None,
+            "goal_vs_distractor_auc": None if np.isnan(auc) else auc,
+            "distractor_episodes": len(wrong_last), "auc_per_level": []}, shown
 
 
 def reward_map_figure(env_id: str, shown: list):
@@ -133,8 +161,12 @@ def reward_map_figure(env_id: str, shown: list):
         axes[0, k].imshow(frame)
         axes[0, k].set_axis_off()
         if placements is None:
-            axes[1, k].plot(values)
-            axes[1, k].set_xlabel("step", fontsize=7)
+            goal, wrong = values
+            axes[1, k].plot(goal, marker=".", label="expert")
+            if wrong is not None:
+                axes[1, k].plot(wrong, marker=".", linestyle="--", label="distractor")
+                axes[1, k].legend(fontsize=6)
+            axes[1, k].set_xlabel("step (last: goal frame)", fontsize=7)
             continue
         image = axes[1, k].imshow(values, cmap="viridis")
         axes[1, k].plot(*placements.goal[::-1], marker="*", color="red", markersize=9)
@@ -142,7 +174,9 @@ def reward_map_figure(env_id: str, shown: list):
             axes[1, k].plot(*d[::-1], marker="X", color="orange", markersize=8)
         axes[1, k].set_axis_off()
         fig.colorbar(image, ax=axes[1, k], fraction=0.046)
-    fig.suptitle(f"{env_id}: reward per agent position (* goal, x distractors)", fontsize=8)
+    what = ("reward along expert episodes" if all(p is None for _, _, p in shown)
+            else "reward per agent position (* goal, x distractors)")
+    fig.suptitle(f"{env_id}: {what}", fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -156,6 +190,7 @@ def reward_map(
     reward: dict[str, Any] | None = None,
     instruction: str | None = None,
     expert: str | dict[str, Any] | None = None,
+    distractor_expert: str | dict[str, Any] | None = None,
     env_kwargs: dict[str, Any] | None = None,
     out_dir: str = "runs/reward_map",
     plot_levels: int = 6,
@@ -170,6 +205,8 @@ def reward_map(
         reward: reward spec (default ``{name: cosine, scale: 100}``).
         instruction: the text target; default each env's own instruction.
         expert: expert spec; needed for envs without placements and for image rewards.
+        distractor_expert: an expert of the wrong goal (``{name: pickup_cup_script, cup:
+            distractor}``): envs without placements then also get a goal-vs-distractor AUC.
         env_kwargs: keyword arguments of every env (a variant file, a frame size).
         out_dir: where ``reward_map.json``, one PNG per env and TensorBoard events go.
         plot_levels: how many levels each figure shows.
@@ -182,6 +219,7 @@ def reward_map(
     enc = build_encoder(encoder or DEFAULT_ENCODER)
     rew = build_reward(reward or DEFAULT_REWARD)
     policy = EXPERTS.build(expert) if expert is not None else None
+    wrong_policy = EXPERTS.build(distractor_expert) if distractor_expert is not None else None
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, Any]] = {}
@@ -204,7 +242,7 @@ def reward_map(
                 raise EncoderError(f"reward-map: {env_id} has no agent placements; give "
                                    "`expert` to measure rewards along expert episodes")
             else:
-                result, shown = expert_progress(env, model_for, seeds, policy)
+                result, shown = expert_progress(env, model_for, seeds, policy, wrong_policy)
             env.close()
             result |= {"instruction": text, "levels": seeds[:1] + seeds[-1:],
                        "encoder_fingerprint": enc.fingerprint,
@@ -215,8 +253,8 @@ def reward_map(
             fig.savefig(out / f"reward_map_{slug}.png")
             writer.add_figure(f"reward_map/{env_id}", fig, close=False)
             plt.close(fig)
-            for key in ("spearman", "goal_vs_distractor_auc"):
-                if result[key] is not None:
+            for key in ("spearman", "goal_vs_distractor_auc", "goal_frame_lift"):
+                if result.get(key) is not None:
                     writer.add_scalar(f"reward_map/{env_id}/{key}", result[key])
             auc = result["goal_vs_distractor_auc"]
             print(f"arp reward-map: {env_id} over {levels} levels: Spearman "

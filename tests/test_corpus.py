@@ -14,11 +14,13 @@ from arp_lightning.data.corpus import (
     platformer,
     scene_group,
     scene_group_facts,
+    tabletop,
     topdown,
 )
 from arp_lightning.data.corpus.captions import (
     GOAL_PHRASES,
     GOAL_PHRASES_BY_DOMAIN,
+    TABLETOP_GOAL_PHRASES,
     caption,
     goal_phrase_probability,
     relation_to_agent,
@@ -54,7 +56,8 @@ def test_a_group_is_one_layout_with_the_agent_at_graded_distances():
     for g in range(40):
         members = scene_group_facts(3, g, 4)
         facts = [f for _, f in members]
-        assert len({(f.domain, f.objects, f.focus) for f in facts}) == 1
+        kinds = {(f.domain, tuple((o.shape, o.colour) for o in f.objects), f.focus) for f in facts}
+        assert len(kinds) == 1  # (a lifted object moves in the tabletop frame)
         steps = [f.steps[f.focus] for f in facts]
         spreads.append(max(steps) - min(steps))
         frames = [m[0] for m in members]
@@ -62,15 +65,21 @@ def test_a_group_is_one_layout_with_the_agent_at_graded_distances():
     assert np.mean(spreads) > 4
 
 
-def test_both_domains_and_every_shape_and_colour_appear():
+def test_every_domain_and_every_shape_and_colour_appear():
     assert {"cheese", "coin", "gem", "diagonal_line", "straight_line"} <= set(object_shapes())
     assert not {"mouse", "runner", "mouse_ears", "saw", "enemy"} & set(object_shapes())
-    domains, kinds = set(), set()
+    domains, kinds, table_kinds = set(), set(), set()
     for g in range(600):
         for _, f in scene_group_facts(4, g, 1):
             domains.add(f.domain)
-            kinds |= {(o.shape, o.colour) for o in f.objects}
-    assert domains == {"top-down", "side-view"}
+            found = {(o.shape, o.colour) for o in f.objects}
+            if f.domain == "tabletop":
+                table_kinds |= found
+            else:
+                kinds |= found
+    assert domains == {"top-down", "side-view", "tabletop"}
+    assert {s for s, _ in table_kinds} == set(tabletop.SHAPES)
+    assert {c for _, c in table_kinds} == set(tabletop.COLOURS) == set(assets.COLOURS)
     assert {s for s, _ in kinds} == set(object_shapes())
     assert {c for _, c in kinds} == set(object_colours()) == set(assets.COLOURS)
     assert ("gem", "blue") in kinds and ("straight_line", "red") in kinds
@@ -156,6 +165,7 @@ def test_the_mouse_is_drawn_where_the_scene_puts_it():
     a, b = topdown.draw(layout, (7, 0), 64), topdown.draw(layout, (6, 0), 64)
     rows, cols = np.nonzero(np.abs(a.astype(int) - b).sum(-1))
     assert rows.min() >= 48 and cols.max() < 8  # only the two bottom-left tiles changed
+    assert topdown.agent_pixel(layout, (7, 0), 64) == (60, 4)  # the centre of that tile
 
 
 def test_the_runner_stays_in_the_middle_of_the_platformer_window():
@@ -170,7 +180,7 @@ def test_the_runner_stays_in_the_middle_of_the_platformer_window():
 def test_the_corpus_never_draws_task_levels():
     import inspect
 
-    for module in (corpus, topdown, platformer):
+    for module in (corpus, topdown, platformer, tabletop):
         source = inspect.getsource(module)
         assert "plugins" not in source and "generate_level" not in source
 
@@ -179,3 +189,66 @@ def test_the_corpus_never_draws_task_levels():
 def test_many_groups_build_without_error(seed):
     for g in range(400):
         assert len(scene_group(seed, g)) == corpus.GROUP_SIZE
+
+
+def tabletop_group(seed: int = 0, size: int = 4):
+    """The first tabletop group of the corpus with ``seed``."""
+    for g in range(100):
+        members = scene_group_facts(seed, g, size)
+        if members[0][1].domain == "tabletop":
+            return g, members
+    raise AssertionError("no tabletop group in 100")
+
+
+def test_a_tabletop_group_shows_the_stages_of_picking_up_its_focus():
+    for seed in range(6):
+        g, members = tabletop_group(seed)
+        facts = [f for _, f in members]
+        moved = [i for i, o in enumerate(facts[0].objects) if o.cell != facts[3].objects[i].cell]
+        assert moved == [facts[0].focus]  # only the lifted object is elsewhere in the frame
+        assert [f.steps[f.focus] for f in facts] == [4, 3, 2, 1]  # away, above, held, lifted
+        frames = [m[0] for m in members]
+        assert all(not np.array_equal(frames[0], x) for x in frames[1:])
+
+
+def test_the_tabletop_gripper_is_posed_where_the_scene_says():
+    rng = np.random.default_rng(3)
+    layout = tabletop.sample_layout(rng)
+    world = tabletop._world()
+    for gripper in tabletop.graded_positions(layout, 0, 4, rng):
+        tabletop.draw(layout, gripper, 64)
+        assert np.linalg.norm(world.grasp_point() - gripper.position) < 0.01
+    lifted = tabletop.graded_positions(layout, 0, 4, rng)[3]
+    centres = world.object_centres(layout, lifted)
+    assert lifted.carried == 0 and centres[0] == lifted.position  # the object rides along
+    assert centres[0][2] > tabletop.HEIGHT[layout.objects[0].shape] / 2 + 0.07
+
+
+def test_the_tabletop_agent_pixel_is_where_the_gripper_is_drawn():
+    layout = tabletop.Layout((SceneObject("cup", "red", (0, 0)),), ((0.5, 0.0),),
+                             tabletop.Camera((0.45, 0.0, 0.12), 1.0, 90.0, -45.0, 50.0),
+                             (0.55, 0.4, 0.27), (0.6, 0.6, 0.7), None)
+    high = tabletop.Gripper("away", (0.5, 0.0, 0.35), tabletop.FINGER_OPEN, None)
+    low = tabletop.Gripper("above", (0.5, 0.0, 0.15), tabletop.FINGER_OPEN, None)
+    rows, cols = np.nonzero(np.abs(tabletop.draw(layout, high, 64).astype(int)
+                                   - tabletop.draw(layout, low, 64)).sum(-1) > 30)
+    (r_high, c_high), (r_low, _) = (tabletop.agent_pixel(layout, x, 64) for x in (high, low))
+    assert r_high < r_low  # higher up the table, higher up the frame
+    assert rows.min() - 3 <= r_high and r_low <= rows.max() + 3 and abs(c_high - 32) <= 2
+    assert cols.min() <= c_high <= cols.max()
+
+
+def test_tabletop_captions_say_pick_up_more_often_at_later_stages():
+    share = {}
+    for steps in (1, 2, 3, 4):
+        obj = SceneObject("cup", "red", (40, 30))
+        facts = Facts("tabletop", "gripper", (obj,), (steps,), ("below",), (True,), (), 0)
+        rng = np.random.default_rng(steps)
+        goal = {t.format(agent="gripper", ref=r) for t in TABLETOP_GOAL_PHRASES
+                for r in references(facts.objects, obj)}
+        share[steps] = np.mean([relation_to_agent(facts, 0, rng) in goal for _ in range(2000)])
+    assert share[1] > 0.7 > share[2] > 0.3 > share[3] > 0.05 > share[4]
+    _, members = tabletop_group(1)
+    texts = [caption(f, np.random.default_rng(k)) for k, (_, f) in enumerate(members)]
+    assert all(t.split(". ")[0].endswith(("gripper", "table")) or "table" in t.split(". ")[0]
+               for t in texts)

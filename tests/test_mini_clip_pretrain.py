@@ -14,6 +14,7 @@ from arp_lightning.models.clip_pretrain import (
     image_to_text_retrieval,
     progress_probe,
 )
+from arp_lightning.losses import agent_locating_loss
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "pretrain" / "mini_clip.yaml"
 
@@ -65,8 +66,8 @@ def test_config_round_trips_through_print_config(capsys):
 def test_batches_hold_whole_groups_and_held_out_scenes_differ():
     data = CaptionedScenesDataModule(seed=0, train_size=4, val_size=4, batch_size=8,
                                      group_size=4)
-    frames, texts = next(iter(data.train_dataloader()))
-    assert frames.shape == (8, 64, 64, 3) and len(texts) == 8
+    frames, texts, pixels = next(iter(data.train_dataloader()))
+    assert frames.shape == (8, 64, 64, 3) and len(texts) == 8 and pixels.shape == (8, 2)
     assert not torch.equal(data.train_set[0][0][0], data.val_set[0][0][0])
     assert data.val_set[0][0].shape[0] == 1
     with pytest.raises(ValueError, match="data.batch_size: 6 is not a multiple of data.group_size"):
@@ -74,10 +75,38 @@ def test_batches_hold_whole_groups_and_held_out_scenes_differ():
 
 
 def test_the_progress_probe_pairs_groups_with_their_distances():
-    frames, texts, steps = progress_probe(seed=2, groups=6, size=5)
+    probe = progress_probe(seed=2, groups=12, size=5)
+    frames, texts, steps = probe.frames, probe.goal_texts, probe.steps
     assert frames.shape[1:] == (5, 64, 64, 3) and steps.shape == (len(texts), 5)
-    assert all(t.startswith("collect the ") for t in texts)
+    assert len(probe.domains) == len(probe.captions) == len(texts)
+    assert all(len(c) == 5 for c in probe.captions)
+    for text, domain in zip(texts, probe.domains, strict=True):
+        assert text.startswith("pick up the " if domain == "tabletop" else "collect the ")
+    assert {"tabletop", "top-down"} <= set(probe.domains)
     assert bool((steps > 0).all()) and bool((steps.max(1).values > steps.min(1).values).all())
+
+
+def test_the_locating_loss_is_the_cross_entropy_of_the_agents_patch():
+    logits = torch.randn(3, 2, 4)
+    pixels = torch.tensor([[0, 0], [63, 20], [-1, -1]])  # patches 0 and 1 * 4 + 1; none
+    expected = torch.nn.functional.cross_entropy(logits[:2].reshape(2, 8), torch.tensor([0, 5]))
+    assert torch.allclose(agent_locating_loss(logits, pixels, (64, 64)), expected)
+    nothing = agent_locating_loss(logits, torch.full((3, 2), -1), (64, 64))
+    assert nothing.item() == 0.0
+
+
+def test_pretraining_with_the_locating_loss_trains_the_patch_tokens(tmp_path):
+    export = tmp_path / "located.safetensors"
+    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, export),
+          "--model.init_args.locate_weight", "1.0"])
+    record = json.loads(export.with_suffix(".json").read_text())
+    assert {"train/locating_loss", "train/contrastive_loss", "val/group_R@1/top-down",
+            "val/progress_spearman/tabletop"} <= set(record["metrics"])
+    assert set(load_file(export)) == set(build_encoder({"name": "mini_clip"}).model.state_dict())
+    data = CaptionedScenesDataModule(seed=0, train_size=40, batch_size=8, group_size=4)
+    pixels = torch.cat([data.train_set[i][2] for i in range(40)])
+    assert bool((pixels == -1).all(1).any()) and bool((pixels >= 0).all(1).any())
+    assert int(pixels.max()) < 64
 
 
 def test_image_to_text_retrieval_counts_a_caption_by_its_text():

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import gymnasium
 import numpy as np
+import pytest
 import yaml
 
 from arp_lightning.cli import main
@@ -25,6 +26,17 @@ def test_the_expert_lifts_the_red_cup_on_train_and_test_levels():
         assert episode.success and episode.terminated and episode.rewards[-1] == 1.0
         assert len(episode.actions) <= 6 and episode.actions.dtype == np.float32
         assert success_rate(expert, env, num_episodes=3, seed=10) == 1.0
+
+
+def test_the_expert_picks_up_the_distractor_when_told_to():
+    expert = EXPERTS.build({"name": "pickup_cup_script", "cup": "distractor"})
+    env = gymnasium.make("arp/PickUpCup-train-v0")
+    episode = run_episode(expert, env, options={"level": 4})
+    game = env.unwrapped
+    assert episode.terminated and not episode.success and game.holding_distractor
+    assert game.distractor_position[2] > game.target_cup_position[2] + game.variant.lift_height
+    with pytest.raises(ValueError, match="cup must be one of"):
+        EXPERTS.build({"name": "pickup_cup_script", "cup": "blue"})
 
 
 def test_the_expert_reopens_and_grasps_again_after_closing_on_nothing():

@@ -13,6 +13,7 @@ from arp_lightning.reward_map import (
     distance_spearman,
     goal_distances,
     goal_vs_distractor_auc,
+    reward_auc,
     heat_grid,
 )
 
@@ -90,6 +91,25 @@ def test_reward_map_cli_writes_figures_for_mazes_and_expert_envs(tmp_path, capsy
     assert (out / "reward_map_arp_CoinRun-test-v0.png").is_file()
     assert list((out / "tensorboard").glob("events.out.tfevents.*"))
     assert "arp reward-map: arp/MazeII-test-v0 over 2 levels" in capsys.readouterr().out
+
+
+def test_reward_auc_is_the_chance_a_positive_outscores_a_negative():
+    assert reward_auc(np.array([80.0, 90.0]), np.array([70.0, 85.0])) == pytest.approx(0.75)
+    assert reward_auc(np.array([81.0]), np.array([80.0])) == 1.0
+    assert np.isnan(reward_auc(np.array([1.0]), np.array([])))
+
+
+def test_pickup_cup_reward_map_compares_target_and_distractor_and_the_lift(tmp_path):
+    out = tmp_path / "cup"
+    main(["reward-map", "--envs", "[arp/PickUpCup-train-v0]", "--levels", "2",
+          "--encoder", "{name: mini_clip, checkpoint: null}", "--expert", "pickup_cup_script",
+          "--distractor_expert", "{name: pickup_cup_script, cup: distractor}",
+          "--out_dir", str(out)])
+    cup = json.loads((out / "reward_map.json").read_text())["arp/PickUpCup-train-v0"]
+    assert cup["kind"] == "expert" and cup["distractor_episodes"] == 2
+    assert 0 <= cup["goal_vs_distractor_auc"] <= 1 and cup["goal_frame_lift_share"] in (0, 0.5, 1)
+    assert isinstance(cup["goal_frame_lift"], float)
+    assert (out / "reward_map_arp_PickUpCup-train-v0.png").is_file()
 
 
 def test_reward_map_needs_an_expert_where_the_env_has_no_placements(tmp_path):

@@ -7,7 +7,8 @@ batches of whole scene groups (:mod:`arp_lightning.data.corpus`: the same layout
 agent at graded distances, hard negatives for one another). Validation reports held-out
 image-to-text retrieval (R@1, R@5; a caption counts as found when its text equals the
 scene's caption) and a progress probe: per held-out group, the Spearman correlation between
-an image's similarity to "collect the <focus object>" and minus the agent's distance to it.
+an image's similarity to "collect the <focus object>" ("pick up the <focus object>" on a table)
+and minus the agent's distance to it (the stages still to go), per domain and averaged.
 At the end of fitting the weights are exported as an open_clip state dict that the
 ``mini_clip`` encoder loads (``checkpoint: <path>``); a killed run resumes from its last
 step checkpoint with ``--ckpt_path last``.
@@ -18,25 +19,35 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import lightning as L
 import numpy as np
 import torch
+import torch.nn.functional as F
 from open_clip import ClipLoss
 from safetensors.torch import load_file, save_file
 from torch.utils.data import DataLoader, Dataset
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.retrieval import RetrievalHitRate
 
-from arp_lightning.data.corpus import FRAME_SIZE, GROUP_SIZE, scene_group, scene_group_facts
+from arp_lightning.data.corpus import (
+    FRAME_SIZE,
+    GOAL_TEXT,
+    GROUP_SIZE,
+    group_caption,
+    scene_group_facts,
+)
 from arp_lightning.encoder import build_encoder
+from arp_lightning.losses import agent_locating_loss
 
 RECALL_AT = (1, 5)
 PROBE_GROUPS, PROBE_GROUP_SIZE = 64, 8
 
 
 class CaptionedSceneGroups(Dataset):
-    """``size`` scene groups of the corpus with ``seed``: (frames uint8 [K, H, W, 3], captions)."""
+    """``size`` scene groups of the corpus with ``seed``: (frames uint8 [K, H, W, 3],
+    captions, agent pixels long [K, 2], -1 where there is nothing to locate)."""
 
     def __init__(self, seed: int, size: int, group_size: int = GROUP_SIZE,
                  frame_size: int = FRAME_SIZE) -> None:
@@ -45,14 +56,18 @@ class CaptionedSceneGroups(Dataset):
     def __len__(self) -> int:
         return self.size
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, list[str]]:
-        group = scene_group(self.seed, index, self.group_size, self.frame_size)
-        return torch.from_numpy(np.stack([f for f, _ in group])), [t for _, t in group]
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, list[str], torch.Tensor]:
+        group = scene_group_facts(self.seed, index, self.group_size, self.frame_size)
+        texts = [group_caption(self.seed, index, k, f) for k, (_, f) in enumerate(group)]
+        pixels = torch.tensor([f.agent_pixel or (-1, -1) for _, f in group], dtype=torch.long)
+        return torch.from_numpy(np.stack([frame for frame, _ in group])), texts, pixels
 
 
-def collate(batch: list[tuple[torch.Tensor, list[str]]]) -> tuple[torch.Tensor, list[str]]:
-    """Whole groups side by side: frames [B * K, H, W, 3] and their B * K captions."""
-    return torch.cat([f for f, _ in batch]), [t for _, texts in batch for t in texts]
+def collate(batch):
+    """Whole groups side by side: frames [B * K, H, W, 3], their B * K captions and agent
+    pixels [B * K, 2]."""
+    return (torch.cat([f for f, _, _ in batch]), [t for _, texts, _ in batch for t in texts],
+            torch.cat([p for _, _, p in batch]))
 
 
 class CaptionedScenesDataModule(L.LightningDataModule):
@@ -87,11 +102,21 @@ class CaptionedScenesDataModule(L.LightningDataModule):
         return DataLoader(self.val_set, batch_size=self.hparams.batch_size, collate_fn=collate)
 
 
+class ProgressProbe(NamedTuple):
+    frames: torch.Tensor  # uint8 [G, K, H, W, 3]
+    goal_texts: list[str]  # [G]
+    steps: torch.Tensor  # float [G, K]
+    domains: list[str]  # [G]
+    captions: list[list[str]]  # [G][K]
+
+
 def progress_probe(seed: int, groups: int = PROBE_GROUPS, size: int = PROBE_GROUP_SIZE,
                    frame_size: int = FRAME_SIZE):
-    """Held-out groups as (frames [G, K, H, W, 3], "collect the <focus>" texts [G],
-    agent steps to the focus [G, K]); groups whose focus is out of reach are left out."""
-    frames, texts, steps = [], [], []
+    """Held-out groups as (frames [G, K, H, W, 3], each domain's goal text for the focus
+    (:data:`~arp_lightning.data.corpus.GOAL_TEXT`: "collect the <focus>", "pick up the
+    <focus>") [G], agent steps to the focus [G, K], domains [G], the members' captions
+    [G][K]); groups whose focus is out of reach are left out."""
+    frames, texts, steps, domains, captions = [], [], [], [], []
     for g in range(groups):
         members = scene_group_facts(seed, g, size, frame_size)
         facts = members[0][1]
@@ -99,9 +124,12 @@ def progress_probe(seed: int, groups: int = PROBE_GROUPS, size: int = PROBE_GROU
         if min(distance) < 0 or len(set(distance)) < 2:
             continue
         frames.append(np.stack([m[0] for m in members]))
-        texts.append(f"collect the {facts.objects[facts.focus].name}")
+        texts.append(GOAL_TEXT[facts.domain].format(facts.objects[facts.focus].name))
         steps.append(distance)
-    return torch.from_numpy(np.stack(frames)), texts, torch.tensor(steps, dtype=torch.float32)
+        domains.append(facts.domain)
+        captions.append([group_caption(seed, g, k, f) for k, (_, f) in enumerate(members)])
+    return ProgressProbe(torch.from_numpy(np.stack(frames)), texts,
+                         torch.tensor(steps, dtype=torch.float32), domains, captions)
 
 
 def image_to_text_retrieval(
@@ -133,6 +161,7 @@ class MiniClipPretrain(L.LightningModule):
         probe_seed: int = 2,
         probe_groups: int = PROBE_GROUPS,
         init_weights: str | None = None,
+        locate_weight: float = 0.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -141,22 +170,37 @@ class MiniClipPretrain(L.LightningModule):
         if init_weights is not None:  # continued pretraining from exported weights
             self.encoder.model.load_state_dict(load_open_clip_weights(init_weights))
         self.encoder.model.train().requires_grad_(True)
+        # The locating head reads one logit per patch token (not exported: a training aid).
+        self.locator = torch.nn.Linear(self.encoder.model.visual.transformer.width, 1)
         self.loss = ClipLoss()
         self._val: list[tuple[torch.Tensor, torch.Tensor, list[str]]] = []
         self._probe = None
 
-    def features(self, frames: torch.Tensor, texts: list[str]):
-        """Unit image and text embeddings through the encoder's own preprocessing."""
+    def features(self, frames: torch.Tensor, texts: list[str], patches: bool = False):
+        """Unit image and text embeddings through the encoder's own preprocessing; with
+        ``patches`` also the vision tower's last-block patch tokens [B, h, w, C]."""
         model = self.encoder.model
         pixels = self.encoder.preprocess(frames.to(self.device))
-        tokens = self.encoder.tokenize(texts).to(self.device)
-        return model.encode_image(pixels, normalize=True), model.encode_text(tokens, normalize=True)
+        text_emb = model.encode_text(self.encoder.tokenize(texts).to(self.device), normalize=True)
+        if not patches:
+            return model.encode_image(pixels, normalize=True), text_emb
+        features = self.encoder.multiscale_pixels(pixels)
+        return F.normalize(features.final, dim=-1), text_emb, features.patches
 
     def training_step(self, batch, batch_idx: int) -> torch.Tensor:
-        frames, texts = batch
-        image_emb, text_emb = self.features(frames, texts)
+        frames, texts, agent_pixels = batch
         logit_scale = self.encoder.model.logit_scale.exp()
-        loss = self.loss(image_emb, text_emb, logit_scale)
+        if self.hparams.locate_weight > 0:
+            image_emb, text_emb, patches = self.features(frames, texts, patches=True)
+            contrastive = self.loss(image_emb, text_emb, logit_scale)
+            locating = agent_locating_loss(self.locator(patches).squeeze(-1), agent_pixels,
+                                           tuple(frames.shape[1:3]))
+            loss = contrastive + self.hparams.locate_weight * locating
+            self.log("train/contrastive_loss", contrastive, batch_size=len(texts))
+            self.log("train/locating_loss", locating, batch_size=len(texts))
+        else:
+            image_emb, text_emb = self.features(frames, texts)
+            loss = self.loss(image_emb, text_emb, logit_scale)
         self.log("train/loss", loss, prog_bar=True, batch_size=len(texts))
         self.log("train/logit_scale", logit_scale, batch_size=len(texts))
         return loss
@@ -166,7 +210,7 @@ class MiniClipPretrain(L.LightningModule):
             self.encoder.model.logit_scale.clamp_(0, torch.log(torch.tensor(100.0)))
 
     def validation_step(self, batch, batch_idx: int) -> None:
-        frames, texts = batch
+        frames, texts, _ = batch
         image_emb, text_emb = self.features(frames, texts)
         self._val.append((image_emb.cpu(), text_emb.cpu(), texts))
         loss = self.loss(image_emb, text_emb, self.encoder.model.logit_scale.exp())
@@ -180,19 +224,36 @@ class MiniClipPretrain(L.LightningModule):
         for k in RECALL_AT:
             self.log(f"val/R@{k}", image_to_text_retrieval(image_emb, text_emb, texts, k),
                      prog_bar=True)
-        self.log("val/progress_spearman", self.progress_spearman(), prog_bar=True)
+        progress, in_group = self.probe_metrics()
+        self.log("val/progress_spearman", torch.stack(list(progress.values())).mean(),
+                 prog_bar=True)
+        for domain in progress:
+            self.log(f"val/progress_spearman/{domain}", progress[domain])
+            self.log(f"val/group_R@1/{domain}", in_group[domain])
 
     @torch.no_grad()
-    def progress_spearman(self) -> torch.Tensor:
-        """Mean over held-out groups of Spearman(sim(image, "collect the <focus>"), -steps)."""
+    def probe_metrics(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+        """Per domain, over held-out groups: the mean Spearman(sim(image, goal text), -steps),
+        and the in-group R@1 (an image's own caption is the most similar of its group's: chance
+        1 / K; it says whether the image embedding sees where the agent is)."""
         if self._probe is None:
             self._probe = progress_probe(self.hparams.probe_seed, self.hparams.probe_groups)
-        frames, texts, steps = self._probe
-        g, k = steps.shape
-        image_emb, text_emb = self.features(frames.flatten(0, 1), texts)
-        sims = (image_emb.view(g, k, -1) * text_emb[:, None]).sum(-1).cpu()
-        return torch.stack([spearman_corrcoef(s, -d) for s, d in zip(sims, steps,
-                                                                      strict=True)]).mean()
+        probe = self._probe
+        g, k = probe.steps.shape
+        captions = [c for group in probe.captions for c in group]
+        image_emb, text_emb = self.features(probe.frames.flatten(0, 1),
+                                            probe.goal_texts + captions)
+        image_emb = image_emb.view(g, k, -1).cpu()
+        goal_emb, caption_emb = text_emb[:g].cpu(), text_emb[g:].view(g, k, -1).cpu()
+        sims = (image_emb * goal_emb[:, None]).sum(-1)
+        rho = torch.stack([spearman_corrcoef(s, -d) for s, d in zip(sims, probe.steps,
+                                                                      strict=True)])
+        hits = torch.stack([image_to_text_retrieval(i, c, t, 1) for i, c, t in
+                            zip(image_emb, caption_emb, probe.captions, strict=True)])
+        by_domain = {d: [i for i, x in enumerate(probe.domains) if x == d]
+                     for d in dict.fromkeys(probe.domains)}
+        return ({d: rho[i].mean() for d, i in by_domain.items()},
+                {d: hits[i].mean() for d, i in by_domain.items()})
 
     def configure_optimizers(self):
         decay = [p for n, p in self.named_parameters() if p.ndim >= 2 and "embedding" not in n]

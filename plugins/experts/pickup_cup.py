@@ -31,15 +31,32 @@ TOLERANCE = 0.01  # metres: close enough to count as there
 CLOSE, OPEN = 1.0, -1.0
 
 
+CUPS = ("target", "distractor")
+
+
 @EXPERTS.register("pickup_cup_script")
 class PickUpCupScriptExpert(Expert):
-    """Scripted keypoints from the exact state: above the red cup, descend, close, lift."""
+    """Scripted keypoints from the exact state: above the red cup, descend, close, lift.
+
+    ``cup: distractor`` picks up the other cup the same way (the wrong goal, for measuring
+    whether a reward tells the two apart: ``arp reward-map --distractor_expert``)."""
+
+    def __init__(self, cup: str = "target") -> None:
+        if cup not in CUPS:
+            raise ValueError(f"pickup_cup_script: cup must be one of {CUPS}, got {cup!r}")
+        self.cup = cup
 
     def act(self, env: gymnasium.Env) -> np.ndarray:
         game = env.unwrapped
-        here, cup = game.gripper_position, game.target_cup_position
+        here = game.gripper_position
+        if self.cup == "target":
+            cup, holding = game.target_cup_position, game.holding_target
+        elif game.distractor_position is None:
+            raise ValueError("pickup_cup_script: cup: distractor on a level without one")
+        else:
+            cup, holding = game.distractor_position, game.holding_distractor
         if game.gripper_closed:
-            if not game.holding_target:
+            if not holding:
                 return _toward(here, here, OPEN)
             lift = min(GRASP_Z + game.variant.lift_height + LIFT_MARGIN, REACH_HIGH[2])
             return _toward(here, np.array([here[0], here[1], lift]), CLOSE)

@@ -1,13 +1,14 @@
 """A synthetic captioned corpus for pretraining the mini-CLIP (stands in for web pretraining).
 
-Scenes in two visual domains, drawn with the shared asset module (``arp_lightning/assets.py``)
-by generators of the corpus's own, never from a task's levels or demonstrations:
-top-down mazes with a mouse (:mod:`.topdown`) and side-view platformer windows with a runner
-(:mod:`.platformer`), with objects of every shape and colour the assets know, captioned by
-the grammar of :mod:`.captions`.
+Scenes in three visual domains, by generators of the corpus's own, never from a task's levels
+or demonstrations: top-down mazes with a mouse (:mod:`.topdown`) and side-view platformer
+windows with a runner (:mod:`.platformer`), drawn with the shared asset module
+(``arp_lightning/assets.py``) with objects of every shape and colour it knows, and tabletop
+scenes with a Panda gripper, cups, blocks and balls of every colour, rendered by pybullet
+(:mod:`.tabletop`); all captioned by the grammar of :mod:`.captions`.
 
 Scenes come in **groups**: one layout with the agent at :data:`GROUP_SIZE` positions at graded
-distances from one object, each with its own caption. A batch of whole groups holds hard
+distances from one object (the tabletop gripper at graded stages of picking it up), each with its own caption. A batch of whole groups holds hard
 negatives that differ only in where the agent is, so the contrastive loss cannot be met by
 naming the objects alone (what the pilots of ``shared/PILOTS.md`` found the model did).
 
@@ -17,15 +18,20 @@ storage and held-out scenes come from another seed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from arp_lightning.data.corpus import platformer, topdown
+from arp_lightning.data.corpus import platformer, tabletop, topdown
 from arp_lightning.data.corpus.captions import caption
 from arp_lightning.data.corpus.scene import Facts
 
 FRAME_SIZE = 64
 GROUP_SIZE = 4
-DOMAINS = {"top-down": (topdown, 0.55), "side-view": (platformer, 0.45)}
+DOMAINS = {"top-down": (topdown, 0.4), "side-view": (platformer, 0.3), "tabletop": (tabletop, 0.3)}
+# What the progress probe asks of each domain's focus object (never a task's instruction).
+GOAL_TEXT = {"top-down": "collect the {}", "side-view": "collect the {}",
+             "tabletop": "pick up the {}"}
 
 
 def scene_group_facts(seed: int, group: int, size: int = GROUP_SIZE,
@@ -39,15 +45,21 @@ def scene_group_facts(seed: int, group: int, size: int = GROUP_SIZE,
     out = []
     for k, position in enumerate(module.graded_positions(layout, focus, size, rng)):
         pose = module.pose(np.random.default_rng([seed, group, k, 1]))
-        out.append((module.draw(layout, position, frame_size, **pose),
-                    module.facts(layout, position, focus)))
+        facts = dataclasses.replace(module.facts(layout, position, focus),
+                                    agent_pixel=module.agent_pixel(layout, position, frame_size))
+        out.append((module.draw(layout, position, frame_size, **pose), facts))
     return out
+
+
+def group_caption(seed: int, group: int, k: int, facts: Facts) -> str:
+    """The caption of member ``k`` of group ``group`` (its own random stream)."""
+    return caption(facts, np.random.default_rng([seed, group, k]))
 
 
 def scene_group(seed: int, group: int, size: int = GROUP_SIZE,
                 frame_size: int = FRAME_SIZE) -> list[tuple[np.ndarray, str]]:
     """Group ``group``: ``size`` (uint8 frame [H, W, 3], caption) of one layout."""
-    return [(frame, caption(facts, np.random.default_rng([seed, group, k])))
+    return [(frame, group_caption(seed, group, k, facts))
             for k, (frame, facts) in enumerate(scene_group_facts(seed, group, size, frame_size))]
 
 

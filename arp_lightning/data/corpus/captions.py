@@ -27,6 +27,8 @@ INVENTORY = {
     "top-down": ("a maze with {things}", "{things} in a maze", "a top-down view of {things}"),
     "side-view": ("a platformer level with {things}", "{things} on platforms",
                   "a side view of {things}"),
+    "tabletop": ("a table with {things}", "{things} on a table",
+                 "a robot arm over a table with {things}"),
 }
 GOAL_PHRASES = (
     "the {agent} is about to collect the {ref}", "the {agent} is collecting the {ref}",
@@ -49,6 +51,26 @@ OUT_OF_SIGHT = ("the {ref} is out of sight {side}", "the {agent} cannot see the 
 DIRECTION = ("the {ref} is {d} the {agent}",)
 BETWEEN = ("the {ref} is {d} the {other}",)
 HAZARD = ("the {agent} is close to {a_hazard}", "there is {a_hazard} near the {agent}")
+# Tabletop scenes grade the stages of picking an object up (steps: 1 lifted, 2 held on the
+# table, 3 the gripper right above it, 4 anywhere else), with the same goal-phrase design.
+TABLETOP_GOAL_PROBABILITY = {1: 0.8, 2: 0.4, 3: 0.12, 4: 0.02}
+TABLETOP_GOAL_PHRASES = (
+    "the {agent} picks up the {ref}", "the robotic arm lifts the {ref} off the table",
+    "the {ref} is lifted off the surface", "the {ref} is grasped and lifted",
+    "the robot arm has picked up the {ref}", "the {agent} grasps the {ref} and lifts it",
+    "the {ref} is picked up by the robotic arm",
+)
+TABLETOP_STAGES = {
+    1: ("the {agent} holds the {ref} up in the air", "the {ref} is in the air above the table"),
+    2: ("the {agent} holds the {ref} on the table", "the fingers are closed around the {ref}",
+        "the {ref} is in the {agent}, still on the table"),
+    3: ("the {agent} is right above the {ref}", "the open {agent} is over the {ref}",
+        "the {agent} is about to grasp the {ref}"),
+    4: ("the {agent} is far from the {ref}", "the {ref} stands on the table, away from the {agent}",
+        "the {agent} is not near the {ref}"),
+}
+# In a picture of a table, up and down in the frame are behind and in front.
+TABLETOP_DIRECTIONS = {"above": "behind", "below": "in front of"}
 NUMBERS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine",
            "ten", "eleven", "twelve")
 
@@ -95,6 +117,8 @@ def relation_to_agent(facts: Facts, i: int, rng: np.random.Generator) -> str:
     :func:`goal_phrase_probability`, else a graded description of where it is."""
     steps, ref = facts.steps[i], name(facts.objects, facts.objects[i], rng)
     fill = {"agent": facts.agent, "ref": ref}
+    if facts.domain == "tabletop":
+        return relation_to_gripper(facts, i, fill, rng)
     if rng.random() < goal_phrase_probability(steps):
         return pick(rng, GOAL_PHRASES + GOAL_PHRASES_BY_DOMAIN[facts.domain]).format(**fill)
     if steps < 0:
@@ -112,6 +136,24 @@ def relation_to_agent(facts: Facts, i: int, rng: np.random.Generator) -> str:
     return pick(rng, grade).format(**fill)
 
 
+def relation_to_gripper(facts: Facts, i: int, fill: dict[str, str],
+                        rng: np.random.Generator) -> str:
+    """The tabletop clause about object ``i``: a pick-up phrase with
+    :data:`TABLETOP_GOAL_PROBABILITY` of its stage, else a description of the stage (or,
+    for an object the gripper is away from, sometimes where it is)."""
+    steps = facts.steps[i]
+    if rng.random() < TABLETOP_GOAL_PROBABILITY[steps]:
+        return pick(rng, TABLETOP_GOAL_PHRASES).format(**fill)
+    if steps == 4 and rng.random() < 0.3:
+        return pick(rng, DIRECTION).format(d=seen_as(facts, facts.directions[i]), **fill)
+    return pick(rng, TABLETOP_STAGES[steps]).format(**fill)
+
+
+def seen_as(facts: Facts, direction_: str) -> str:
+    """A direction in the frame, in the words of the scene's domain."""
+    return TABLETOP_DIRECTIONS.get(direction_, direction_) if facts.domain == "tabletop" else direction_
+
+
 def second_clause(facts: Facts, rng: np.random.Generator) -> str | None:
     """Sometimes a relation between two visible objects, or a hazard near the agent."""
     shown = [i for i, v in enumerate(facts.visible) if v]
@@ -120,7 +162,7 @@ def second_clause(facts: Facts, rng: np.random.Generator) -> str | None:
         objs = facts.objects
         return pick(rng, BETWEEN).format(ref=name(objs, objs[a], rng),
                                          other=name(objs, objs[b], rng),
-                                         d=direction(objs[b].cell, objs[a].cell))
+                                         d=seen_as(facts, direction(objs[b].cell, objs[a].cell)))
     if facts.hazards and rng.random() < 0.5:
         return pick(rng, HAZARD).format(agent=facts.agent,
                                         a_hazard=article(pick(rng, facts.hazards)))

@@ -126,6 +126,11 @@ def facts(level: Level, runner: tuple[int, int], focus: int) -> Facts:
                  tuple(in_view(runner, o.cell) for o in level.objects), hazards, focus)
 
 
+def agent_pixel(level: Level, runner: tuple[int, int], frame_size: int) -> None:
+    """The camera window is centred on the runner: nothing to locate."""
+    return None
+
+
 def draw(level: Level, runner: tuple[int, int], frame_size: int,
          facing_left: bool = False) -> np.ndarray:
     """The camera window around the runner, ``uint8 [frame_size, frame_size, 3]``."""

@@ -94,3 +94,6 @@ class Facts:
     visible: tuple[bool, ...]  # each object inside the frame
     hazards: tuple[str, ...]  # nouns of hazards in view ("saw", "enemy")
     focus: int  # the object a scene group's captions are mostly about
+    # Where the agent is drawn, (row, column) of the frame; None where it is always in the
+    # middle (the platformer's camera follows the runner). The pretraining's locating loss.
+    agent_pixel: tuple[int, int] | None = None

@@ -124,6 +124,13 @@ def pose(rng: np.random.Generator) -> dict[str, bool]:
     return {}
 
 
+def agent_pixel(layout: Layout, mouse: tuple[int, int], frame_size: int) -> tuple[int, int]:
+    """The centre of the mouse's tile in a frame drawn by :func:`draw`."""
+    tile = frame_size // layout.size
+    margin = (frame_size - tile * layout.size) // 2
+    return margin + mouse[0] * tile + tile // 2, margin + mouse[1] * tile + tile // 2
+
+
 def draw(layout: Layout, mouse: tuple[int, int], frame_size: int) -> np.ndarray:
     """The scene as a uint8 [frame_size, frame_size, 3] frame, tiles centred in the margin."""
     size, theme = layout.size, layout.theme

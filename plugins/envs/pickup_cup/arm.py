@@ -10,57 +10,30 @@ same time.
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
-
 import numpy as np
 import pybullet
-import pybullet_data
 
-PANDA_URDF = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
-ARM_JOINTS = tuple(range(7))
-FINGER_JOINTS = (9, 10)
-HAND_LINK = 8
-GRASP_LINK = 11  # panda_grasptarget, between the fingertips
-HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785)  # the gripper above the table, pointing down
-FINGER_OPEN = 0.04  # metres per finger
+from arp_lightning.panda import (
+    ARM_JOINTS,
+    FINGER_JOINTS,
+    FINGER_OPEN,
+    GRASP_LINK,
+    HOME,
+    joint_limits,
+    solve_ik,
+)
+
 # Motor torques (N m), above the real arm's 87 / 12: at the far edge of the table the
 # URDF's limits cannot lift the outstretched arm within one action's sub-steps.
 ARM_FORCES = (300.0,) * 7
 FINGER_FORCE = 40.0
-FINGER_FRICTION = 1.0
 TIME_STEP = 1.0 / 240.0  # seconds per physics sub-step
 MOVE_SUBSTEPS = 60  # the straight-line part of a move
 SETTLE_SUBSTEPS = 30  # holding the target
 IK_EVERY = 4  # sub-steps between inverse-kinematics solutions
-IK_ITERATIONS = 100  # stops early at the default residual threshold
 # Where the gripper may be sent (metres): above the table, within the arm's reach.
 REACH_LOW = np.array([0.20, -0.40, 0.015])
 REACH_HIGH = np.array([0.80, 0.40, 0.50])
-
-
-def load_panda(client: int, meshes: str) -> int:
-    """The Panda on a fixed base at the origin; ``meshes="simple"`` draws its collision
-    meshes (about 3,000 triangles instead of 100,000: the renderer's cost), light grey with
-    a dark hand."""
-    text = PANDA_URDF.read_text()
-    if meshes == "simple":
-        text = text.replace("package://meshes/visual/", "package://meshes/collision/")
-    text = text.replace("package://meshes/", f"{PANDA_URDF.parent / 'meshes'}/")
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "panda.urdf")
-        Path(path).write_text(text)
-        body = pybullet.loadURDF(path, useFixedBase=True, physicsClientId=client)
-    if meshes == "simple":
-        for link in range(-1, pybullet.getNumJoints(body, physicsClientId=client)):
-            grey = 0.35 if link in (HAND_LINK, *FINGER_JOINTS) else 0.92
-            pybullet.changeVisualShape(body, link, rgbaColor=(grey, grey, grey, 1.0),
-                                       physicsClientId=client)
-    for finger in FINGER_JOINTS:
-        pybullet.changeDynamics(body, finger, lateralFriction=FINGER_FRICTION,
-                                physicsClientId=client)
-    return body
 
 
 class Arm:
@@ -68,11 +41,7 @@ class Arm:
 
     def __init__(self, client: int, body: int) -> None:
         self.client, self.body = client, body
-        info = [pybullet.getJointInfo(body, j, physicsClientId=client) for j in ARM_JOINTS]
-        self._low = [i[8] for i in info]
-        self._high = [i[9] for i in info]
-        self._range = [h - lo for h, lo in zip(self._high, self._low, strict=True)]
-        self._down = pybullet.getQuaternionFromEuler((np.pi, 0.0, 0.0))
+        self._limits = joint_limits(client, body)
         self.closed = False
 
     def home(self) -> None:
@@ -120,12 +89,7 @@ class Arm:
                                                                physicsClientId=self.client)])
 
     def _solve(self, position: np.ndarray) -> np.ndarray:
-        q = pybullet.calculateInverseKinematics(
-            self.body, GRASP_LINK, position.tolist(), self._down, lowerLimits=self._low,
-            upperLimits=self._high, jointRanges=self._range, restPoses=list(HOME),
-            maxNumIterations=IK_ITERATIONS, physicsClientId=self.client,
-        )
-        return np.array(q[: len(ARM_JOINTS)])
+        return solve_ik(self.client, self.body, position.tolist(), self._limits)
 
     def _command(self, joints, fingers: float, velocities=None) -> None:
         """Joint position targets (with the velocities of the path through them, if given)."""

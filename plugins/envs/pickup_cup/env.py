@@ -171,3 +171,8 @@ class PickUpCupEnv(gymnasium.Env):
     def holding_target(self) -> bool:
         """Both fingers touch the target cup."""
         return self._scene.grasped(self._scene.target)
+
+    @property
+    def holding_distractor(self) -> bool:
+        """Both fingers touch the distractor cup (False without one)."""
+        return self._scene.distractor is not None and self._scene.grasped(self._scene.distractor)

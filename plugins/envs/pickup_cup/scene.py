@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 
-from arp_lightning_plugins.envs.pickup_cup.arm import FINGER_JOINTS, TIME_STEP, Arm, load_panda
+from arp_lightning.panda import FINGER_JOINTS, load_panda
+from arp_lightning_plugins.envs.pickup_cup.arm import TIME_STEP, Arm
 from arp_lightning_plugins.envs.pickup_cup.geometry import (
     CUP_AREA_HALF_WIDTH,
     CUP_HEIGHT,
