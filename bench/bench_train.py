@@ -1,14 +1,19 @@
-"""Training throughput and memory of ARP-DT with the streaming TrajectoryDataModule.
+"""Training throughput and memory of ARP-DT and ARP-RSSM with the streaming TrajectoryDataModule.
 
     .venv/bin/python bench/bench_train.py [--episodes 100] [--input patches|features|frames]
+    .venv/bin/python bench/bench_train.py --model arp_rssm [--episodes 1000]
 
 1. samples/s training on the DataModule (HDF5 windows, several workers) against the same
    model on the same windows preloaded as in-memory tensors (target: at least 0.8x);
 2. peak memory (this process plus its largest worker) training on a store with 10x more
    episodes (target: at most 1.2x).
-Stores are synthetic (random 64x64 frames, mini-CLIP-sized embeddings and 8 x 8 x 128
-float16 patch tokens, 40 steps per episode): the data path does not depend on what the
-frames show.
+Stores are synthetic (random 64x64 frames): the data path does not depend on what the frames
+show. ARP-DT (``--model arp_dt``, the default) reads CoinRun-like episodes of 40 steps with
+Discrete(15) actions, 4-step windows of 64 and the ``--input`` it is given: mini-CLIP-sized
+embeddings, 8 x 8 x 128 float16 patch tokens, or the frames. ARP-RSSM (``--model arp_rssm``)
+reads Pick Up Cup-like episodes (4 keypoint steps, Box(4) actions, as data/pickup_cup_cpu) in
+the sequence windows of configs/pickup_cup/arp_rssm.yaml (8 steps, 16 a batch), whose model
+it trains; it reads the frames only.
 """
 
 from __future__ import annotations
@@ -20,18 +25,21 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from gymnasium import spaces
 
 from arp_lightning.data.datamodule import TrajectoryDataModule
 from arp_lightning.data.store import StoreWriter, write_step_group
 from arp_lightning.encoder import build_encoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.models.arp_rssm import ARPRSSM
 
-STEPS_PER_EPISODE = 40
 MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
 POLICIES = {
     "patches": {"name": "frozen_patch_tokens", "encoder": MINI_CLIP, "channels": 32,
@@ -40,20 +48,56 @@ POLICIES = {
                  "out_dim": 128},
     "frames": {"name": "impala_cnn", "channels": [16, 32, 32], "out_dim": 256},
 }
+CACHES = {"patches": "mini_clip_patches", "features": "mini_clip"}
+RSSM_CONFIG = Path(__file__).resolve().parents[1] / "configs/pickup_cup/arp_rssm.yaml"
 
 
-def synthetic_store(path: Path, episodes: int, seed: int = 0) -> Path:
+@dataclass(frozen=True)
+class Setup:
+    """A model, the windows it trains on and the synthetic episodes they are cut from."""
+
+    steps_per_episode: int
+    action_space: spaces.Space
+    episodes: int  # the default store size (--episodes)
+    data: dict  # TrajectoryDataModule arguments besides the store and the workers
+    build: Callable[[], torch.nn.Module]
+
+
+def dt_setup(input_kind: str) -> Setup:
+    return Setup(40, spaces.Discrete(15), 100,
+                 {"label": "arp", "features": CACHES.get(input_kind), "batch_size": 64},
+                 lambda: ARPDecisionTransformer(obs_encoder=POLICIES[input_kind], dropout=0.0))
+
+
+def rssm_setup() -> Setup:
+    """configs/pickup_cup/arp_rssm.yaml's model and windows (not its optimizer schedule)."""
+    config = yaml.safe_load(RSSM_CONFIG.read_text())
+    data = {k: config["data"]["init_args"][k]
+            for k in ("label", "features", "context_length", "frame_stack", "batch_size")}
+    return Setup(4, spaces.Box(-1.0, 1.0, (4,), np.float32), 1000, data,
+                 lambda: ARPRSSM(**config["model"]["init_args"]))
+
+
+def setup_of(model_kind: str, input_kind: str) -> Setup:
+    return rssm_setup() if model_kind == "arp_rssm" else dt_setup(input_kind)
+
+
+def synthetic_store(path: Path, setup: Setup, episodes: int, seed: int = 0) -> Path:
     rng = np.random.default_rng(seed)
-    with StoreWriter(path, env_id="bench", instruction="bench", action_space=spaces.Discrete(15),
+    t, space = setup.steps_per_episode, setup.action_space
+    with StoreWriter(path, env_id="bench", instruction="bench", action_space=space,
                      frame_shape=(64, 64, 3)) as w:
         for _ in range(episodes):
-            t = STEPS_PER_EPISODE
+            actions = (rng.integers(0, space.n, t) if isinstance(space, spaces.Discrete)
+                       else rng.uniform(-1, 1, (t, *space.shape)).astype(np.float32))
             w.add_episode(rng.integers(0, 256, (t + 1, 64, 64, 3), dtype=np.uint8),
-                          rng.integers(0, 15, t), np.zeros(t), True, False, True, 0)
-    n = episodes * STEPS_PER_EPISODE
-    returns = np.tile(np.linspace(1, 0, STEPS_PER_EPISODE, dtype=np.float32), episodes)
+                          actions, np.zeros(t), True, False, True, 0)
+    n = episodes * t
+    returns = np.tile(np.linspace(1, 0, t, dtype=np.float32), episodes)
     write_step_group(path, "labels", "arp", {"reward": np.ones(n, np.float32), "return": returns},
                      {})
+    if setup.data["features"] is None:  # the model reads the frames
+        return path
     encoder = build_encoder(MINI_CLIP)
     write_step_group(path, "features", "mini_clip",
                      rng.standard_normal((n, encoder.embed_dim)).astype(np.float32), {})
@@ -63,20 +107,18 @@ def synthetic_store(path: Path, episodes: int, seed: int = 0) -> Path:
     return path
 
 
-def model(input_kind: str) -> ARPDecisionTransformer:
+def model(setup: Setup) -> torch.nn.Module:
     torch.manual_seed(0)
-    return ARPDecisionTransformer(obs_encoder=POLICIES[input_kind], dropout=0.0)
+    return setup.build()
 
 
-def datamodule(store: Path, input_kind: str, workers: int) -> TrajectoryDataModule:
-    caches = {"patches": "mini_clip_patches", "features": "mini_clip"}
-    dm = TrajectoryDataModule(str(store), label="arp", features=caches.get(input_kind),
-                              batch_size=64, num_workers=workers)
+def datamodule(store: Path, setup: Setup, workers: int) -> TrajectoryDataModule:
+    dm = TrajectoryDataModule(str(store), num_workers=workers, **setup.data)
     dm.setup("fit")
     return dm
 
 
-def train_steps(policy: ARPDecisionTransformer, batches, steps: int) -> float:
+def train_steps(policy: torch.nn.Module, batches, steps: int) -> float:
     """Samples/s of ``steps`` AdamW steps over ``batches`` (after 3 warm-up steps)."""
     optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-4)
     it = iter(batches)
@@ -95,35 +137,34 @@ def train_steps(policy: ARPDecisionTransformer, batches, steps: int) -> float:
 
 def in_memory_batches(dm: TrajectoryDataModule, steps: int):
     """The same windows, read once into tensors, then served by slicing (no I/O)."""
-    ds = dm.train_set
-    order = torch.randperm(len(ds))[: 64 * (steps + 3)]
+    ds, size = dm.train_set, dm.hparams.batch_size
+    order = torch.randperm(len(ds))[: size * (steps + 3)]
     samples = [ds[int(i)] for i in order]
     stacked = {k: torch.stack([s[k] for s in samples]) for k in samples[0]}
-    for a in range(0, len(order), 64):
-        yield {k: v[a : a + 64] for k, v in stacked.items()}
+    for a in range(0, len(order), size):
+        yield {k: v[a : a + size] for k, v in stacked.items()}
 
 
-def throughput(store: Path, input_kind: str, steps: int, workers: int) -> dict:
-    dm = datamodule(store, input_kind, workers)
-    streamed = train_steps(model(input_kind), dm.train_dataloader(), steps)
-    memory = train_steps(model(input_kind), in_memory_batches(dm, steps), steps)
+def throughput(store: Path, setup: Setup, steps: int, workers: int) -> dict:
+    dm = datamodule(store, setup, workers)
+    streamed = train_steps(model(setup), dm.train_dataloader(), steps)
+    memory = train_steps(model(setup), in_memory_batches(dm, steps), steps)
     return {"datamodule_samples_per_s": streamed, "in_memory_samples_per_s": memory,
             "ratio": streamed / memory}
 
 
-def peak_memory_run(store: str, input_kind: str, steps: int, workers: int) -> None:
+def peak_memory_run(store: str, setup: Setup, steps: int, workers: int) -> None:
     """Child process: train ``steps`` steps, print peak RSS (self, largest worker) in MiB."""
-    train_steps(model(input_kind), datamodule(Path(store), input_kind, workers)
-                .train_dataloader(), steps)
+    train_steps(model(setup), datamodule(Path(store), setup, workers).train_dataloader(), steps)
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(json.dumps({"self_mib": own, "largest_worker_mib": child, "total_mib": own + child}))
 
 
-def peak_memory(store: Path, input_kind: str, steps: int, workers: int) -> dict:
+def peak_memory(store: Path, args: argparse.Namespace) -> dict:
     out = subprocess.run(
-        [sys.executable, __file__, "--peak-memory-of", str(store), "--input", input_kind,
-         "--steps", str(steps), "--workers", str(workers)],
+        [sys.executable, __file__, "--peak-memory-of", str(store), "--model", args.model,
+         "--input", args.input, "--steps", str(args.steps), "--workers", str(args.workers)],
         check=True, capture_output=True, text=True,
     ).stdout.strip().splitlines()[-1]
     return json.loads(out)
@@ -131,25 +172,34 @@ def peak_memory(store: Path, input_kind: str, steps: int, workers: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--input", choices=sorted(POLICIES), default="patches")
+    parser.add_argument("--model", choices=("arp_dt", "arp_rssm"), default="arp_dt")
+    parser.add_argument("--episodes", type=int,
+                        help="episodes of the store (default: 100 for ARP-DT, 1000 for ARP-RSSM)")
+    parser.add_argument("--input", choices=sorted(POLICIES),
+                        help="ARP-DT's input (default: patches); ARP-RSSM's is always frames")
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--peak-memory-of", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.model == "arp_rssm" and args.input not in (None, "frames"):
+        parser.error("--model arp_rssm encodes and reconstructs the frames: --input frames")
+    args.input = args.input or ("frames" if args.model == "arp_rssm" else "patches")
+    setup = setup_of(args.model, args.input)
     torch.set_num_threads(max(1, torch.get_num_threads()))
     if args.peak_memory_of:
-        peak_memory_run(args.peak_memory_of, args.input, args.steps, args.workers)
+        peak_memory_run(args.peak_memory_of, setup, args.steps, args.workers)
         return
+    episodes = args.episodes or setup.episodes
     with tempfile.TemporaryDirectory() as tmp:
-        small = synthetic_store(Path(tmp) / "small.h5", args.episodes)
-        large = synthetic_store(Path(tmp) / "large.h5", 10 * args.episodes, seed=1)
-        speed = throughput(small, args.input, args.steps, args.workers)
-        mem_small = peak_memory(small, args.input, args.steps, args.workers)
-        mem_large = peak_memory(large, args.input, args.steps, args.workers)
+        small = synthetic_store(Path(tmp) / "small.h5", setup, episodes)
+        large = synthetic_store(Path(tmp) / "large.h5", setup, 10 * episodes, seed=1)
+        speed = throughput(small, setup, args.steps, args.workers)
+        mem_small = peak_memory(small, args)
+        mem_large = peak_memory(large, args)
     result = {
-        "input": args.input, "episodes": args.episodes, "workers": args.workers,
-        "threads": torch.get_num_threads(), **speed,
+        "model": args.model, "input": args.input, "episodes": episodes,
+        "steps_per_episode": setup.steps_per_episode, "batch_size": setup.data["batch_size"],
+        "workers": args.workers, "threads": torch.get_num_threads(), **speed,
         "peak_mib_small": mem_small["total_mib"], "peak_mib_10x": mem_large["total_mib"],
         "memory_ratio_10x": mem_large["total_mib"] / mem_small["total_mib"],
     }

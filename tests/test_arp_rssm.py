@@ -25,7 +25,7 @@ from arp_lightning.losses import (
     observation_nll,
     return_nll,
 )
-from arp_lightning.models.arp_rssm import ARPRSSM
+from arp_lightning.models.arp_rssm import ARPRSSM, ConvEncoder, spatial_softmax
 
 ROOT = Path(__file__).parent.parent
 TINY = {"depth": 4, "deter": 16, "groups": 4, "classes": 4, "hidden": 16, "return_embed": 4}
@@ -363,3 +363,24 @@ def test_the_pickup_cup_rssm_configs_differ_only_in_the_return_and_gaussian_late
     assert model.rssm.kind == "gaussian" and model.rssm.stoch == arp["groups"]
     loss, parts, _ = model.loss(window_batch())
     assert torch.isfinite(loss) and parts["kl"] >= arp["free_nats"] - 1e-6
+
+
+def test_spatial_softmax_finds_where_a_map_peaks():
+    maps = torch.full((1, 2, 5, 7), -50.0)
+    maps[0, 0, 0, 6] = 50.0  # top right
+    maps[0, 1, 4, 0] = 50.0  # bottom left
+    points = spatial_softmax(maps)
+    assert torch.allclose(points, torch.tensor([[1.0, -1.0, -1.0, 1.0]]), atol=1e-4)
+
+
+def test_keypoints_widen_the_frame_embedding_and_follow_the_object():
+    encoder = ConvEncoder(depth=4, frame_stack=1, keypoints=3)
+    frames = torch.zeros(2, 1, 64, 64, 3, dtype=torch.uint8)
+    frames[0, 0, 10:14, 10:14] = 255
+    frames[1, 0, 10:14, 40:44] = 255  # the same square further right
+    out = encoder(frames)
+    assert out.shape == (2, 32 * 4 + 6) and encoder.out_dim == 32 * 4 + 6
+    model = ARPRSSM(keypoints=3, depth=4, deter=16, hidden=16, groups=4, classes=4)
+    assert model.obs_encoder.out_dim == 134
+    assert ConvEncoder(4, 1).out_dim == 128
+    assert not torch.equal(out[0, -6:], out[1, -6:])

@@ -1,6 +1,7 @@
 """bench/bench_train.py's ARP-RSSM setup: the Pick Up Cup config's model on its windows."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import torch
@@ -10,14 +11,14 @@ from arp_lightning.models.arp_rssm import ARPRSSM
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = importlib.util.spec_from_file_location("bench_train", ROOT / "bench/bench_train.py")
-bench_train = importlib.util.module_from_spec(SPEC)
+bench_train = sys.modules["bench_train"] = importlib.util.module_from_spec(SPEC)
 SPEC.loader.exec_module(bench_train)
 
 
 def test_rssm_setup_trains_the_pickup_cup_model_on_its_windows(tmp_path):
     config = yaml.safe_load((ROOT / "configs/pickup_cup/arp_rssm.yaml").read_text())
     setup = bench_train.setup_of("arp_rssm", "frames")
-    store = bench_train.synthetic_store(tmp_path / "s.h5", setup, episodes=12)
+    store = bench_train.synthetic_store(tmp_path / "s.h5", setup, episodes=20)
     dm = bench_train.datamodule(store, setup, workers=0)
     batch = next(iter(dm.train_dataloader()))
     assert batch["frames"].shape == (16, 8, 1, 64, 64, 3)

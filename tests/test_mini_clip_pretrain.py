@@ -8,13 +8,13 @@ from safetensors.torch import load_file
 
 from arp_lightning.cli import main
 from arp_lightning.encoder import build_encoder
+from arp_lightning.losses import agent_locating_loss
 from arp_lightning.models.clip_pretrain import (
     CaptionedScenesDataModule,
     MiniClipPretrain,
     image_to_text_retrieval,
     progress_probe,
 )
-from arp_lightning.losses import agent_locating_loss
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "pretrain" / "mini_clip.yaml"
 

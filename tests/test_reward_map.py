@@ -13,8 +13,8 @@ from arp_lightning.reward_map import (
     distance_spearman,
     goal_distances,
     goal_vs_distractor_auc,
-    reward_auc,
     heat_grid,
+    reward_auc,
 )
 
 # A hand-built level: a U-shaped corridor, goal at the end of the right arm, one distractor.

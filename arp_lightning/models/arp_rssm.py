@@ -37,6 +37,7 @@ the reward measured online, as ARP-DT does.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -60,20 +61,40 @@ from arp_lightning.models.rssm_figures import log_predictions
 FRAME_SIZE = 64
 
 
+def spatial_softmax(maps: torch.Tensor) -> torch.Tensor:
+    """Feature maps [N, K, H, W] -> the expected (x, y) of each map's softmax over its
+    positions, [N, 2K] in [-1, 1] (Levine et al. 2016, "End-to-End Training of Deep
+    Visuomotor Policies", section 4.1; the temperature is the caller's scaling of ``maps``):
+    where in the frame each feature is, as numbers that move linearly with what they find."""
+    n, k, h, w = maps.shape
+    attention = maps.flatten(2).softmax(-1).view(n, k, h, w)
+    xs = torch.linspace(-1.0, 1.0, w, device=maps.device)
+    ys = torch.linspace(-1.0, 1.0, h, device=maps.device)
+    return torch.cat([(attention.sum(2) * xs).sum(-1), (attention.sum(3) * ys).sum(-1)], -1)
+
+
 class ConvEncoder(nn.Module):
     """DreamerV2's image encoder: four 4x4 stride-2 convolutions (depth d, 2d, 4d, 8d) on
-    S stacked 64x64 RGB frames ``[N, S, 64, 64, 3]`` uint8 -> ``[N, 32 d]``."""
+    S stacked 64x64 RGB frames ``[N, S, 64, 64, 3]`` uint8 -> ``[N, 32 d]``; with
+    ``keypoints`` K > 0, K spatial-softmax keypoints of the second layer's 14x14 maps are
+    appended (``[N, 32 d + 2 K]``)."""
 
     input_key = "frames"
+    KEYPOINT_LAYER = 3  # index in ``net`` of the second convolution's activation
 
-    def __init__(self, depth: int, frame_stack: int) -> None:
+    def __init__(self, depth: int, frame_stack: int, keypoints: int = 0) -> None:
         super().__init__()
         channels = [3 * frame_stack, depth, 2 * depth, 4 * depth, 8 * depth]
         layers = []
         for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
             layers += [nn.Conv2d(c_in, c_out, 4, stride=2), nn.ELU()]
         self.net = nn.Sequential(*layers, nn.Flatten())
-        self.out_dim = 32 * depth
+        self.keypoint_maps = nn.Conv2d(2 * depth, keypoints, 1) if keypoints else None
+        # the softmax's learned inverse temperature (log), started sharp: at 1 the maps of
+        # a fresh conv are nearly flat and every keypoint sits at the frame's centre
+        self.keypoint_log_sharpness = (nn.Parameter(torch.full((keypoints, 1, 1), math.log(10.0)))
+                                       if keypoints else None)
+        self.out_dim = 32 * depth + 2 * keypoints
 
     def frame_inputs(self, frames: torch.Tensor) -> torch.Tensor:
         """The per-frame input of a uint8 frame is the frame itself."""
@@ -82,7 +103,14 @@ class ConvEncoder(nn.Module):
     def forward(self, stacked: torch.Tensor) -> torch.Tensor:
         n, s, h, w, c = stacked.shape
         x = stacked.permute(0, 1, 4, 2, 3).reshape(n, s * c, h, w).float() / 255.0 - 0.5
-        return self.net(x)
+        if self.keypoint_maps is None:
+            return self.net(x)
+        for i, layer in enumerate(self.net):
+            x = layer(x)
+            if i == self.KEYPOINT_LAYER:
+                points = spatial_softmax(self.keypoint_maps(x)
+                                         * self.keypoint_log_sharpness.exp())
+        return torch.cat([x, points], -1)
 
 
 class ConvDecoder(nn.Module):
@@ -247,6 +275,9 @@ class ARPRSSM(pl.LightningModule):
         lr, weight_decay, warmup_steps: AdamW with linear warmup and cosine decay.
         sample_actions: sample discrete actions at deployment (else argmax); continuous
             actions are the predicted mean, clipped to [-1, 1].
+        keypoints: spatial-softmax keypoints appended to the frame embedding (0: none, as
+            Dreamer); image coordinates that a policy can extrapolate from where a flat
+            conv embedding cannot (a cup in an unseen part of the table).
     """
 
     def __init__(
@@ -273,6 +304,7 @@ class ARPRSSM(pl.LightningModule):
         sample_actions: bool = True,
         latent: Literal["categorical", "gaussian"] = "categorical",
         min_std: float = 0.1,
+        keypoints: int = 0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -286,7 +318,7 @@ class ARPRSSM(pl.LightningModule):
             if value < 1:
                 raise ValueError(f"model.{name} must be at least 1, got {value}")
         with_return = conditioning == "return"
-        self.obs_encoder = ConvEncoder(depth, frame_stack)
+        self.obs_encoder = ConvEncoder(depth, frame_stack, keypoints)
         self.embed_return = nn.Linear(1, return_embed) if with_return else None
         self.rssm = RSSM(action_dim, self.obs_encoder.out_dim, return_embed if with_return else 0,
                          deter, groups, classes, hidden, latent, min_std)
