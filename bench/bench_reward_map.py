@@ -8,7 +8,8 @@
 checkpoint (its ``encoder.model.*`` tensors are exported to a temporary file first), so a
 run can be judged while it trains. Prints and writes (``--out``) the figures the issue
 targets: reward-map Spearman on MazeI/II/III-test, goal-vs-distractor AUC on MazeII/III-test,
-progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test,
+progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test, and on Pick
+Up Cup (both regions) with the lift (cup lifted against held) and target-vs-distractor AUC,
 held-out synthetic image-to-text R@1 / R@5, and the hard-negative R@1 within scene groups
 (does the encoder tell apart the same layout with the agent elsewhere?).
 """
@@ -32,6 +33,8 @@ from arp_lightning.reward_map import reward_map
 GOLDEN_ENV, GOLDEN_LEVEL = "arp/MazeI-test-v0", 100000
 MAZE_ENVS = ["arp/MazeI-test-v0", "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]
 COINRUN_ENVS = ["arp/CoinRun-test-v0", "arp/CoinRunBluegem-test-v0"]
+PICKUP_ENVS = ["arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"]
+DISTRACTOR_EXPERT = {"name": "pickup_cup_script", "cup": "distractor"}
 TARGETS = {"spearman": {**dict.fromkeys(MAZE_ENVS, 0.6), **dict.fromkeys(COINRUN_ENVS, 0.5)},
            "goal_vs_distractor_auc": dict.fromkeys(MAZE_ENVS[1:], 0.8)}
 
@@ -102,7 +105,11 @@ def main() -> None:
                           out_dir=f"{args.out}/maze")
         maps |= reward_map(envs=COINRUN_ENVS, levels=args.levels, encoder=spec,
                            expert="coinrun_planner", out_dir=f"{args.out}/coinrun")
-    figures["reward_map"] = {env: {k: m[k] for k in ("spearman", "goal_vs_distractor_auc")}
+        maps |= reward_map(envs=PICKUP_ENVS, levels=args.levels, encoder=spec,
+                           expert="pickup_cup_script", distractor_expert=DISTRACTOR_EXPERT,
+                           out_dir=f"{args.out}/pickup_cup")
+    figures["reward_map"] = {env: {k: m.get(k) for k in ("spearman", "goal_vs_distractor_auc",
+                                                         "goal_frame_lift_share")}
                              for env, m in maps.items()}
     print(f"hard-negative R@1 within held-out scene groups of 4: "
           f"{figures['within_group_R@1']:.3f} (chance 0.25)")
@@ -116,6 +123,11 @@ def main() -> None:
             verdict = "n/a" if value is None else ("met" if value >= target else "missed")
             shown = "n/a" if value is None else f"{value:.3f}"
             print(f"{env:<28} {metric:<24} {shown} (target >= {target}: {verdict})")
+    for env in PICKUP_ENVS:
+        m = figures["reward_map"][env]
+        print(f"{env:<28} progress Spearman {m['spearman']:.3f}, lifted above held in "
+              f"{m['goal_frame_lift_share']:.2f} of episodes, target-vs-distractor AUC "
+              f"{m['goal_vs_distractor_auc']:.3f}")
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "figures.json").write_text(json.dumps(figures, indent=2))
 

@@ -12,6 +12,7 @@ from arp_lightning.losses import agent_locating_loss
 from arp_lightning.models.clip_pretrain import (
     CaptionedScenesDataModule,
     MiniClipPretrain,
+    export_open_clip_weights,
     image_to_text_retrieval,
     progress_probe,
 )
@@ -96,12 +97,16 @@ def test_the_locating_loss_is_the_cross_entropy_of_the_agents_patch():
 
 
 def test_pretraining_with_the_locating_loss_trains_the_patch_tokens(tmp_path):
+    start = tmp_path / "start.safetensors"
+    export_open_clip_weights(build_encoder({"name": "mini_clip"}).model, start)
     export = tmp_path / "located.safetensors"
-    main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, export),
-          "--model.init_args.locate_weight", "1.0"])
+    overlay = CONFIG.with_name("mini_clip_tabletop.yaml")
+    main(["fit", "--config", str(CONFIG), "--config", str(overlay),
+          *tiny_args(tmp_path, export), "--model.init_args.init_weights", str(start)])
     record = json.loads(export.with_suffix(".json").read_text())
     assert {"train/locating_loss", "train/contrastive_loss", "val/group_R@1/top-down",
             "val/progress_spearman/tabletop"} <= set(record["metrics"])
+    assert record["config"]["locate_weight"] == 1.0
     assert set(load_file(export)) == set(build_encoder({"name": "mini_clip"}).model.state_dict())
     data = CaptionedScenesDataModule(seed=0, train_size=40, batch_size=8, group_size=4)
     pixels = torch.cat([data.train_set[i][2] for i in range(40)])

@@ -11,7 +11,7 @@ from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning_plugins.encoders.mini_clip import SHIPPED_CHECKPOINT, SHIPPED_RECORD
 
 # bench/bench_reward_map.py: the reward of arp/MazeI-test-v0 level 100000's first frame
-GOLDEN_REWARD = 77.4889
+GOLDEN_REWARD = 79.8919
 
 
 def test_the_shipped_weights_are_small_and_load_without_pickle():

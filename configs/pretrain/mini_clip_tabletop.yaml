@@ -5,10 +5,12 @@
 # model. An auxiliary loss makes the patch tokens say where the agent is (v2's image
 # embedding could not tell the members of a maze scene group apart). A DataLoader worker
 # renders the scenes beside the training thread.
+#   git show eca4b4d:plugins/encoders/weights/mini_clip_v2.safetensors > runs/pretrain/mini_clip_v2.safetensors
 #   arp fit --config configs/pretrain/mini_clip.yaml --config configs/pretrain/mini_clip_tabletop.yaml
 #   ... --ckpt_path last                                    # resume after a stop
 # Exports runs/pretrain/mini_clip_v3/mini_clip_v3.safetensors and its record; the shipped
-# copy is plugins/encoders/weights/.
+# copy is plugins/encoders/weights/ (made by this file, 3,000 steps, about 70 min of one
+# core beside other jobs; bench/RESULTS.md "The tabletop corpus and MiniCLIP v3").
 trainer:
   max_steps: 3000
   default_root_dir: runs/pretrain/mini_clip_v3
@@ -29,7 +31,7 @@ model:
   init_args:
     lr: 0.0005
     warmup_steps: 100
-    init_weights: plugins/encoders/weights/mini_clip_v2.safetensors
+    init_weights: runs/pretrain/mini_clip_v2.safetensors   # the v2 weights (git show above)
     locate_weight: 1.0        # + the agent-locating loss on the patch tokens (losses.py)
     export_path: runs/pretrain/mini_clip_v3/mini_clip_v3.safetensors
 data:

@@ -20,8 +20,8 @@ from arp_lightning_plugins.encoders.openclip import OpenClipEncoder
 ARCHITECTURE = "MiniCLIP-v2"
 HERE = Path(__file__).parent
 CONFIG_FILE = HERE / f"{ARCHITECTURE}.json"
-SHIPPED_CHECKPOINT = HERE / "weights" / "mini_clip_v2.safetensors"
-SHIPPED_RECORD = HERE / "weights" / "mini_clip_v2.json"
+SHIPPED_CHECKPOINT = HERE / "weights" / "mini_clip_v3.safetensors"
+SHIPPED_RECORD = HERE / "weights" / "mini_clip_v3.json"
 
 open_clip.add_model_config(CONFIG_FILE)
 

@@ -1,0 +1,34 @@
+# The manipulation task (section 4.2, Figure 5): ARP-RSSM and ARP-RSSM+ against the RSSM
+# baseline (MV-MWM-like: the same world model without R_t in the posterior) on Pick Up Cup,
+# train region (the cup in 80% of the table) and test region (the other 20%), 3 seeds.
+#   arp experiment --config configs/experiments/pickup_cup.yaml --config configs/experiments/scales/cpu.yaml
+# The RSSM reads pixels itself, so the labels cache no features; the return loss keeps the
+# paper's weight 1 (no task lambda). Quantile 0.5 of the training returns at deployment
+# (the task's evaluation config).
+title: Pick Up Cup (paper, section 4.2, Figure 5)
+notes: >-
+  RSSM (no return), ARP-RSSM (returns of the frozen mini-CLIP) and ARP-RSSM+ (returns of
+  CLIP-Adapters fine-tuned with L_VIP + beta L_IDM, a continuous IDM head). The paper shows
+  the success rates in its Figure 5 (about 20%, 20% and 50.9% on the test region).
+out_dir: runs/experiments/pickup_cup
+data_dir: data/experiments/pickup_cup
+seeds: [0, 1, 2]
+accelerator: auto
+tasks:
+  Pick Up Cup:
+    data: configs/pickup_cup/data.yaml
+    finetune: configs/pickup_cup/finetune.yaml
+    envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
+methods:
+  RSSM:
+    config: configs/pickup_cup/rssm.yaml
+    paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
+  ARP-RSSM:
+    config: configs/pickup_cup/arp_rssm.yaml
+    paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
+  ARP-RSSM+:
+    config: configs/pickup_cup/arp_rssm_plus.yaml
+    paper: {Pick Up Cup: {test: 50.9, source: Figure 5}}
+orderings:
+  - order: RSSM < ARP-RSSM+
+    claim: "ARP-RSSM+ beats the RSSM baseline on the test region (Figure 5)"
