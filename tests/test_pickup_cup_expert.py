@@ -39,6 +39,24 @@ def test_the_expert_picks_up_the_distractor_when_told_to():
         EXPERTS.build({"name": "pickup_cup_script", "cup": "blue"})
 
 
+def test_a_noisy_first_approach_is_corrected_and_still_succeeds():
+    clean = EXPERTS.build("pickup_cup_script")
+    noisy = EXPERTS.build({"name": "pickup_cup_script", "approach_noise": 0.05})
+    env = gymnasium.make("arp/PickUpCup-train-v0")
+    longer = 0
+    for level in range(6):
+        a = run_episode(clean, env, options={"level": level})
+        b = run_episode(noisy, env, options={"level": level})
+        assert a.success and b.success
+        assert not np.allclose(a.actions[0], b.actions[0])
+        longer += len(b.actions) > len(a.actions)  # the correction is one more keypoint
+        again = run_episode(noisy, env, options={"level": level})
+        assert np.array_equal(again.actions, b.actions)  # the miss is the level's
+    assert longer >= 4
+    with pytest.raises(ValueError, match="approach_noise must be >= 0"):
+        EXPERTS.build({"name": "pickup_cup_script", "approach_noise": -1})
+
+
 def test_the_expert_reopens_and_grasps_again_after_closing_on_nothing():
     expert = EXPERTS.build("pickup_cup_script")
     env = gymnasium.make("arp/PickUpCup-train-v0")

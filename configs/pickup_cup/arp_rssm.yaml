@@ -42,6 +42,7 @@ model:
     groups: 32                # 32 Gaussian dims (PlaNet: 30); classes unused
     classes: 16
     min_std: 0.1              # DreamerV1's std floor
+    keypoints: 0              # spatial-softmax keypoints: 16 fixed y, not x, on the test region (RESULTS)
     hidden: 256
     return_embed: 32
     beta: 1.0                 # paper: beta * KL

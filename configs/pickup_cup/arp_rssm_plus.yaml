@@ -22,6 +22,7 @@ model:
     groups: 32
     classes: 16
     min_std: 0.1
+    keypoints: 0              # as configs/pickup_cup/arp_rssm.yaml
     hidden: 256
     return_embed: 32
     beta: 1.0

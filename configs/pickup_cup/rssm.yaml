@@ -23,6 +23,7 @@ model:
     groups: 32
     classes: 16
     min_std: 0.1
+    keypoints: 0              # as configs/pickup_cup/arp_rssm.yaml
     hidden: 256
     beta: 1.0
     kl_balance: 0.8

@@ -39,12 +39,25 @@ class PickUpCupScriptExpert(Expert):
     """Scripted keypoints from the exact state: above the red cup, descend, close, lift.
 
     ``cup: distractor`` picks up the other cup the same way (the wrong goal, for measuring
-    whether a reward tells the two apart: ``arp reward-map --distractor_expert``)."""
+    whether a reward tells the two apart: ``arp reward-map --distractor_expert``).
 
-    def __init__(self, cup: str = "target") -> None:
+    ``approach_noise`` (metres, default 0) misses the first approach above the cup by a
+    Gaussian offset per axis, drawn from the level seed, so the demonstration then shows
+    the corrective move that a policy landing short needs to learn (noise injection into
+    the expert's actions, as in DART: Laskey et al. 2017)."""
+
+    def __init__(self, cup: str = "target", approach_noise: float = 0.0) -> None:
         if cup not in CUPS:
             raise ValueError(f"pickup_cup_script: cup must be one of {CUPS}, got {cup!r}")
-        self.cup = cup
+        if approach_noise < 0:
+            raise ValueError(
+                f"pickup_cup_script: approach_noise must be >= 0, got {approach_noise}")
+        self.cup, self.approach_noise = cup, approach_noise
+        self._miss = np.zeros(2)
+
+    def reset(self, env: gymnasium.Env) -> None:
+        rng = np.random.default_rng(env.unwrapped.level_seed)
+        self._miss = rng.normal(0.0, self.approach_noise, 2) if self.approach_noise else np.zeros(2)
 
     def act(self, env: gymnasium.Env) -> np.ndarray:
         game = env.unwrapped
@@ -68,7 +81,9 @@ class PickUpCupScriptExpert(Expert):
             return _toward(here, grasp, OPEN)
         if here[2] < HOVER_Z - TOLERANCE:
             return _toward(here, np.array([here[0], here[1], HOVER_Z]), OPEN)
-        return _toward(here, np.array([cup[0], cup[1], HOVER_Z]), OPEN)
+        target = cup[:2] + self._miss
+        self._miss = np.zeros(2)  # only the first approach misses
+        return _toward(here, np.array([*target, HOVER_Z]), OPEN)
 
 
 def _toward(here: np.ndarray, goal: np.ndarray, gripper: float) -> np.ndarray:
