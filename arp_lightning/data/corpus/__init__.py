@@ -8,9 +8,10 @@ scenes with a Panda gripper, cups, blocks and balls of every colour, rendered by
 (:mod:`.tabletop`); all captioned by the grammar of :mod:`.captions`.
 
 Scenes come in **groups**: one layout with the agent at :data:`GROUP_SIZE` positions at graded
-distances from one object (the tabletop gripper at graded stages of picking it up), each with its own caption. A batch of whole groups holds hard
-negatives that differ only in where the agent is, so the contrastive loss cannot be met by
-naming the objects alone (what the pilots of ``shared/PILOTS.md`` found the model did).
+distances from one object (on a table: the gripper at graded stages of picking it up), each
+with its own caption. A batch of whole groups holds hard negatives that differ only in where
+the agent is, so the contrastive loss cannot be met by naming the objects alone (what the
+pilots of ``shared/PILOTS.md`` found the model did).
 
 Group ``g`` of a corpus with seed ``s`` depends only on ``(s, g)``, so the corpus needs no
 storage and held-out scenes come from another seed.

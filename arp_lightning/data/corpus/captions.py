@@ -151,7 +151,9 @@ def relation_to_gripper(facts: Facts, i: int, fill: dict[str, str],
 
 def seen_as(facts: Facts, direction_: str) -> str:
     """A direction in the frame, in the words of the scene's domain."""
-    return TABLETOP_DIRECTIONS.get(direction_, direction_) if facts.domain == "tabletop" else direction_
+    if facts.domain != "tabletop":
+        return direction_
+    return TABLETOP_DIRECTIONS.get(direction_, direction_)
 
 
 def second_clause(facts: Facts, rng: np.random.Generator) -> str | None:
