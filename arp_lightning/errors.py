@@ -26,6 +26,15 @@ class ConfigError(ValueError):
     """A command line, config file or checkpoint that cannot be used; one line."""
 
 
+class StoreError(ValueError):
+    """A store or side file that cannot be read or written as asked; the message names the
+    file."""
+
+
+class StoreBusyError(StoreError):
+    """Another process holds the store's lock in a conflicting mode."""
+
+
 def one_line(text: str) -> str:
     """``text`` with every run of whitespace (newlines included) made one space."""
     return " ".join(str(text).split())

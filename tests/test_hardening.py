@@ -233,7 +233,8 @@ def test_a_second_label_or_a_fit_on_a_store_being_labelled_stops_at_once(tmp_pat
     first.join(60)
     assert first.exitcode == 0
     assert "second" in TrajectoryStore(store).labels()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["computing", "go_on", "train.h5"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["computing", "go_on", "train.h5",
+                                                          "train.labels"]
 
 
 FIT = ["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),

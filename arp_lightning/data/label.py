@@ -8,11 +8,18 @@ an episode) and ``scale`` a power of ten that brings the training returns into [
 (or the configured value). Both are recorded, so at deployment R_{t+1} = R_t - (r_t - m) / scale.
 
 The first store is the training split: m and the scale come from it and apply to all.
-Each store gets ``labels/<name>/{reward, return}`` (and ``features/<features>`` if asked),
-written atomically; a store whose label fingerprint already matches is skipped, and one
-whose reward fingerprint matches reuses its stored rewards without running the encoder.
-The stores are locked for the whole run, before any work: a second ``arp label``, or one
-beside a fit reading the stores, stops at once naming the other command.
+Each store gets ``labels/<name>/{reward, return}`` (and ``features/<features>`` if asked)
+as side files beside it (``<split>.labels/<name>.h5``, :mod:`arp_lightning.data.sidefiles`),
+each written whole under a temporary name and renamed: the store itself is never written,
+and a kill at any moment leaves every finished file as it was. A store whose label
+fingerprint already matches is skipped, and one whose reward fingerprint matches reuses its
+stored rewards without running the encoder. The stores are locked for the whole run, before
+any work: a second ``arp label``, or one beside a fit reading the stores, stops at once
+naming the other command.
+
+The values do not depend on what an earlier, killed run did: the encoder sees the frames
+in batches aligned to absolute frame indices (``[k B, (k + 1) B)`` for its batch size B),
+through the same pass whichever caches are still to write, so a rerun gives the same bits.
 """
 
 from __future__ import annotations
@@ -67,15 +74,6 @@ def return_decrement(reward: torch.Tensor | np.ndarray, attrs: dict[str, Any]):
     return (reward - float(attrs["reward_offset"])) / float(attrs["return_scale"])
 
 
-def store_identity(store: TrajectoryStore) -> str:
-    """What identifies a store's content cheaply: env, instruction, episode layout, seeds."""
-    h = hashlib.sha256()
-    h.update(json.dumps([store.env_id, store.instruction, list(store.frame_shape)]).encode())
-    for array in (store.offsets, store.level_seeds):
-        h.update(np.ascontiguousarray(array, np.int64).tobytes())
-    return h.hexdigest()[:16]
-
-
 def _digest(*parts: Any) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -85,20 +83,23 @@ def compute_rewards(
     patches: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Rewards [N], image embeddings [N, D] and, with ``patches``, the vision tower's patch
-    tokens [N, h, w, C] of every step, ``batch_size`` frames at a time (one pass for all).
+    tokens [N, h, w, C] of every step (one pass for all), reading ``batch_size`` frames at a
+    time rounded to a multiple of the encoder's batch size, so its batches always start at
+    the same absolute frame indices.
 
     Image rewards without a fixed target use each episode's final frame as its goal.
     """
+    chunk = aligned_batch(batch_size, model.encoder.batch_size)
     goals = None
     if model.reward.target == "image" and model.target is None:
         finals = store.read("final_frames")
         goal_emb = torch.cat([
-            model.embed(finals[a : a + batch_size]) for a in range(0, len(finals), batch_size)
+            model.embed(finals[a : a + chunk]) for a in range(0, len(finals), chunk)
         ])
         goals = goal_emb[store.episode_of_step]
     own, tokens_key = model.encoder.fingerprint, patch_key(model.encoder.patch_encoder.fingerprint)
     rewards, features, tokens = [], [], []
-    for start, frames in store.iter_frames(batch_size):
+    for start, frames in store.iter_frames(chunk):
         out = model.embed_with_bases(frames, patches)
         target = goals[start : start + len(frames)] if goals is not None else None
         rewards.append(model.rewards_from_embeddings(out[own], target).cpu().numpy())
@@ -108,6 +109,12 @@ def compute_rewards(
         progress.update(len(frames))
     return (np.concatenate(rewards).astype(np.float32), np.concatenate(features),
             np.concatenate(tokens) if patches else None)
+
+
+def aligned_batch(batch_size: int, encoder_batch: int) -> int:
+    """The frames to read at a time: ``batch_size`` rounded down to a multiple of the
+    encoder's batch (at least one)."""
+    return encoder_batch * max(1, batch_size // encoder_batch)
 
 
 @stage("label")
@@ -146,7 +153,8 @@ def label(
         patch_tokens: also cache the vision tower's last-block patch tokens [h, w, C] per
             step (float16) as ``features/<patch_tokens>``: the spatial view of the frame
             that the ``frozen_patch_tokens`` policy reads.
-        batch_size: frames per encoder call.
+        batch_size: frames read from a store at a time, rounded down to a multiple of the
+            encoder's own batch size (which alone decides the values).
         force: recompute even when the fingerprints match.
         report_dir: write reward-curve PNGs, TensorBoard figures and the reward-quality
             Spearman correlations (``reward_quality.json``, see
@@ -173,7 +181,7 @@ def label(
 
         def reward_fingerprint(store: TrajectoryStore) -> str:
             model = RewardModel(enc, rew, target_of(store))
-            return _digest(model.fingerprint, store_identity(store))
+            return _digest(model.fingerprint, store.fingerprint)
 
         caches = {kind: cache for kind, cache in (("embedding", features),
                                                     ("patches", patch_tokens)) if cache}
@@ -186,17 +194,17 @@ def label(
         def cache_attrs(kind: str, store: TrajectoryStore) -> dict[str, Any]:
             source = made_by[kind]
             return {"fingerprint": _digest(source.fingerprint, kind, dtypes[kind],
-                                           store_identity(store)),
+                                           store.fingerprint),
                     "kind": kind, "encoder": encoder_spec,
                     "encoder_fingerprint": source.fingerprint}
 
         rewards: list[np.ndarray | None] = []
         todo = []
         for store in opened:
-            old = store.labels().get(name, {})
+            old = store.current_attrs("labels", name)
             reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
             stale = {kind for kind, cache in caches.items()
-                     if force or (store.features_attrs(cache) or {}).get("fingerprint")
+                     if force or store.current_attrs("features", cache).get("fingerprint")
                      != cache_attrs(kind, store)["fingerprint"]}
             rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
             if not reusable or stale:
@@ -208,12 +216,11 @@ def label(
                 progress.set_postfix_str(Path(store.path).name)
                 model = RewardModel(enc, rew, target_of(store))
                 r, emb, tokens = compute_rewards(store, model, batch_size, progress,
-                                                 patches="patches" in stale)
+                                                 patches="patches" in caches)
                 rewards[i] = r
                 values = {"embedding": emb.astype(FEATURE_DTYPES[features_dtype]),
                           "patches": tokens}
                 for kind in sorted(stale):
-                    store.close()
                     write_step_group(store.path, "features", caches[kind], values[kind],
                                      cache_attrs(kind, store))
         train = opened[0]
@@ -235,11 +242,10 @@ def label(
                 "train_store": str(train.path),
             }
             attrs["fingerprint"] = _digest(attrs)
-            old = store.labels().get(name, {})
+            old = store.current_attrs("labels", name)
             written = force or old.get("fingerprint") != attrs["fingerprint"]
             if written:
                 returns = returns_to_go(min_normalized(r, offset), store.offsets, gamma) / scale
-                store.close()
                 write_step_group(store.path, "labels", name,
                                  {"reward": r, "return": returns}, attrs)
             print(f"arp label: {store.path}: labels/{name} "

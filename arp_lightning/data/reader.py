@@ -1,0 +1,302 @@
+"""Reading a store: :class:`TrajectoryStore`, validated on open, with its side files.
+
+The store file is only ever opened read-only. Labels and cached features come from the side
+files beside it (:mod:`arp_lightning.data.sidefiles`), or, for older stores that hold them
+inside, from the store itself; either way they read as ``labels/<name>/reward``,
+``labels/<name>/return`` and ``features/<name>``, a side file taking precedence.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from arp_lightning.data.codecs import (
+    EPISODE_KEYS,
+    PARTIAL_SUFFIX,
+    ROOT_ATTRS,
+    SCHEMA_VERSION,
+    STEP_GROUPS,
+    STEP_KEYS,
+    action_space_from_json,
+)
+from arp_lightning.data.sidefiles import open_side_file, side_file, side_names
+from arp_lightning.errors import StoreBusyError, StoreError
+
+FINGERPRINT_ATTRS = ("env_id", "instruction", "action_space", "frame_shape", "provenance")
+FINGERPRINT_KEYS = ("actions", "env_rewards", "terminated", "truncated", "final_frames",
+                    *(f"episodes/{k}" for k in EPISODE_KEYS))
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode read back whole."""
+
+    frames: np.ndarray
+    final_frame: np.ndarray
+    actions: np.ndarray
+    env_rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    success: bool
+    level_seed: int
+
+
+class TrajectoryStore:
+    """Read access to one store file and its side files, validated on open.
+
+    The HDF5 handles are opened lazily per process, so a store can be handed to
+    DataLoader workers (fork or spawn) and each worker opens its own handles.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self._handle: h5py.File | None = None
+        self._sides: dict[str, h5py.File] = {}
+        self._pid: int | None = None
+        _OPEN_STORES.add(self)
+        f = self._file
+        self.env_id: str = str(f.attrs["env_id"])
+        self.instruction: str = str(f.attrs["instruction"])
+        self.action_space = action_space_from_json(str(f.attrs["action_space"]))
+        self.frame_shape = tuple(int(x) for x in f.attrs["frame_shape"])
+        self.provenance: dict[str, Any] = json.loads(str(f.attrs.get("provenance", "{}")))
+        self.offsets: np.ndarray = f["episodes/offsets"][:]
+        self.lengths: np.ndarray = f["episodes/length"][:]
+        self.success: np.ndarray = f["episodes/success"][:]
+        self.level_seeds: np.ndarray = f["episodes/level_seed"][:]
+
+    @property
+    def _file(self) -> h5py.File:
+        if self._handle is None or self._pid != os.getpid():
+            self._handle, self._sides = _open_validated(self.path), {}
+            self._pid = os.getpid()
+        return self._handle
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_handle"], state["_sides"], state["_pid"] = None, {}, None
+        return state
+
+    def close(self) -> None:
+        """Close this process's handles (they reopen on the next access)."""
+        if self._pid == os.getpid():
+            for handle in [self._handle, *self._sides.values()]:
+                if handle is not None:
+                    handle.close()
+        self._handle, self._sides = None, {}
+
+    @functools.cached_property
+    def fingerprint(self) -> str:
+        """A digest of the store's content (attributes, episodes, actions, rewards, flags,
+        final frames), what its side files record; it changes when the store is collected
+        again with other settings."""
+        f, h = self._file, hashlib.sha256()
+        h.update(json.dumps([str(f.attrs[a]) if a in f.attrs else None
+                             for a in FINGERPRINT_ATTRS]).encode())
+        for key in FINGERPRINT_KEYS:
+            h.update(np.ascontiguousarray(f[key][:]).tobytes())
+        return h.hexdigest()[:16]
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The ``gymnasium.make`` keyword arguments the episodes were played with ({} if
+        the store does not record them)."""
+        return dict(self.provenance.get("env_kwargs") or {})
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.lengths)
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.offsets[-1])
+
+    @functools.cached_property
+    def episode_of_step(self) -> np.ndarray:
+        """[N] int64: the episode each global step belongs to."""
+        return np.repeat(np.arange(self.num_episodes, dtype=np.int64), self.lengths)
+
+    @functools.cached_property
+    def step_in_episode(self) -> np.ndarray:
+        """[N] int64: each global step's index t within its episode."""
+        return np.arange(self.num_steps, dtype=np.int64) - self.offsets[self.episode_of_step]
+
+    def episode_slice(self, episode: int) -> slice:
+        return slice(int(self.offsets[episode]), int(self.offsets[episode + 1]))
+
+    def _item(self, group: str, name: str) -> h5py.Group | h5py.Dataset | None:
+        """``<group>/<name>`` from its side file, else from inside the store (older stores)."""
+        f = self._file  # first: a new process forgets the side handles of the one before
+        key = f"{group}/{name}"
+        if key not in self._sides and (path := side_file(self.path, group, name)).exists():
+            self._sides[key] = open_side_file(path, group, name, self.fingerprint,
+                                              self.num_steps)
+        return self._sides[key][key] if key in self._sides else f.get(key)
+
+    def _dataset(self, key: str) -> h5py.Dataset:
+        group, _, rest = key.partition("/")
+        name, _, member = rest.partition("/")
+        item = self._item(group, name) if group in STEP_GROUPS else self._file.get(key)
+        if item is not None and member:
+            item = item.get(member)
+        if not isinstance(item, h5py.Dataset):
+            raise StoreError(f"{self.path}: no dataset '{key}'")
+        return item
+
+    def window(
+        self, episode: int, start: int, length: int, keys: tuple[str, ...] = STEP_KEYS
+    ) -> dict[str, np.ndarray]:
+        """Steps ``start:start + length`` of one episode, read without touching the rest."""
+        n = int(self.lengths[episode])
+        if not (0 <= start and length > 0 and start + length <= n):
+            raise StoreError(
+                f"{self.path}: window [{start}, {start + length}) outside episode {episode} "
+                f"of length {n}"
+            )
+        a = int(self.offsets[episode]) + start
+        return {k: self._dataset(k)[a : a + length] for k in keys}
+
+    def read(self, key: str, episode: int | None = None) -> np.ndarray:
+        """A whole step dataset (``'labels/x/reward'``, ``'features/x'``, ...), or one episode."""
+        d = self._dataset(key)
+        return d[self.episode_slice(episode)] if episode is not None else d[:]
+
+    def step_frame(self, index: int) -> np.ndarray:
+        """The frame of global step ``index`` (0 <= index < num_steps)."""
+        return self._file["frames"][index]
+
+    def final_frame(self, episode: int) -> np.ndarray:
+        """o_T of one episode, the observation after its last action."""
+        return self._file["final_frames"][episode]
+
+    def episode(self, episode: int) -> Episode:
+        s = self.episode_slice(episode)
+        f = self._file
+        return Episode(
+            frames=f["frames"][s],
+            final_frame=f["final_frames"][episode],
+            actions=f["actions"][s],
+            env_rewards=f["env_rewards"][s],
+            terminated=f["terminated"][s],
+            truncated=f["truncated"][s],
+            success=bool(self.success[episode]),
+            level_seed=int(self.level_seeds[episode]),
+        )
+
+    def iter_frames(self, batch_size: int):
+        """Yield ``(start, frames)`` chunks over all steps, in order, ``batch_size`` at a time."""
+        d = self._file["frames"]
+        for a in range(0, self.num_steps, batch_size):
+            yield a, d[a : a + batch_size]
+
+    def names(self, group: str) -> list[str]:
+        """The names of ``labels`` or ``features``: side files and those inside the store."""
+        inside = [k for k in self._file.get(group, {}) if not k.endswith(PARTIAL_SUFFIX)]
+        return sorted({*side_names(self.path, group), *inside})
+
+    def labels(self) -> dict[str, dict[str, Any]]:
+        """Label name -> the attributes that record what produced it."""
+        return {name: self.label_attrs(name) for name in self.names("labels")}
+
+    def label_attrs(self, name: str) -> dict[str, Any]:
+        item = self._item("labels", name)
+        if item is None:
+            raise StoreError(f"{self.path}: no label '{name}'; present: {self.names('labels')}")
+        return dict(item.attrs)
+
+    def features_attrs(self, name: str) -> dict[str, Any] | None:
+        item = self._item("features", name)
+        return dict(item.attrs) if item is not None else None
+
+    def current_attrs(self, group: str, name: str) -> dict[str, Any]:
+        """The attributes of ``<group>/<name>``, or {} where it is missing or unusable (a side
+        file made for another store, or damaged): what a writer about to replace it needs."""
+        try:
+            item = self._item(group, name)
+        except StoreError:
+            return {}
+        return dict(item.attrs) if item is not None else {}
+
+
+_OPEN_STORES: weakref.WeakSet[TrajectoryStore] = weakref.WeakSet()
+
+
+def close_readers(path: Path | None = None) -> None:
+    """Close this process's read handles on ``path`` (every store's if None), so that they
+    see side files written since; the readers reopen lazily on their next access."""
+    for store in list(_OPEN_STORES):
+        if path is None or store.path.resolve() == path.resolve():
+            store.close()
+
+
+def _open_validated(path: Path) -> h5py.File:
+    if not path.exists():
+        partial = path.with_name(path.name + PARTIAL_SUFFIX)
+        hint = f" (an unfinished {partial.name} exists: rerun the stage)" * partial.exists()
+        raise StoreError(f"{path}: store not found{hint}")
+    try:
+        f = h5py.File(path, "r")
+    except BlockingIOError:
+        raise StoreBusyError(f"{path}: open in another process (HDF5 file lock); wait for "
+                             "it to finish, then rerun") from None
+    except OSError as exc:
+        raise StoreError(
+            f"{path}: not a readable HDF5 store (truncated or corrupt): {exc}"
+        ) from None
+    try:
+        _validate(f, path)
+    except StoreError:
+        f.close()
+        raise
+    return f
+
+
+def _validate(f: h5py.File, path: Path) -> None:
+    missing = [a for a in ROOT_ATTRS if a not in f.attrs]
+    if missing:
+        raise StoreError(f"{path}: missing attributes {missing}")
+    version = int(f.attrs["schema_version"])
+    if version != SCHEMA_VERSION:
+        raise StoreError(
+            f"{path}: schema version {version}, this arp-lightning reads {SCHEMA_VERSION}"
+        )
+    if not bool(f.attrs.get("complete", False)):
+        raise StoreError(f"{path}: the store was not finalized (its writer did not finish)")
+    keys = [*STEP_KEYS, "final_frames", *(f"episodes/{k}" for k in EPISODE_KEYS)]
+    absent = [k for k in keys if k not in f]
+    if absent:
+        raise StoreError(f"{path}: missing datasets {absent}")
+    offsets = f["episodes/offsets"][:]
+    lengths = f["episodes/length"][:]
+    e = len(lengths)
+    n = int(offsets[-1]) if len(offsets) else -1
+    if len(offsets) != e + 1 or offsets[0] != 0 or not np.array_equal(np.diff(offsets), lengths):
+        raise StoreError(f"{path}: episodes/offsets do not match episodes/length")
+    for k in STEP_KEYS:
+        if len(f[k]) != n:
+            raise StoreError(f"{path}: '{k}' has {len(f[k])} steps, episodes say {n}")
+    for k in ("final_frames", "episodes/success", "episodes/level_seed"):
+        if len(f[k]) != e:
+            raise StoreError(f"{path}: '{k}' has {len(f[k])} entries for {e} episodes")
+    shape = tuple(int(x) for x in f.attrs["frame_shape"])
+    if f["frames"].shape[1:] != shape or f["frames"].dtype != np.uint8:
+        raise StoreError(f"{path}: frames are {f['frames'].dtype} {f['frames'].shape[1:]}, "
+                         f"attrs say uint8 {shape}")
+    for group in STEP_GROUPS:  # labels and features inside older stores
+        for name, item in f.get(group, {}).items():
+            if name.endswith(PARTIAL_SUFFIX):
+                continue
+            datasets = item.values() if isinstance(item, h5py.Group) else [item]
+            for d in datasets:
+                if len(d) != n:
+                    raise StoreError(f"{path}: '{group}/{name}' has {len(d)} steps, store has {n}")
