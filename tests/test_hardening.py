@@ -7,10 +7,13 @@ uninterrupted run gives. The bad-input table runs one mistake per row and assert
 single-line message naming the field or file, with nothing written.
 """
 
+import hashlib
+import io
 import json
 import multiprocessing
 import os
 import re
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -24,7 +27,9 @@ import yaml
 from arp_lightning.cli import main, run
 from arp_lightning.data import collect as collect_module
 from arp_lightning.data import label as label_module
+from arp_lightning.data import sidefiles as sidefiles_module
 from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.encoder import RewardModel
 from arp_lightning.errors import ConfigError
 from arp_lightning.lightning_cli import LOGGER_VERSION_KEY
 from tests.store_fixtures import write_store
@@ -34,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ENCODER = json.dumps({"name": "mini_clip", "checkpoint": None, "batch_size": 8})
 TINY_CNN = json.dumps({"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2})
 PATH_ATTRS = {"train_store", "fingerprint"}  # label attributes that name the store's path
+KILL_TRIALS = int(os.environ.get("ARP_KILL_TRIALS", "4"))
 
 
 def _child(args: list[str]) -> None:
@@ -84,7 +90,7 @@ def pause_after(monkeypatch, module, name: str, calls: int, marker: Path,
 
 
 def store_content(path: Path) -> dict:
-    """Every dataset and attribute of a store (leaving out those that name its path)."""
+    """Every dataset and attribute of an HDF5 file (leaving out those that name its path)."""
     content = {}
 
     def visit(name, item):
@@ -97,10 +103,20 @@ def store_content(path: Path) -> dict:
     return content
 
 
-def assert_same_store(a: Path, b: Path) -> None:
-    ca, cb = store_content(a), store_content(b)
-    assert ca.keys() == cb.keys()
-    np.testing.assert_equal(ca, cb)
+def assert_same_files(a: Path, b: Path) -> None:
+    """The two folders hold the same HDF5 files (stores and side files) with equal content."""
+    files = sorted(str(p.relative_to(a)) for p in a.rglob("*.h5"))
+    assert files == sorted(str(p.relative_to(b)) for p in b.rglob("*.h5"))
+    for name in files:
+        ca, cb = store_content(a / name), store_content(b / name)
+        assert ca.keys() == cb.keys(), name
+        np.testing.assert_equal(ca, cb)
+
+
+def file_digests(folder: Path) -> dict[str, str]:
+    """sha256 of every file under ``folder``, by relative path."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 def test_killed_collect_reruns_to_the_same_stores(tmp_path, monkeypatch, capsys):
@@ -120,20 +136,23 @@ def test_killed_collect_reruns_to_the_same_stores(tmp_path, monkeypatch, capsys)
     main(["collect", "--config", str(config), "--out_dir", str(data)])
     assert f"{data / 'train.h5'} up to date, skipped" in capsys.readouterr().out
     assert sorted(p.name for p in data.iterdir()) == ["train.h5", "val.h5"]
-    for name in ("train.h5", "val.h5"):
-        assert_same_store(ref / name, data / name)
+    assert_same_files(ref, data)
+
+
+def label_args(folder: Path, *extra: str) -> list[str]:
+    return ["label", "--stores", f"[{folder / 'train.h5'}, {folder / 'val.h5'}]",
+            "--encoder", ENCODER, "--features", "mini_clip", *extra]
+
+
+def write_two_stores(folder: Path) -> None:
+    write_store(folder / "train.h5", lengths=(5, 3, 7))
+    write_store(folder / "val.h5", lengths=(4, 6))
 
 
 def test_killed_label_reruns_to_the_same_labels(tmp_path, monkeypatch):
     ref, data, marker = tmp_path / "reference", tmp_path / "data", tmp_path / "paused"
     for folder in (ref, data):
-        write_store(folder / "train.h5", lengths=(5, 3, 7))
-        write_store(folder / "val.h5", lengths=(4, 6))
-
-    def label_args(folder: Path) -> list[str]:
-        return ["label", "--stores", f"[{folder / 'train.h5'}, {folder / 'val.h5'}]",
-                "--encoder", ENCODER, "--features", "mini_clip"]
-
+        write_two_stores(folder)
     main(label_args(ref))
     with monkeypatch.context() as m:  # killed once train.h5's features are written
         pause_after(m, label_module, "write_step_group", 1, marker)
@@ -142,9 +161,134 @@ def test_killed_label_reruns_to_the_same_labels(tmp_path, monkeypatch):
     assert killed.features_attrs("mini_clip") is not None and killed.labels() == {}
     killed.close()
     main(label_args(data))
-    for name in ("train.h5", "val.h5"):
-        assert_same_store(ref / name, data / name)
+    assert_same_files(ref, data)
     assert not list(data.glob("*.lock"))
+
+
+class KillPlan:
+    """Where a killed ``arp label`` dies: before the ``index``-th encoder pass (``compute``),
+    after ``byte`` bytes of the ``index``-th side file (``bytes``), between that file's last
+    byte and its rename (``rename``) or just after the rename (``renamed``)."""
+
+    KINDS = ("compute", "bytes", "rename", "renamed")
+
+    def __init__(self, kind: str, index: int, byte: int = 0) -> None:
+        self.kind, self.index, self.byte = kind, index, byte
+
+    def __repr__(self) -> str:
+        return f"{self.kind} #{self.index}" + f" at byte {self.byte}" * (self.kind == "bytes")
+
+    def install(self) -> None:
+        """Patch this (child) process so that it SIGKILLs itself at the planned point."""
+        count = {kind: 0 for kind in self.KINDS}
+
+        def due(kind: str) -> bool:
+            count[kind] += 1
+            return kind == self.kind and count[kind] == self.index
+
+        def die() -> None:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        real_embed, real_file, real_publish = (RewardModel.embed_with_bases, h5py.File,
+                                               sidefiles_module.publish)
+
+        def embed(model, *args, **kwargs):
+            if due("compute"):
+                die()
+            return real_embed(model, *args, **kwargs)
+
+        def open_file(name, mode="r", **kwargs):
+            if mode == "w" and str(name).endswith(".partial") and due("bytes"):
+                return real_file(_DieAfter(name, self.byte, die), mode, **kwargs)
+            return real_file(name, mode, **kwargs)
+
+        def publish(partial, final):
+            if due("rename"):
+                die()
+            real_publish(partial, final)
+            if due("renamed"):
+                die()
+
+        RewardModel.embed_with_bases = embed
+        h5py.File = open_file
+        sidefiles_module.publish = publish
+
+
+class _DieAfter(io.FileIO):
+    """A file that writes ``budget`` bytes, then calls ``die`` (h5py's fileobj driver)."""
+
+    def __init__(self, path, budget: int, die) -> None:
+        super().__init__(path, "w+")
+        self.budget, self.die = budget, die
+
+    def write(self, data) -> int:
+        data = bytes(data)
+        if len(data) >= self.budget:
+            super().write(data[: self.budget])
+            self.die()
+        self.budget -= len(data)
+        return super().write(data)
+
+
+def _killed_label(args: list[str], plan: KillPlan) -> None:
+    plan.install()
+    _child(args)
+
+
+def kill_plans(trials: int, passes: int, sizes: list[int], seed: int = 0) -> list[KillPlan]:
+    """``trials`` kill points drawn evenly over the four kinds, at random indices (encoder
+    passes, side files in the order written) and bytes."""
+    rng = np.random.default_rng(seed)
+    plans = []
+    for trial in range(trials):
+        kind = KillPlan.KINDS[trial % len(KillPlan.KINDS)]
+        if kind == "compute":
+            plans.append(KillPlan(kind, int(rng.integers(1, passes + 1))))
+            continue
+        index = int(rng.integers(1, len(sizes) + 1))
+        plans.append(KillPlan(kind, index, int(rng.integers(0, sizes[index - 1]))))
+    return plans
+
+
+def test_a_kill_anywhere_in_label_leaves_every_finished_file_and_the_rerun_finishes(
+        tmp_path, monkeypatch, capsys):
+    """KILL_TRIALS kills (ARP_KILL_TRIALS; bench/RESULTS.md has 50) at drawn points of ``arp
+    label``: the stores and every finished side file read back bit-identical to those of an
+    uninterrupted run, and the rerun gives that run's files, byte for byte."""
+    work = tmp_path / "data"
+    write_two_stores(work)
+    args = label_args(work, "--patch_tokens", "patches")
+    pristine = file_digests(work)
+    sizes, passes = [], []
+    with monkeypatch.context() as m:  # the uninterrupted run: its side files and passes
+        real_publish, real_embed = sidefiles_module.publish, RewardModel.embed_with_bases
+        m.setattr(sidefiles_module, "publish", lambda partial, final: sizes.append(
+            partial.stat().st_size) or real_publish(partial, final))
+        m.setattr(RewardModel, "embed_with_bases", lambda *a, **kw: passes.append(1) or
+                  real_embed(*a, **kw))
+        main(args)
+    reference = file_digests(work)
+    assert len(sizes) == 6 and len(reference) == len(pristine) + 6
+    landed = {}
+    for plan in kill_plans(KILL_TRIALS, len(passes), sizes):
+        for folder in work.iterdir():
+            if folder.is_dir():
+                shutil.rmtree(folder)
+        assert file_digests(work) == pristine
+        child = multiprocessing.get_context("fork").Process(target=_killed_label,
+                                                            args=(args, plan))
+        child.start()
+        child.join()
+        assert child.exitcode == -signal.SIGKILL, plan
+        after = {k: v for k, v in file_digests(work).items()
+                 if not k.endswith((".partial", ".lock"))}  # a killed writer leaves these
+        assert after == {k: reference[k] for k in after}, plan  # finished files as they were
+        main(args)
+        assert file_digests(work) == reference, plan
+        landed[plan.kind] = landed.get(plan.kind, 0) + 1
+    with capsys.disabled():
+        print(f"\n{KILL_TRIALS} of {KILL_TRIALS} killed labels left every finished file "
+              f"bit-identical and reran to the reference files; kills by point: {landed}")
 
 
 def _checkpointing(init_args: dict, marker: Path | None = None) -> str:

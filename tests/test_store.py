@@ -1,3 +1,4 @@
+import hashlib
 import multiprocessing
 import os
 import subprocess
@@ -17,9 +18,14 @@ from arp_lightning.data.store import (
     StoreLock,
     StoreWriter,
     TrajectoryStore,
+    side_file,
     write_step_group,
 )
 from tests.store_fixtures import FRAME_SHAPE, write_store
+
+
+def _sha(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def test_round_trip_reads_exact_windows(tmp_path):
@@ -273,3 +279,103 @@ def test_the_lock_is_reentrant_within_a_process_and_cleans_up(tmp_path):
     with StoreLock([path], exclusive=True):  # the kernel dropped the killed holder's lock
         pass
     assert not (tmp_path / "s.h5.lock").exists()
+
+
+def test_side_files_round_trip_beside_a_store_that_is_never_written(tmp_path):
+    path = tmp_path / "train.h5"
+    write_store(path)
+    before = _sha(path)
+    r = np.arange(15, dtype=np.float32)
+    labels = write_step_group(path, "labels", "arp", {"reward": r, "return": -r},
+                              {"gamma": 1.0, "encoder": {"name": "tiny"}})
+    features = write_step_group(path, "features", "clip", np.ones((15, 4), np.float16),
+                                {"kind": "embedding"})
+    assert labels == tmp_path / "train.labels" / "arp.h5" == side_file(path, "labels", "arp")
+    assert features == tmp_path / "train.features" / "clip.h5"
+    assert _sha(path) == before
+    store = TrajectoryStore(path)
+    with h5py.File(labels, "r") as f:  # what a plain h5py user sees
+        assert f.attrs["store"] == "train.h5" and f.attrs["store_fingerprint"] == store.fingerprint
+        np.testing.assert_array_equal(f["labels/arp/return"][:], -r)
+        assert dict(f["labels/arp"].attrs) == {"gamma": 1.0, "encoder": '{"name": "tiny"}'}
+    with h5py.File(features, "r") as f:
+        assert f["features/clip"].dtype == np.float16 and f["features/clip"].shape == (15, 4)
+    assert store.labels() == {"arp": {"gamma": 1.0, "encoder": '{"name": "tiny"}'}}
+    np.testing.assert_array_equal(store.read("labels/arp/reward", episode=2), r[8:])
+    np.testing.assert_array_equal(store.window(1, 1, 2, ("features/clip",))["features/clip"],
+                                  np.ones((2, 4), np.float16))
+    assert store.features_attrs("clip") == {"kind": "embedding"}
+    assert store.names("features") == ["clip"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["train.features", "train.h5",
+                                                          "train.labels"]
+
+
+def test_a_side_file_of_another_store_is_refused_in_one_line(tmp_path):
+    path, other = tmp_path / "train.h5", tmp_path / "other" / "train.h5"
+    write_store(path)
+    write_store(other, lengths=(3, 5, 7))  # as many steps, other episodes
+    write_step_group(other, "labels", "arp", {"reward": np.zeros(15, np.float32)}, {})
+    (tmp_path / "train.labels").mkdir()
+    side_file(other, "labels", "arp").rename(side_file(path, "labels", "arp"))
+    store = TrajectoryStore(path)
+    with pytest.raises(StoreError, match=r"train\.labels/arp\.h5: made for another store "
+                                         r"\(store fingerprint \w+, train\.h5 now has \w+\); "
+                                         r"rerun `arp label`") as info:
+        store.read("labels/arp/reward")
+    assert "\n" not in str(info.value)
+    assert store.current_attrs("labels", "arp") == {}  # what `arp label` replaces
+    write_step_group(path, "labels", "arp", {"reward": np.ones(15, np.float32)}, {"a": 1})
+    assert store.label_attrs("arp") == {"a": 1}
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    (lambda p: p.write_bytes(p.read_bytes()[:100]), "not a readable HDF5 side file"),
+    (lambda p: _edit_side(p, lambda f: f["labels/arp/reward"].resize(3, axis=0)),
+     "'labels/arp/reward' has 3 steps, the store has 15"),
+    (lambda p: _edit_side(p, lambda f: f.move("labels/arp", "labels/x")),
+     "holds no 'labels/arp'"),
+])
+def test_a_damaged_side_file_is_one_line_naming_it(tmp_path, damage, message):
+    path = tmp_path / "s.h5"
+    write_store(path)
+    side = write_step_group(path, "labels", "arp", {"reward": np.zeros(15, np.float32)}, {})
+    damage(side)
+    with pytest.raises(StoreError, match=message) as info:
+        TrajectoryStore(path).label_attrs("arp")
+    assert str(side) in str(info.value)
+
+
+def _edit_side(path, edit):
+    with h5py.File(path, "r+") as f:
+        edit(f)
+
+
+def test_names_that_are_not_plain_file_names_are_refused(tmp_path):
+    write_store(tmp_path / "s.h5")
+    for name in ("a/b", ".hidden", " x", ""):
+        with pytest.raises(StoreError, match="expected a plain name"):
+            write_step_group(tmp_path / "s.h5", "labels", name, {"r": np.zeros(15)}, {})
+    with pytest.raises(StoreError, match=r"group 'label': expected one of \['labels', "):
+        write_step_group(tmp_path / "s.h5", "label", "x", {"r": np.zeros(15)}, {})
+
+
+def test_older_stores_with_labels_inside_read_the_same_and_are_never_written(tmp_path):
+    path = tmp_path / "old.h5"
+    write_store(path)
+    r = np.arange(15, dtype=np.float32)
+    with h5py.File(path, "r+") as f:  # as arp-lightning wrote them before side files
+        g = f.create_group("labels/arp")
+        g.create_dataset("reward", data=r)
+        g.create_dataset("return", data=r[::-1])
+        g.attrs["gamma"] = 1.0
+        f.create_dataset("features/clip", data=np.ones((15, 2), np.float32))
+        f.create_group("labels/.half.partial")  # an interrupted in-place write
+    before = _sha(path)
+    store = TrajectoryStore(path)
+    assert store.labels() == {"arp": {"gamma": 1.0}} and store.names("features") == ["clip"]
+    np.testing.assert_array_equal(store.read("labels/arp/return", episode=0), r[::-1][:5])
+    assert store.window(0, 0, 2, ("features/clip",))["features/clip"].shape == (2, 2)
+    write_step_group(path, "labels", "arp", {"reward": r * 2, "return": r}, {"gamma": 0.5})
+    assert _sha(path) == before  # the side file now wins
+    assert store.label_attrs("arp") == {"gamma": 0.5}
+    np.testing.assert_array_equal(store.read("labels/arp/reward"), r * 2)
