@@ -32,6 +32,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from arp_lightning.grounding import agent_centred_pool
+
 Frames = torch.Tensor | np.ndarray
 
 DTYPES = {"float32": torch.float32, "float16": torch.float16, "bfloat16": torch.bfloat16}
@@ -48,16 +50,24 @@ class MultiscaleFeatures:
     ``blocks`` [B, num_blocks, width]: the class token after each vision block, or the
     end-of-text token after each text block; ``final`` [B, D]: the (unnormalized) embedding;
     ``patches`` [B, h, w, width]: the last vision block's patch tokens, which keep where
-    things are in the frame (None for text, or for an encoder without a patch grid).
+    things are in the frame (None for text, or for an encoder without a patch grid);
+    ``patch_emb`` [B, h, w, D]: those tokens in the joint space and ``agent_logits`` [B, h, w]:
+    the agent-locating head's logits, for an encoder that has the head
+    (:mod:`arp_lightning.grounding`).
     """
 
     blocks: torch.Tensor
     final: torch.Tensor
     patches: torch.Tensor | None = None
+    patch_emb: torch.Tensor | None = None
+    agent_logits: torch.Tensor | None = None
 
-    def flat(self) -> torch.Tensor:
-        """[B, num_blocks * width + D]: intermediate tokens concatenated with the embedding."""
-        return torch.cat([self.blocks.flatten(1), self.final], dim=1)
+    def flat(self, centred_widths: Sequence[float] = ()) -> torch.Tensor:
+        """[B, num_blocks * width (+ len(centred_widths) * D) + D]: intermediate tokens, the
+        agent-centred pools of the patch embeddings at each width in patches (if asked), and
+        the embedding, concatenated."""
+        pools = [agent_centred_pool(self.patch_emb, self.agent_logits, s) for s in centred_widths]
+        return torch.cat([self.blocks.flatten(1), *pools, self.final], dim=1)
 
 
 def patch_key(fingerprint: str) -> str:

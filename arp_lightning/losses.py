@@ -204,3 +204,22 @@ def agent_locating_loss(patch_logits: torch.Tensor, agent_pixels: torch.Tensor,
     if not bool((target >= 0).any()):
         return patch_logits.sum() * 0.0
     return F.cross_entropy(patch_logits.reshape(b, h * w), target, ignore_index=-100)
+
+
+def patch_grounding_loss(patch_emb: torch.Tensor, text_emb: torch.Tensor, labels: torch.Tensor,
+                         patch_weights: torch.Tensor, logit_scale: torch.Tensor) -> torch.Tensor:
+    """Dense grounding: each patch's joint-space embedding must pick the text of what it shows.
+
+    ``patch_emb`` [B, P, D] and ``text_emb`` [V, D] are unit vectors (the patch tokens through
+    the tower's ``ln_post`` and projection; the texts of every region name of the corpus),
+    ``labels`` long [B, P] index the texts (-1: left out), ``patch_weights`` [B, P] weigh each
+    patch's term (e.g. 0.2 for walls and floor, so objects and agents dominate). The
+    weighted mean over patches of CE(logit_scale * <e_j, t_k>, label_j), with CLIP's logit
+    scale as in the contrastive loss. Zero when no patch of the batch has a label.
+    """
+    weights = patch_weights.flatten() * (labels.flatten() >= 0)
+    if not bool((weights > 0).any()):
+        return patch_emb.sum() * 0.0
+    logits = logit_scale * patch_emb.flatten(0, 1) @ text_emb.T
+    ce = F.cross_entropy(logits, labels.flatten().clamp(min=0), reduction="none")
+    return (weights * ce).sum() / weights.sum()

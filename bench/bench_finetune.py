@@ -59,7 +59,7 @@ def main() -> None:
         dm = FinetuneDataModule(args.store, args.store, batch_size=64, cache_features=cached)
         t0 = time.perf_counter()
         if cached:
-            dm.use_feature_cache(model.encoder.base)
+            dm.use_feature_cache(model.encoder)
         else:
             dm.setup()
         setup = time.perf_counter() - t0

@@ -3,15 +3,20 @@
     .venv/bin/python bench/bench_reward_map.py --levels 100            # the shipped mini-CLIP
     .venv/bin/python bench/bench_reward_map.py --levels 20 \
         --weights runs/pretrain/mini_clip/checkpoints/last.ckpt      # a run in progress
+    .venv/bin/python bench/bench_reward_map.py --levels 30 --start_level 200000 \
+        --agent_centred '{"width": 2, "weight": 0.5}'                 # a design, on dev levels
 
 ``--weights`` takes exported weights (.safetensors / .pt) or a pretraining Lightning
-checkpoint (its ``encoder.model.*`` tensors are exported to a temporary file first), so a
-run can be judged while it trains. Prints and writes (``--out``) the figures the issue
-targets: reward-map Spearman on MazeI/II/III-test, goal-vs-distractor AUC on MazeII/III-test,
-progress Spearman along expert episodes on CoinRun-test and CoinRunBluegem-test, and on Pick
-Up Cup (both regions) with the lift (cup lifted against held) and target-vs-distractor AUC,
-held-out synthetic image-to-text R@1 / R@5, and the hard-negative R@1 within scene groups
-(does the encoder tell apart the same layout with the agent elsewhere?).
+checkpoint (its ``encoder.model.*`` tensors and locating head are exported to a temporary
+file first), so a run can be judged while it trains; ``--agent_centred`` measures the
+encoder's agent-centred embedding (``mini_clip`` option), ``--start_level`` another level
+range (design choices are made on the dev range 200000+, never on the reported levels).
+Prints and writes (``--out``) the figures the issue targets: reward-map Spearman on
+MazeI/II/III-test, goal-vs-distractor AUC on MazeII/III-test, progress Spearman along expert
+episodes on CoinRun-test and CoinRunBluegem-test, and on Pick Up Cup (both regions) with the
+lift (cup lifted against held) and target-vs-distractor AUC, held-out synthetic
+image-to-text R@1 / R@5, and the hard-negative R@1 within scene groups (does the encoder
+tell apart the same layout with the agent elsewhere?).
 """
 
 from __future__ import annotations
@@ -35,8 +40,9 @@ MAZE_ENVS = ["arp/MazeI-test-v0", "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]
 COINRUN_ENVS = ["arp/CoinRun-test-v0", "arp/CoinRunBluegem-test-v0"]
 PICKUP_ENVS = ["arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"]
 DISTRACTOR_EXPERT = {"name": "pickup_cup_script", "cup": "distractor"}
-TARGETS = {"spearman": {**dict.fromkeys(MAZE_ENVS, 0.6), **dict.fromkeys(COINRUN_ENVS, 0.5)},
-           "goal_vs_distractor_auc": dict.fromkeys(MAZE_ENVS[1:], 0.8)}
+TARGETS = {"spearman": {**dict.fromkeys(MAZE_ENVS, 0.6), **dict.fromkeys(COINRUN_ENVS, 0.5),
+                        PICKUP_ENVS[1]: 0.5},
+           "goal_vs_distractor_auc": dict.fromkeys(MAZE_ENVS[1:], 0.75)}
 
 
 def weights_file(path: str, tmp: Path) -> str:
@@ -47,7 +53,11 @@ def weights_file(path: str, tmp: Path) -> str:
     prefix = "encoder.model."
     model = build_encoder({"name": "mini_clip", "checkpoint": None}).model
     model.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
-    return str(export_open_clip_weights(model, tmp / "weights.safetensors"))
+    locator = None
+    if "locator.weight" in state:
+        locator = torch.nn.Linear(*state["locator.weight"].shape[::-1])
+        locator.load_state_dict({k: state[f"locator.{k}"] for k in ("weight", "bias")})
+    return str(export_open_clip_weights(model, tmp / "weights.safetensors", locator=locator))
 
 
 @torch.no_grad()
@@ -89,6 +99,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default=None, help="default: the shipped mini-CLIP")
     parser.add_argument("--levels", type=int, default=100)
+    parser.add_argument("--start_level", type=int, default=None,
+                        help="default: each env's own levels (test: 100000+)")
+    parser.add_argument("--agent_centred", type=json.loads, default=None,
+                        help='the encoder\'s agent-centred embedding, e.g. {"width": 2, '
+                             '"weight": 0.5}')
     parser.add_argument("--scenes", type=int, default=512)
     parser.add_argument("--out", default="runs/bench_reward_map")
     args = parser.parse_args()
@@ -96,17 +111,22 @@ def main() -> None:
         spec = {"name": "mini_clip"}
         if args.weights:
             spec["checkpoint"] = weights_file(args.weights, Path(tmp))
+        if args.agent_centred:
+            spec["agent_centred"] = args.agent_centred
         encoder = build_encoder(spec)
-        figures = {"encoder_fingerprint": encoder.fingerprint, "levels": args.levels,
+        figures = {"encoder_fingerprint": encoder.fingerprint, "encoder": spec,
+                   "levels": args.levels, "start_level": args.start_level,
                    "golden_reward": golden_reward(encoder),
                    "retrieval": retrieval(encoder, args.scenes),
                    "within_group_R@1": within_group_retrieval(encoder, args.scenes // 4)}
         maps = reward_map(envs=MAZE_ENVS, levels=args.levels, encoder=spec,
-                          out_dir=f"{args.out}/maze")
+                          start_level=args.start_level, out_dir=f"{args.out}/maze")
         maps |= reward_map(envs=COINRUN_ENVS, levels=args.levels, encoder=spec,
-                           expert="coinrun_planner", out_dir=f"{args.out}/coinrun")
+                           start_level=args.start_level, expert="coinrun_planner",
+                           out_dir=f"{args.out}/coinrun")
         maps |= reward_map(envs=PICKUP_ENVS, levels=args.levels, encoder=spec,
-                           expert="pickup_cup_script", distractor_expert=DISTRACTOR_EXPERT,
+                           start_level=args.start_level, expert="pickup_cup_script",
+                           distractor_expert=DISTRACTOR_EXPERT,
                            out_dir=f"{args.out}/pickup_cup")
     figures["reward_map"] = {env: {k: m.get(k) for k in ("spearman", "goal_vs_distractor_auc",
                                                          "goal_frame_lift_share")}

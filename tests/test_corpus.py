@@ -252,3 +252,77 @@ def test_tabletop_captions_say_pick_up_more_often_at_later_stages():
     texts = [caption(f, np.random.default_rng(k)) for k, (_, f) in enumerate(members)]
     assert all(t.split(". ")[0].endswith(("gripper", "table")) or "table" in t.split(". ")[0]
                for t in texts)
+
+
+def named_patch(regions, grid: int, name: str) -> list[int]:
+    labels = regions.patch_labels(grid)
+    return [p for p, i in enumerate(labels) if i >= 0 and regions.names[i] == name]
+
+
+def test_top_down_regions_name_each_patch_after_what_it_shows():
+    theme = assets.sample_theme(np.random.default_rng(0))
+    walls = np.zeros((8, 8), bool)
+    walls[3, :] = True
+    layout = topdown.Layout(walls, (SceneObject("cheese", "yellow", (0, 7)),), theme)
+    regions = topdown.regions(layout, (7, 0), 64)
+    assert named_patch(regions, 8, "a yellow cheese") == [7]  # tile (0, 7): patch (0, 7)
+    assert named_patch(regions, 8, "a mouse") == [56]
+    assert named_patch(regions, 8, "a wall") == list(range(24, 32))
+    labels = regions.patch_labels(8)
+    assert all(regions.names[labels[p]] == "a floor" for p in (0, 40, 63))
+    assert not any(regions.things[labels[p]] for p in (0, 24, 63))
+    with pytest.raises(ValueError, match="does not split into 7x7 patches"):
+        regions.patch_labels(7)
+
+
+def test_a_thing_names_the_patch_of_its_centre_and_those_it_mostly_covers():
+    from arp_lightning.data.corpus.scene import IGNORE, RegionPainter
+
+    paint = RegionPainter((16, 16))
+    paint.paint(np.ones((16, 16), bool), "a floor", False)
+    paint.paint(np.ones((3, 3), bool), "a small key", True, 6, 6)  # centre (7, 7): patch 0
+    paint.paint(np.ones((8, 12), bool), "a big gem", True, 8, 4)  # covers patches 2, 3
+    regions = paint.regions()
+    labels = [regions.names[i] for i in regions.patch_labels(2)]
+    assert labels == ["a small key", "a floor", "a big gem", "a big gem"]
+    paint.ids[:8] = IGNORE
+    assert paint.regions().patch_labels(2)[:2] == [-1, -1]  # nothing to learn there
+
+
+def test_the_runner_region_is_in_the_middle_of_the_platformer_window():
+    level = platformer.sample_layout(np.random.default_rng(1))
+    col = next(c for c in range(2, level.cols - 2) if 0 < level.ground[c] < platformer.ROWS)
+    runner = (level.top(col), col)
+    regions = platformer.regions(level, runner, 64)
+    rows, cols = np.nonzero(regions.ids == regions.names.index("a runner"))
+    assert 26 <= rows.mean() <= 38 and 26 <= cols.mean() <= 38
+    assert platformer.agent_pixel(level, runner, 64) == (32, 32)
+    assert "the ground" in regions.names and "the sky" in regions.names
+
+
+def test_tabletop_regions_are_pybullets_segmentation_of_the_same_render():
+    layout = tabletop.Layout((SceneObject("cup", "red", (0, 0)),), ((0.5, 0.0),),
+                             tabletop.Camera((0.45, 0.0, 0.12), 1.0, 90.0, -45.0, 50.0),
+                             (0.55, 0.4, 0.27), (0.6, 0.6, 0.7), (0.6, "blue"))
+    gripper = tabletop.Gripper("away", (0.5, 0.2, 0.35), tabletop.FINGER_OPEN, None)
+    frame = tabletop.draw(layout, gripper, 64)
+    regions = tabletop.regions(layout, gripper, 64)
+    cup = regions.ids == regions.names.index("a red cup")
+    red = np.abs(frame.astype(int) - assets.COLOURS["red"]).sum(-1) < 90
+    assert cup.sum() > 10 and (red & cup).sum() > 0.5 * cup.sum()
+    assert {"a robot arm", "a table", "a blue line", "a red cup"} <= set(regions.names)
+    assert regions.things[regions.names.index("a robot arm")]
+    assert not regions.things[regions.names.index("a table")]
+
+
+def test_every_region_name_is_a_grounding_text_and_no_instruction():
+    names = set()
+    for g in range(60):
+        for _, f in scene_group_facts(12, g, 2):
+            names |= set(f.regions.names)
+            assert all(i < len(f.regions.names) for i in f.regions.patch_labels(8))
+    assert names <= set(corpus.REGION_TEXTS)
+    assert {"a mouse", "a runner", "a robot arm", "a wall"} <= names
+    instructions = {normalized(yaml.safe_load(p.read_text()).get("instruction", ""))
+                    for p in SHIPPED_VARIANTS}
+    assert not {normalized(t) for t in corpus.REGION_TEXTS} & instructions

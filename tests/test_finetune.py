@@ -98,7 +98,7 @@ def test_cached_features_give_the_same_losses_as_frames(stores):
     frames = FinetuneDataModule(str(stores[0]), str(stores[1]))
     cached = FinetuneDataModule(str(stores[0]), str(stores[1]), cache_features=True)
     frames.setup()
-    cached.use_feature_cache(model.encoder.base)
+    cached.use_feature_cache(model.encoder)
     a, b = _batch(frames.train_set), _batch(cached.train_set)
     assert b["obs"].dtype == torch.float32 and a["obs"].dtype == torch.uint8
     la, lb = model.losses(a), model.losses(b)

@@ -67,8 +67,11 @@ def test_config_round_trips_through_print_config(capsys):
 def test_batches_hold_whole_groups_and_held_out_scenes_differ():
     data = CaptionedScenesDataModule(seed=0, train_size=4, val_size=4, batch_size=8,
                                      group_size=4)
-    frames, texts, pixels = next(iter(data.train_dataloader()))
-    assert frames.shape == (8, 64, 64, 3) and len(texts) == 8 and pixels.shape == (8, 2)
+    batch = next(iter(data.train_dataloader()))
+    assert batch.frames.shape == (8, 64, 64, 3) and len(batch.texts) == 8
+    assert batch.agent_pixels.shape == (8, 2)
+    assert batch.patch_labels.shape == batch.patch_things.shape == (8, 64)
+    assert bool((batch.patch_labels >= 0).any()) and bool(batch.patch_things.any())
     assert not torch.equal(data.train_set[0][0][0], data.val_set[0][0][0])
     assert data.val_set[0][0].shape[0] == 1
     with pytest.raises(ValueError, match="data.batch_size: 6 is not a multiple of data.group_size"):
@@ -107,11 +110,11 @@ def test_pretraining_with_the_locating_loss_trains_the_patch_tokens(tmp_path):
     assert {"train/locating_loss", "train/contrastive_loss", "val/group_R@1/top-down",
             "val/progress_spearman/tabletop"} <= set(record["metrics"])
     assert record["config"]["locate_weight"] == 1.0
-    assert set(load_file(export)) == set(build_encoder({"name": "mini_clip"}).model.state_dict())
+    model_keys = set(build_encoder({"name": "mini_clip"}).model.state_dict())
+    assert set(load_file(export)) == model_keys | {"agent_locator.weight", "agent_locator.bias"}
     data = CaptionedScenesDataModule(seed=0, train_size=40, batch_size=8, group_size=4)
-    pixels = torch.cat([data.train_set[i][2] for i in range(40)])
-    assert bool((pixels == -1).all(1).any()) and bool((pixels >= 0).all(1).any())
-    assert int(pixels.max()) < 64
+    pixels = torch.cat([data.train_set[i].agent_pixels for i in range(40)])
+    assert bool((pixels >= 0).all(1).any()) and int(pixels.max()) < 64
 
 
 def test_image_to_text_retrieval_counts_a_caption_by_its_text():

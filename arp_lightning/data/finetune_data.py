@@ -12,6 +12,8 @@ multi-scale features computed once per frame at setup and reused every epoch.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import lightning.pytorch as pl
 import numpy as np
 import torch
@@ -19,7 +21,9 @@ from torch.utils.data import DataLoader, Dataset
 
 from arp_lightning.data.datamodule import Augmentation
 from arp_lightning.data.store import StoreLock, TrajectoryStore
-from arp_lightning.encoder import Encoder
+
+if TYPE_CHECKING:
+    from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 
 FRAME_KEYS = ("first", "obs", "next")
 
@@ -80,13 +84,15 @@ class TransitionDataset(Dataset):
 
 
 @torch.no_grad()
-def multiscale_feature_cache(store: TrajectoryStore, encoder: Encoder, batch_size: int):
-    """Frozen multi-scale image features [N + E, F]: every step's frame, then final frames."""
-    chunks = [encoder.multiscale_image_features(torch.from_numpy(frames)).flat()
+def multiscale_feature_cache(store: TrajectoryStore, encoder: AdaptedEncoder, batch_size: int):
+    """What the adapted encoder's image adapter reads of its frozen base, [N + E, F]
+    (:meth:`~arp_lightning.models.adapter_finetuner.AdaptedEncoder.image_adapter_input`):
+    every step's frame, then final frames."""
+    chunks = [encoder.image_adapter_input(torch.from_numpy(frames))
               for _, frames in store.iter_frames(batch_size)]
     finals = store.read("final_frames")
-    chunks += [encoder.multiscale_image_features(torch.from_numpy(finals[a : a + batch_size]))
-               .flat() for a in range(0, len(finals), batch_size)]
+    chunks += [encoder.image_adapter_input(torch.from_numpy(finals[a : a + batch_size]))
+               for a in range(0, len(finals), batch_size)]
     return torch.cat(chunks).float()
 
 
@@ -135,8 +141,8 @@ class FinetuneDataModule(pl.LightningDataModule):
     def teardown(self, stage: str | None = None) -> None:
         self.lock.release()
 
-    def use_feature_cache(self, encoder: Encoder) -> None:
-        """Serve ``encoder``'s multi-scale features, computed once, instead of frames."""
+    def use_feature_cache(self, encoder: AdaptedEncoder) -> None:
+        """Serve what ``encoder``'s image adapter reads, computed once, instead of frames."""
         self.setup()
         for dataset in (self.train_set, self.val_set):
             dataset.features = multiscale_feature_cache(dataset.store, encoder,

@@ -8,12 +8,19 @@ value ``v(o, x) = scale * cos(f_vis(o), f_txt(x))``, trained with
 ``L_FT = L_VIP + beta * L_IDM`` (:func:`arp_lightning.losses.vip_loss`,
 :func:`arp_lightning.losses.idm_loss`). Only the adapters and the IDM head learn.
 
+With ``centred_widths`` the image adapter also reads the agent-centred pools of the base's
+grounded patch embeddings (:mod:`arp_lightning.grounding`) at those widths: what is near the
+agent, whatever its place in the frame, so that VIP on demonstrations whose goal never moves
+learns the object rather than the training goal's place (which a conv pool of the whole
+patch grid lets it learn).
+
 The fine-tuned checkpoint is itself an encoder: the ``adapter`` plugin loads it as an
 :class:`AdaptedEncoder`, which ``arp label`` and online evaluation use like any other.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +30,13 @@ import torch
 import torch.nn.functional as F
 import torchmetrics
 
-from arp_lightning.encoder import Encoder, EncoderError, build_encoder, patch_key
+from arp_lightning.encoder import (
+    Encoder,
+    EncoderError,
+    MultiscaleFeatures,
+    build_encoder,
+    patch_key,
+)
 from arp_lightning.losses import idm_loss, vip_loss
 
 BASE_PREFIX = "encoder.base."
@@ -65,11 +78,18 @@ class AdaptedEncoder(Encoder):
         base: dict[str, Any],
         hidden: int = 1024,
         ratio: float = 0.2,
+        centred_widths: Sequence[float] = (),
         *,
         device: str = "cpu",
         batch_size: int = 256,
     ) -> None:
         base_encoder = build_encoder(dict(base), device=device, batch_size=batch_size)
+        if centred_widths and getattr(base_encoder, "agent_locator", None) is None:
+            raise EncoderError("model.centred_widths: the base encoder has no agent-locating "
+                               "head (mini-CLIP v4 and later have one)")
+        if any(float(s) <= 0 for s in centred_widths):
+            raise EncoderError(f"model.centred_widths: widths must be > 0, got {centred_widths}")
+        self.centred_widths = tuple(float(s) for s in centred_widths)
         super().__init__(device=device, precision=base_encoder.precision, batch_size=batch_size)
         self.base = base_encoder.requires_grad_(False).eval()
         self.embed_dim = base_encoder.embed_dim
@@ -77,7 +97,7 @@ class AdaptedEncoder(Encoder):
         self.mean, self.std = base_encoder.mean, base_encoder.std
         with torch.no_grad():
             probe = torch.zeros(1, *self.image_size, 3, dtype=torch.uint8)
-            image_dim = base_encoder.multiscale_image_features(probe).flat().shape[1]
+            image_dim = self.adapter_input(base_encoder.multiscale_image_features(probe)).shape[1]
             text_dim = base_encoder.multiscale_text_features(["a"]).flat().shape[1]
         self.image_adapter = ClipAdapter(image_dim, self.embed_dim, hidden, ratio)
         self.text_adapter = ClipAdapter(text_dim, self.embed_dim, hidden, ratio)
@@ -88,8 +108,18 @@ class AdaptedEncoder(Encoder):
         self.base.eval()  # frozen: no dropout or norm-statistic updates
         return self
 
+    def adapter_input(self, features: MultiscaleFeatures) -> torch.Tensor:
+        """What the image adapter reads: the multi-scale features, with the agent-centred
+        pools at ``centred_widths`` before the final embedding."""
+        return features.flat(self.centred_widths)
+
+    @torch.no_grad()
+    def image_adapter_input(self, frames: torch.Tensor) -> torch.Tensor:
+        """:meth:`adapter_input` of uint8 frames [B, H, W, 3] (what fine-tuning caches)."""
+        return self.adapter_input(self.base.multiscale_image_features(frames))
+
     def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
-        return self.image_adapter(self.base.multiscale_pixels(pixels).flat())
+        return self.image_adapter(self.adapter_input(self.base.multiscale_pixels(pixels)))
 
     def forward_pixels_with_bases(
         self, pixels: torch.Tensor, patches: bool = False
@@ -97,7 +127,7 @@ class AdaptedEncoder(Encoder):
         """The adapted embedding and the base's, whose final embedding the adapter reads
         anyway; ``patches``: the base's patch tokens too (the adapters do not change them)."""
         features = self.base.multiscale_pixels(pixels)
-        out = {self.fingerprint: self.image_adapter(features.flat()),
+        out = {self.fingerprint: self.image_adapter(self.adapter_input(features)),
                self.base.fingerprint: features.final}
         if patches:
             out[patch_key(self.base.fingerprint)] = self.base.patches_of(features)
@@ -122,6 +152,8 @@ class AdaptedEncoder(Encoder):
     def describe(self) -> dict[str, Any]:
         adapter = {"hidden": self.image_adapter.mlp[0].out_features,
                    "ratio": self.image_adapter.ratio}
+        if self.centred_widths:
+            adapter["centred_widths"] = list(self.centred_widths)
         return {"encoder": "adapter", "adapter": adapter, "base": self.base.describe()}
 
     @classmethod
@@ -139,8 +171,8 @@ class AdaptedEncoder(Encoder):
         except (RuntimeError, KeyError, OSError) as exc:
             raise EncoderError(f"encoder.checkpoint: {path} is not an adapter checkpoint: "
                                f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
-        encoder = cls(hp["encoder"], hp["adapter_hidden"], hp["adapter_ratio"], device=device,
-                      batch_size=batch_size)
+        encoder = cls(hp["encoder"], hp["adapter_hidden"], hp["adapter_ratio"],
+                      hp.get("centred_widths", ()), device=device, batch_size=batch_size)
         if encoder.base.fingerprint != ckpt.get("base_fingerprint"):
             raise EncoderError(
                 f"encoder.checkpoint: {path} was fine-tuned on a different base encoder "
@@ -172,6 +204,8 @@ class AdapterFinetuner(pl.LightningModule):
         num_actions: the IDM head's outputs: the size of a discrete action space (logits,
             cross entropy), or of a continuous action vector (Box; its prediction, MSE).
         adapter_hidden, adapter_ratio: CLIP-Adapter width (paper: 1024) and residual ratio.
+        centred_widths: widths in patches of the agent-centred pools the image adapter
+            also reads (e.g. [1, 2, 4]; empty: the paper's multi-scale features only).
         idm_hidden: width of the 2-layer IDM MLP.
         value_scale: v = value_scale * cos; CLIP's logit scale (100) as the reward uses.
         gamma: VIP discount (0.98).
@@ -189,6 +223,7 @@ class AdapterFinetuner(pl.LightningModule):
         num_actions: int = 15,
         adapter_hidden: int = 1024,
         adapter_ratio: float = 0.2,
+        centred_widths: Sequence[float] = (),
         idm_hidden: int = 512,
         value_scale: float = 100.0,
         gamma: float = 0.98,
@@ -203,7 +238,7 @@ class AdapterFinetuner(pl.LightningModule):
         if beta < 0 or vip_weight < 0 or beta + vip_weight == 0:
             raise ValueError("model.beta and model.vip_weight: non-negative, not both 0")
         self.save_hyperparameters()
-        self.encoder = AdaptedEncoder(encoder, adapter_hidden, adapter_ratio)
+        self.encoder = AdaptedEncoder(encoder, adapter_hidden, adapter_ratio, centred_widths)
         d = self.encoder.embed_dim
         self.idm_head = torch.nn.Sequential(
             torch.nn.Linear(3 * d, idm_hidden), torch.nn.ReLU(), torch.nn.Linear(idm_hidden,
@@ -219,8 +254,7 @@ class AdapterFinetuner(pl.LightningModule):
     def image_features(self, x: torch.Tensor) -> torch.Tensor:
         """Adapted image features of uint8 frames or of cached multi-scale features."""
         if x.dtype == torch.uint8:
-            with torch.no_grad():
-                x = self.encoder.base.multiscale_image_features(x).flat()
+            x = self.encoder.image_adapter_input(x)
         return self.encoder.image_adapter(x.float())
 
     def value(self, image: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
@@ -264,7 +298,7 @@ class AdapterFinetuner(pl.LightningModule):
                                  f"IDM's outputs for the actions {space} of data.train_store "
                                  f"({outputs})")
         if getattr(dm, "cache_features", False):
-            dm.use_feature_cache(self.encoder.base)  # the frozen base: the same features always
+            dm.use_feature_cache(self.encoder)  # of the frozen base: the same features always
 
     def configure_optimizers(self):
         params = [p for p in self.parameters() if p.requires_grad]

@@ -9,9 +9,16 @@ image-to-text retrieval (R@1, R@5; a caption counts as found when its text equal
 scene's caption) and a progress probe: per held-out group, the Spearman correlation between
 an image's similarity to "collect the <focus object>" ("pick up the <focus object>" on a table)
 and minus the agent's distance to it (the stages still to go), per domain and averaged.
-At the end of fitting the weights are exported as an open_clip state dict that the
-``mini_clip`` encoder loads (``checkpoint: <path>``); a killed run resumes from its last
-step checkpoint with ``--ckpt_path last``.
+Two auxiliary losses teach the patch tokens what is where: the agent-locating loss (which
+patch holds the agent) and, from mini-CLIP v4, the dense grounding loss (each patch's
+joint-space embedding against the texts of every region name of the corpus, labelled from
+what the scene's pixels show; :class:`~arp_lightning.data.corpus.scene.Regions`). Validation
+then also reports the patch-semantics probe: the share of held-out object patches that rank
+in the top 5 of their frame's patches for their own name.
+
+At the end of fitting the weights are exported as an open_clip state dict, with the locating
+head beside it, that the ``mini_clip`` encoder loads (``checkpoint: <path>``); a killed run
+resumes from its last step checkpoint with ``--ckpt_path last``.
 """
 
 from __future__ import annotations
@@ -35,39 +42,64 @@ from arp_lightning.data.corpus import (
     FRAME_SIZE,
     GOAL_TEXT,
     GROUP_SIZE,
+    REGION_TEXTS,
     group_caption,
     scene_group_facts,
 )
 from arp_lightning.encoder import build_encoder
-from arp_lightning.losses import agent_locating_loss
+from arp_lightning.grounding import LOCATOR_PREFIX, agent_centred_pool, patch_embeddings
+from arp_lightning.losses import agent_locating_loss, patch_grounding_loss
 
 RECALL_AT = (1, 5)
 PROBE_GROUPS, PROBE_GROUP_SIZE = 64, 8
+PATCH_GRID = 8  # the mini-CLIP's 64 x 64 input in 8 x 8 patches
+PATCH_TOP_K = 5
+
+
+class SceneBatch(NamedTuple):
+    frames: torch.Tensor  # uint8 [N, H, W, 3]
+    texts: list[str]  # [N] captions
+    agent_pixels: torch.Tensor  # long [N, 2], -1 where there is nothing to locate
+    patch_labels: torch.Tensor  # long [N, P]: index in REGION_TEXTS of what each patch shows
+    patch_things: torch.Tensor  # bool [N, P]: that is an object or an agent (not stuff)
 
 
 class CaptionedSceneGroups(Dataset):
-    """``size`` scene groups of the corpus with ``seed``: (frames uint8 [K, H, W, 3],
-    captions, agent pixels long [K, 2], -1 where there is nothing to locate)."""
+    """``size`` scene groups of the corpus with ``seed``, each a :class:`SceneBatch` of its
+    ``group_size`` members, patches labelled on a ``patch_grid`` x ``patch_grid`` split."""
 
     def __init__(self, seed: int, size: int, group_size: int = GROUP_SIZE,
-                 frame_size: int = FRAME_SIZE) -> None:
+                 frame_size: int = FRAME_SIZE, patch_grid: int = PATCH_GRID) -> None:
         self.seed, self.size, self.group_size, self.frame_size = seed, size, group_size, frame_size
+        self.patch_grid = patch_grid
 
     def __len__(self) -> int:
         return self.size
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, list[str], torch.Tensor]:
+    def __getitem__(self, index: int) -> SceneBatch:
         group = scene_group_facts(self.seed, index, self.group_size, self.frame_size)
         texts = [group_caption(self.seed, index, k, f) for k, (_, f) in enumerate(group)]
         pixels = torch.tensor([f.agent_pixel or (-1, -1) for _, f in group], dtype=torch.long)
-        return torch.from_numpy(np.stack([frame for frame, _ in group])), texts, pixels
+        labels, things = zip(*(patch_targets(f.regions, self.patch_grid) for _, f in group),
+                             strict=True)
+        return SceneBatch(torch.from_numpy(np.stack([frame for frame, _ in group])), texts,
+                          pixels, torch.stack(labels), torch.stack(things))
 
 
-def collate(batch):
-    """Whole groups side by side: frames [B * K, H, W, 3], their B * K captions and agent
-    pixels [B * K, 2]."""
-    return (torch.cat([f for f, _, _ in batch]), [t for _, texts, _ in batch for t in texts],
-            torch.cat([p for _, _, p in batch]))
+def patch_targets(regions, grid: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """A scene's patch labels as indices of :data:`REGION_TEXTS` (-1: none) and whether
+    each names a thing, long / bool [grid * grid]."""
+    names = regions.patch_labels(grid)
+    labels = [REGION_TEXTS.index(regions.names[i]) if i >= 0 else -1 for i in names]
+    things = [i >= 0 and regions.things[i] for i in names]
+    return torch.tensor(labels, dtype=torch.long), torch.tensor(things, dtype=torch.bool)
+
+
+def collate(batch: list[SceneBatch]) -> SceneBatch:
+    """Whole groups side by side: frames [B * K, H, W, 3], their B * K captions, ..."""
+    return SceneBatch(torch.cat([b.frames for b in batch]), [t for b in batch for t in b.texts],
+                      *(torch.cat([getattr(b, k) for b in batch])
+                        for k in ("agent_pixels", "patch_labels", "patch_things")))
 
 
 class CaptionedScenesDataModule(L.LightningDataModule):
@@ -83,14 +115,16 @@ class CaptionedScenesDataModule(L.LightningDataModule):
         group_size: int = GROUP_SIZE,
         num_workers: int = 0,
         frame_size: int = FRAME_SIZE,
+        patch_grid: int = PATCH_GRID,
     ) -> None:
         super().__init__()
         if group_size < 1 or batch_size % group_size:
             raise ValueError(f"data.batch_size: {batch_size} is not a multiple of "
                              f"data.group_size ({group_size})")
         self.save_hyperparameters()
-        self.train_set = CaptionedSceneGroups(seed, train_size, group_size, frame_size)
-        self.val_set = CaptionedSceneGroups(seed + 1, val_size, 1, frame_size)
+        self.train_set = CaptionedSceneGroups(seed, train_size, group_size, frame_size,
+                                              patch_grid)
+        self.val_set = CaptionedSceneGroups(seed + 1, val_size, 1, frame_size, patch_grid)
 
     def train_dataloader(self) -> DataLoader:
         h = self.hparams
@@ -146,9 +180,24 @@ def image_to_text_retrieval(
     return metric(sims.flatten().float(), relevant.flatten(), indexes=indexes.flatten())
 
 
+def patch_top_k(patch_emb: torch.Tensor, text_emb: torch.Tensor, labels: torch.Tensor,
+                things: torch.Tensor, k: int = PATCH_TOP_K) -> torch.Tensor:
+    """The patch-semantics probe: per patch that shows a thing, whether it ranks among the
+    ``k`` patches of its frame most similar to the text of what it shows. ``patch_emb``
+    [N, P, D] and ``text_emb`` [V, D] unit, ``labels`` [N, P] into the texts, ``things``
+    [N, P]; bool [number of thing patches]."""
+    frame, patch = torch.nonzero(things, as_tuple=True)
+    sims = (patch_emb[frame] * text_emb[labels[frame, patch]][:, None, :]).sum(-1)  # [M, P]
+    own = sims[torch.arange(len(frame)), patch]
+    return (sims > own[:, None]).sum(1) < k
+
+
 class MiniClipPretrain(L.LightningModule):
-    """CLIP pretraining (open_clip's ClipLoss) from scratch of the open_clip model of an
-    encoder spec with random weights (default: the ``mini_clip`` architecture)."""
+    """CLIP pretraining (open_clip's ClipLoss) of the open_clip model of an encoder spec with
+    random weights (default: the ``mini_clip`` architecture) or continued from exported ones,
+    plus ``locate_weight`` * the agent-locating loss and ``ground_weight`` * the dense
+    grounding loss (patches that show stuff weighted ``stuff_weight``). ``centred_width``:
+    the width in patches of the agent-centred embedding the probes also measure."""
 
     def __init__(
         self,
@@ -162,59 +211,87 @@ class MiniClipPretrain(L.LightningModule):
         probe_groups: int = PROBE_GROUPS,
         init_weights: str | None = None,
         locate_weight: float = 0.0,
+        ground_weight: float = 0.0,
+        stuff_weight: float = 0.2,
+        centred_width: float = 2.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
         spec = dict(encoder or {"name": "mini_clip", "checkpoint": None})
         self.encoder = build_encoder(spec, seed=seed)
-        if init_weights is not None:  # continued pretraining from exported weights
-            self.encoder.model.load_state_dict(load_open_clip_weights(init_weights))
-        self.encoder.model.train().requires_grad_(True)
-        # The locating head reads one logit per patch token (not exported: a training aid).
+        # The locating head reads one logit per patch token; exported beside the weights.
         self.locator = torch.nn.Linear(self.encoder.model.visual.transformer.width, 1)
+        if init_weights is not None:  # continued pretraining from exported weights
+            state, locator = load_open_clip_weights(init_weights)
+            self.encoder.model.load_state_dict(state)
+            if locator:
+                self.locator.load_state_dict(locator)
+        self.encoder.model.train().requires_grad_(True)
         self.loss = ClipLoss()
         self._val: list[tuple[torch.Tensor, torch.Tensor, list[str]]] = []
+        self._val_patch_hits: list[torch.Tensor] = []
         self._probe = None
 
     def features(self, frames: torch.Tensor, texts: list[str], patches: bool = False):
         """Unit image and text embeddings through the encoder's own preprocessing; with
-        ``patches`` also the vision tower's last-block patch tokens [B, h, w, C]."""
+        ``patches`` also the unit patch embeddings [B, P, D] and the locating head's logits
+        [B, h, w]."""
         model = self.encoder.model
         pixels = self.encoder.preprocess(frames.to(self.device))
         text_emb = model.encode_text(self.encoder.tokenize(texts).to(self.device), normalize=True)
         if not patches:
             return model.encode_image(pixels, normalize=True), text_emb
         features = self.encoder.multiscale_pixels(pixels)
-        return F.normalize(features.final, dim=-1), text_emb, features.patches
+        patch_emb = F.normalize(patch_embeddings(model.visual, features.patches), dim=-1)
+        return (F.normalize(features.final, dim=-1), text_emb, patch_emb.flatten(1, 2),
+                self.locator(features.patches).squeeze(-1))
 
-    def training_step(self, batch, batch_idx: int) -> torch.Tensor:
-        frames, texts, agent_pixels = batch
+    def region_text_embeddings(self) -> torch.Tensor:
+        """Unit text embeddings [V, D] of :data:`REGION_TEXTS`."""
+        tokens = self.encoder.tokenize(list(REGION_TEXTS)).to(self.device)
+        return self.encoder.model.encode_text(tokens, normalize=True)
+
+    def training_step(self, batch: SceneBatch, batch_idx: int) -> torch.Tensor:
+        h, n = self.hparams, len(batch.texts)
         logit_scale = self.encoder.model.logit_scale.exp()
-        if self.hparams.locate_weight > 0:
-            image_emb, text_emb, patches = self.features(frames, texts, patches=True)
-            contrastive = self.loss(image_emb, text_emb, logit_scale)
-            locating = agent_locating_loss(self.locator(patches).squeeze(-1), agent_pixels,
-                                           tuple(frames.shape[1:3]))
-            loss = contrastive + self.hparams.locate_weight * locating
-            self.log("train/contrastive_loss", contrastive, batch_size=len(texts))
-            self.log("train/locating_loss", locating, batch_size=len(texts))
-        else:
-            image_emb, text_emb = self.features(frames, texts)
+        if h.locate_weight <= 0 and h.ground_weight <= 0:
+            image_emb, text_emb = self.features(batch.frames, batch.texts)
             loss = self.loss(image_emb, text_emb, logit_scale)
-        self.log("train/loss", loss, prog_bar=True, batch_size=len(texts))
-        self.log("train/logit_scale", logit_scale, batch_size=len(texts))
+            self.log("train/loss", loss, prog_bar=True, batch_size=n)
+            self.log("train/logit_scale", logit_scale, batch_size=n)
+            return loss
+        image_emb, text_emb, patch_emb, agent_logits = self.features(batch.frames, batch.texts,
+                                                                     patches=True)
+        parts = {"contrastive_loss": self.loss(image_emb, text_emb, logit_scale)}
+        loss = parts["contrastive_loss"]
+        if h.locate_weight > 0:
+            parts["locating_loss"] = agent_locating_loss(agent_logits, batch.agent_pixels,
+                                                         tuple(batch.frames.shape[1:3]))
+            loss = loss + h.locate_weight * parts["locating_loss"]
+        if h.ground_weight > 0:
+            weights = torch.where(batch.patch_things, 1.0, h.stuff_weight)
+            parts["grounding_loss"] = patch_grounding_loss(
+                patch_emb, self.region_text_embeddings(), batch.patch_labels, weights,
+                logit_scale)
+            loss = loss + h.ground_weight * parts["grounding_loss"]
+        for name, value in parts.items():
+            self.log(f"train/{name}", value, batch_size=n)
+        self.log("train/loss", loss, prog_bar=True, batch_size=n)
+        self.log("train/logit_scale", logit_scale, batch_size=n)
         return loss
 
     def on_train_batch_end(self, outputs, batch, batch_idx: int) -> None:
         with torch.no_grad():  # CLIP clamps the learned temperature at 100
             self.encoder.model.logit_scale.clamp_(0, torch.log(torch.tensor(100.0)))
 
-    def validation_step(self, batch, batch_idx: int) -> None:
-        frames, texts, _ = batch
-        image_emb, text_emb = self.features(frames, texts)
-        self._val.append((image_emb.cpu(), text_emb.cpu(), texts))
+    def validation_step(self, batch: SceneBatch, batch_idx: int) -> None:
+        image_emb, text_emb, patch_emb, _ = self.features(batch.frames, batch.texts, patches=True)
+        self._val.append((image_emb.cpu(), text_emb.cpu(), batch.texts))
+        self._val_patch_hits.append(patch_top_k(
+            patch_emb, self.region_text_embeddings(), batch.patch_labels.to(self.device),
+            batch.patch_things.to(self.device)).cpu())
         loss = self.loss(image_emb, text_emb, self.encoder.model.logit_scale.exp())
-        self.log("val/loss", loss, batch_size=len(texts))
+        self.log("val/loss", loss, batch_size=len(batch.texts))
 
     def on_validation_epoch_end(self) -> None:
         image_emb = torch.cat([v[0] for v in self._val])
@@ -224,35 +301,53 @@ class MiniClipPretrain(L.LightningModule):
         for k in RECALL_AT:
             self.log(f"val/R@{k}", image_to_text_retrieval(image_emb, text_emb, texts, k),
                      prog_bar=True)
-        progress, in_group = self.probe_metrics()
+        self.log(f"val/patch_top{PATCH_TOP_K}", torch.cat(self._val_patch_hits).float().mean(),
+                 prog_bar=True)
+        self._val_patch_hits.clear()
+        progress, centred, in_group = self.probe_metrics()
         self.log("val/progress_spearman", torch.stack(list(progress.values())).mean(),
+                 prog_bar=True)
+        self.log("val/progress_spearman_centred", torch.stack(list(centred.values())).mean(),
                  prog_bar=True)
         for domain in progress:
             self.log(f"val/progress_spearman/{domain}", progress[domain])
+            self.log(f"val/progress_spearman_centred/{domain}", centred[domain])
             self.log(f"val/group_R@1/{domain}", in_group[domain])
 
     @torch.no_grad()
-    def probe_metrics(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
-        """Per domain, over held-out groups: the mean Spearman(sim(image, goal text), -steps),
-        and the in-group R@1 (an image's own caption is the most similar of its group's: chance
-        1 / K; it says whether the image embedding sees where the agent is)."""
+    def probe_metrics(self) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor],
+                                     dict[str, torch.Tensor]]:
+        """Per domain, over held-out groups: the mean Spearman(sim(image, goal text), -steps)
+        of the global embedding and of the agent-centred pool of the patch embeddings
+        (width ``centred_width``, the locating head's distribution), and the in-group R@1 (an
+        image's own caption is the most similar of its group's: chance 1 / K; it says whether
+        the image embedding sees where the agent is)."""
         if self._probe is None:
             self._probe = progress_probe(self.hparams.probe_seed, self.hparams.probe_groups)
         probe = self._probe
         g, k = probe.steps.shape
         captions = [c for group in probe.captions for c in group]
-        image_emb, text_emb = self.features(probe.frames.flatten(0, 1),
-                                            probe.goal_texts + captions)
+        image_emb, text_emb, patch_emb, agent_logits = self.features(
+            probe.frames.flatten(0, 1), probe.goal_texts + captions, patches=True)
+        grid = agent_logits.shape[1:]
+        centred = agent_centred_pool(patch_emb.unflatten(1, grid), agent_logits,
+                                     self.hparams.centred_width)
         image_emb = image_emb.view(g, k, -1).cpu()
+        centred = F.normalize(centred, dim=-1).view(g, k, -1).cpu()
         goal_emb, caption_emb = text_emb[:g].cpu(), text_emb[g:].view(g, k, -1).cpu()
-        sims = (image_emb * goal_emb[:, None]).sum(-1)
-        rho = torch.stack([spearman_corrcoef(s, -d) for s, d in zip(sims, probe.steps,
-                                                                      strict=True)])
+
+        def spearman(embeddings: torch.Tensor) -> torch.Tensor:
+            sims = (embeddings * goal_emb[:, None]).sum(-1)
+            return torch.stack([spearman_corrcoef(s, -d) for s, d in zip(sims, probe.steps,
+                                                                          strict=True)])
+
+        rho, rho_centred = spearman(image_emb), spearman(centred)
         hits = torch.stack([image_to_text_retrieval(i, c, t, 1) for i, c, t in
                             zip(image_emb, caption_emb, probe.captions, strict=True)])
         by_domain = {d: [i for i, x in enumerate(probe.domains) if x == d]
                      for d in dict.fromkeys(probe.domains)}
         return ({d: rho[i].mean() for d, i in by_domain.items()},
+                {d: rho_centred[i].mean() for d, i in by_domain.items()},
                 {d: hits[i].mean() for d, i in by_domain.items()})
 
     def configure_optimizers(self):
@@ -275,18 +370,24 @@ class MiniClipPretrain(L.LightningModule):
 
     def on_fit_end(self) -> None:
         if self.hparams.export_path and self.trainer.is_global_zero:
-            export_open_clip_weights(self.encoder.model, self.hparams.export_path)
+            export_open_clip_weights(self.encoder.model, self.hparams.export_path,
+                                     locator=self.locator)
             metrics = {k: float(v) for k, v in self.trainer.callback_metrics.items()}
             write_record(self.hparams.export_path, dict(self.hparams), self.global_step, metrics)
 
 
-def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike) -> Path:
+def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike,
+                             locator: torch.nn.Module | None = None) -> Path:
     """Save an open_clip state dict (safetensors, or a ``weights_only``-safe ``torch.save``
-    file for other suffixes), atomically."""
+    file for other suffixes) with the agent-locating head's weights under
+    ``agent_locator.``, atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".partial")
-    state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    state = dict(model.state_dict())
+    if locator is not None:
+        state |= {LOCATOR_PREFIX + k: v for k, v in locator.state_dict().items()}
+    state = {k: v.detach().cpu().contiguous() for k, v in state.items()}
     if path.suffix == ".safetensors":
         save_file(state, tmp)
     else:
@@ -296,14 +397,20 @@ def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike) ->
     return path
 
 
-def load_open_clip_weights(path: str | os.PathLike) -> dict[str, torch.Tensor]:
-    """An exported open_clip state dict (safetensors or a ``torch.save`` file)."""
+def load_open_clip_weights(path: str | os.PathLike
+                           ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+    """An exported open_clip state dict (safetensors or a ``torch.save`` file) and the
+    locating head's weights in it ({} if it has none)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"model.init_weights: {path} not found")
     if path.suffix == ".safetensors":
-        return load_file(path)
-    return torch.load(path, map_location="cpu", weights_only=True)
+        state = load_file(path)
+    else:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    locator = {k[len(LOCATOR_PREFIX):]: state.pop(k) for k in list(state)
+               if k.startswith(LOCATOR_PREFIX)}
+    return state, locator
 
 
 def write_record(weights: str | os.PathLike, config: dict, steps: int,

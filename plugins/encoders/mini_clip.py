@@ -34,9 +34,12 @@ def mini_clip(
     device: str = "cpu",
     precision: str = "float32",
     batch_size: int = 256,
+    agent_centred: dict[str, float] | None = None,
 ) -> OpenClipEncoder:
     """The mini-CLIP (64x64 ViT + small text transformer): the shipped weights by default,
-    another checkpoint of this architecture by path, or ``checkpoint: null`` for random ones."""
+    another checkpoint of this architecture by path, or ``checkpoint: null`` for random ones.
+    ``agent_centred: {width, weight}`` makes the image embedding the agent-centred blend of
+    :mod:`arp_lightning.grounding` (weights with a locating head only)."""
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise EncoderError(
             f"encoder.checkpoint: mini-CLIP checkpoint {checkpoint} not found; leave it out "
@@ -45,5 +48,5 @@ def mini_clip(
         )
     return OpenClipEncoder(
         ARCHITECTURE, checkpoint, seed=seed, device=device, precision=precision,
-        batch_size=batch_size,
+        batch_size=batch_size, agent_centred=agent_centred,
     )

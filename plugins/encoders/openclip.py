@@ -17,8 +17,15 @@ from unittest import mock
 
 import open_clip
 import torch
+from safetensors import safe_open
 
 from arp_lightning.encoder import Encoder, EncoderError, MultiscaleFeatures
+from arp_lightning.grounding import (
+    LOCATOR_PREFIX,
+    agent_centred_embedding,
+    agent_centred_pool,
+    patch_embeddings,
+)
 from arp_lightning.registry import ENCODERS
 
 CHECKPOINT_SUFFIXES = (".pt", ".pth", ".bin", ".safetensors", ".ckpt")
@@ -79,11 +86,58 @@ def create_open_clip_model(
         ) from None
 
 
+def read_locator(pretrained: str | None) -> dict[str, torch.Tensor]:
+    """The agent-locating head's weights in a safetensors checkpoint (none: {})."""
+    if pretrained is None or not pretrained.endswith(".safetensors") or not Path(
+            pretrained).is_file():
+        return {}
+    with safe_open(pretrained, framework="pt") as f:
+        return {k[len(LOCATOR_PREFIX):]: f.get_tensor(k) for k in f.keys()
+                if k.startswith(LOCATOR_PREFIX)}
+
+
+def create_with_locator(model: str, pretrained: str, locator: dict[str, torch.Tensor],
+                        seed: int) -> torch.nn.Module:
+    """The open_clip model of a checkpoint that also holds a locating head (which open_clip's
+    strict loader would refuse)."""
+    net = create_open_clip_model(model, None, seed=seed)
+    with safe_open(pretrained, framework="pt") as f:
+        state = {k: f.get_tensor(k) for k in f.keys() if not k.startswith(LOCATOR_PREFIX)}
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as exc:
+        raise EncoderError(f"encoder.pretrained: {pretrained} is not an open_clip '{model}' "
+                           f"checkpoint: {str(exc).strip().splitlines()[0]}") from None
+    return net
+
+
+def check_agent_centred(settings: dict[str, float] | None, locator: torch.nn.Module | None,
+                        pretrained: str | None) -> dict[str, float] | None:
+    """``agent_centred`` as {width, weight}, or one line saying what is wrong with it."""
+    if not settings:
+        return None
+    if locator is None:
+        raise EncoderError(f"encoder.agent_centred: the weights {pretrained} have no "
+                           "agent-locating head (mini-CLIP v4 and later have one)")
+    if not isinstance(settings, dict) or set(settings) != {"width", "weight"}:
+        raise EncoderError("encoder.agent_centred: expected {width: <patches>, weight: <0..1>}, "
+                           f"got {settings!r}")
+    width, weight = float(settings["width"]), float(settings["weight"])
+    if width <= 0 or not 0.0 <= weight <= 1.0:
+        raise EncoderError(f"encoder.agent_centred: width must be > 0 and weight in [0, 1], got "
+                           f"width {width}, weight {weight}")
+    return {"width": width, "weight": weight}
+
+
 @ENCODERS.register("open_clip")
 class OpenClipEncoder(Encoder):
     """Any open_clip model (``model``) with a ``pretrained`` tag, a checkpoint path, or None.
 
     ``pretrained: null`` gives random weights drawn with ``seed`` (for tests and speed runs).
+    A checkpoint with an agent-locating head (the mini-CLIP's, from v4) gives grounded patch
+    embeddings and the agent's place in :meth:`multiscale_pixels`, and with
+    ``agent_centred: {width: s, weight: lambda}`` the image embedding is the agent-centred
+    blend of :mod:`arp_lightning.grounding` rather than the global embedding alone.
     """
 
     def __init__(
@@ -96,14 +150,23 @@ class OpenClipEncoder(Encoder):
         device: str = "cpu",
         precision: str = "float32",
         batch_size: int = 256,
+        agent_centred: dict[str, float] | None = None,
     ) -> None:
         super().__init__(device=device, precision=precision, batch_size=batch_size)
         self.model_name = model
         self.pretrained = pretrained
         self.seed = seed
-        self.model = create_open_clip_model(model, pretrained, cache_dir=cache_dir, seed=seed)
-        self.model.eval().requires_grad_(False)  # a frozen feature extractor, as in the paper
-        self.model.to(device=torch.device(device), dtype=self.dtype)
+        locator = read_locator(pretrained)
+        if locator:
+            self.model = create_with_locator(model, pretrained, locator, seed)
+            self.agent_locator = torch.nn.Linear(locator["weight"].shape[1], 1)
+            self.agent_locator.load_state_dict(locator)
+        else:
+            self.model = create_open_clip_model(model, pretrained, cache_dir=cache_dir, seed=seed)
+            self.agent_locator = None
+        self.agent_centred = check_agent_centred(agent_centred, self.agent_locator, pretrained)
+        self.requires_grad_(False).eval()  # a frozen feature extractor, as in the paper
+        self.to(device=torch.device(device), dtype=self.dtype)
         cfg = self.model.visual.preprocess_cfg
         size = cfg["size"]
         self.image_size = (size, size) if isinstance(size, int) else tuple(size)
@@ -117,10 +180,15 @@ class OpenClipEncoder(Encoder):
             weights = f"file:{Path(weights).name}"
         elif weights is None:
             weights = f"random:seed={self.seed}"
-        return {"encoder": "open_clip", "model": self.model_name, "weights": weights,
-                "config": open_clip.get_model_config(self.model_name)}
+        described = {"encoder": "open_clip", "model": self.model_name, "weights": weights,
+                     "config": open_clip.get_model_config(self.model_name)}
+        if self.agent_centred:
+            described["agent_centred"] = self.agent_centred
+        return described
 
     def forward_pixels(self, pixels: torch.Tensor) -> torch.Tensor:
+        if self.agent_centred:
+            return self.multiscale_pixels(pixels).final
         return self.model.encode_image(pixels, normalize=False)
 
     def tokenize(self, texts: Sequence[str]) -> torch.Tensor:
@@ -135,7 +203,15 @@ class OpenClipEncoder(Encoder):
         )
         blocks = torch.cat(out["image_intermediates_prefix"], dim=1)  # class token of each block
         patches = out["image_intermediates"][-1].permute(0, 2, 3, 1)  # NCHW -> [B, h, w, C]
-        return MultiscaleFeatures(blocks.float(), out["image_features"].float(), patches.float())
+        final = out["image_features"].float()
+        if self.agent_locator is None:
+            return MultiscaleFeatures(blocks.float(), final, patches.float())
+        patch_emb = patch_embeddings(self.model.visual, patches).float()
+        agent_logits = self.agent_locator(patches).squeeze(-1).float()
+        if self.agent_centred:
+            centred = agent_centred_pool(patch_emb, agent_logits, self.agent_centred["width"])
+            final = agent_centred_embedding(final, centred, self.agent_centred["weight"])
+        return MultiscaleFeatures(blocks.float(), final, patches.float(), patch_emb, agent_logits)
 
     def multiscale_tokens(self, tokens: torch.Tensor) -> MultiscaleFeatures:
         out = self.model.forward_intermediates(text=tokens, normalize=False)

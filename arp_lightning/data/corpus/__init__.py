@@ -33,11 +33,14 @@ DOMAINS = {"top-down": (topdown, 0.4), "side-view": (platformer, 0.3), "tabletop
 # What the progress probe asks of each domain's focus object (never a task's instruction).
 GOAL_TEXT = {"top-down": "collect the {}", "side-view": "collect the {}",
              "tabletop": "pick up the {}"}
+# Every name a pixel of a corpus scene can have (Regions): the dense grounding's classes.
+REGION_TEXTS = tuple(sorted(set().union(*(m.region_texts() for m, _ in DOMAINS.values()))))
 
 
 def scene_group_facts(seed: int, group: int, size: int = GROUP_SIZE,
                       frame_size: int = FRAME_SIZE) -> list[tuple[np.ndarray, Facts]]:
-    """Group ``group``: ``size`` (uint8 frame [H, W, 3], facts) of one layout."""
+    """Group ``group``: ``size`` (uint8 frame [H, W, 3], facts) of one layout; the facts
+    hold where the agent is drawn and what each pixel shows (:class:`Regions`)."""
     rng = np.random.default_rng([seed, group])
     names = list(DOMAINS)
     module = DOMAINS[names[int(rng.choice(len(names), p=[w for _, w in DOMAINS.values()]))]][0]
@@ -47,7 +50,8 @@ def scene_group_facts(seed: int, group: int, size: int = GROUP_SIZE,
     for k, position in enumerate(module.graded_positions(layout, focus, size, rng)):
         pose = module.pose(np.random.default_rng([seed, group, k, 1]))
         facts = dataclasses.replace(module.facts(layout, position, focus),
-                                    agent_pixel=module.agent_pixel(layout, position, frame_size))
+                                    agent_pixel=module.agent_pixel(layout, position, frame_size),
+                                    regions=module.regions(layout, position, frame_size, **pose))
         out.append((module.draw(layout, position, frame_size, **pose), facts))
     return out
 

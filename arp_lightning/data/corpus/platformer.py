@@ -14,7 +14,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from arp_lightning import assets
-from arp_lightning.data.corpus.scene import Facts, SceneObject, direction, sample_objects
+from arp_lightning.data.corpus.scene import (
+    IGNORE,
+    Facts,
+    RegionPainter,
+    Regions,
+    SceneObject,
+    direction,
+    object_colours,
+    object_shapes,
+    object_text,
+    sample_objects,
+)
 
 ROWS = 12
 PIT_ROWS = 5
@@ -126,9 +137,74 @@ def facts(level: Level, runner: tuple[int, int], focus: int) -> Facts:
                  tuple(in_view(runner, o.cell) for o in level.objects), hazards, focus)
 
 
-def agent_pixel(level: Level, runner: tuple[int, int], frame_size: int) -> None:
-    """The camera window is centred on the runner: nothing to locate."""
-    return None
+def agent_pixel(level: Level, runner: tuple[int, int], frame_size: int) -> tuple[int, int]:
+    """The camera window is centred on the runner's tile: the frame's centre."""
+    return frame_size // 2, frame_size // 2
+
+
+def region_texts() -> set[str]:
+    """Every name :func:`regions` can give a pixel."""
+    return ({object_text(SceneObject(s, c, (0, 0))) for s in object_shapes()
+             for c in object_colours()}
+            | {"a runner", "a saw", "an enemy", "the ground", "the sky"})
+
+
+def _level_solid(level: Level) -> np.ndarray:
+    """The level's solid tiles with the pits below it (ground continues where there is no
+    chasm)."""
+    return np.vstack([level.solid, np.repeat((level.ground > 0)[None], PIT_ROWS, 0)])
+
+
+def _sprites(level: Level, tile: int) -> list[tuple[assets.Sprite, str, tuple[int, int]]]:
+    """(sprite, region name, tile) of every thing but the runner, drawn in this order."""
+    things = [(assets.sprite(o.shape, o.colour, tile), object_text(o), o.cell)
+              for o in level.objects]
+    things += [(assets.layered_sprite(assets.SAW_LAYERS, tile), "a saw", s) for s in level.saws]
+    things += [(assets.layered_sprite(assets.ENEMY_LAYERS, tile), "an enemy", e)
+               for e in level.enemies]
+    return things
+
+
+def _runner_sprite(tile: int, facing_left: bool) -> assets.Sprite:
+    sprite = assets.layered_sprite(assets.RUNNER_LAYERS, tile)
+    if facing_left:
+        sprite = assets.Sprite(sprite.rgb[:, ::-1], sprite.alpha[:, ::-1])
+    return sprite
+
+
+def _window(canvas: np.ndarray, runner: tuple[int, int], tile: int, fill, frame_size: int
+            ) -> np.ndarray:
+    """The camera window of :data:`VIEW_TILES` tiles centred on the runner's tile, cut from
+    the level ``canvas`` (``fill`` outside it) and resized to ``frame_size``."""
+    window = VIEW_TILES * tile
+    frame = np.empty((window, window, *canvas.shape[2:]), canvas.dtype)
+    frame[:] = fill
+    top = runner[0] * tile + tile // 2 - window // 2
+    left = runner[1] * tile + tile // 2 - window // 2
+    h, w = canvas.shape[:2]
+    y0, x0, y1, x1 = max(top, 0), max(left, 0), min(top + window, h), min(left + window, w)
+    frame[y0 - top : y1 - top, x0 - left : x1 - left] = canvas[y0:y1, x0:x1]
+    if window != frame_size:
+        idx = np.arange(frame_size) * window // frame_size
+        frame = frame[idx][:, idx]
+    return np.ascontiguousarray(frame)
+
+
+def regions(level: Level, runner: tuple[int, int], frame_size: int,
+            facing_left: bool = False) -> Regions:
+    """What each pixel of :func:`draw`'s frame shows: ground, sky, the things' and the
+    runner's sprite pixels; outside the level is left out."""
+    tile = -(-frame_size // VIEW_TILES)
+    solid = _level_solid(level)
+    paint = RegionPainter((solid.shape[0] * tile, solid.shape[1] * tile))
+    tiles = np.repeat(np.repeat(solid, tile, 0), tile, 1)
+    paint.paint(tiles, "the ground", False)
+    paint.paint(~tiles, "the sky", False)
+    things = _sprites(level, tile)
+    things.append((_runner_sprite(tile, facing_left), "a runner", runner))
+    for sprite, name, (r, c) in things:
+        paint.paint(sprite.alpha >= 0.5, name, True, r * tile, c * tile)
+    return paint.regions(_window(paint.ids, runner, tile, IGNORE, frame_size))
 
 
 def draw(level: Level, runner: tuple[int, int], frame_size: int,
@@ -136,28 +212,11 @@ def draw(level: Level, runner: tuple[int, int], frame_size: int,
     """The camera window around the runner, ``uint8 [frame_size, frame_size, 3]``."""
     tile = -(-frame_size // VIEW_TILES)
     tiles = assets.platform_tiles(level.theme, tile)
-    pits = np.repeat((level.ground > 0)[None], PIT_ROWS, 0)
-    solid = np.vstack([level.solid, pits])
+    solid = _level_solid(level)
     exposed = solid & ~np.vstack([np.zeros((1, level.cols), bool), solid[:-1]])
     image = assets.tiled(tiles, np.where(exposed, 2, solid.astype(np.int64)))
-    things = [(assets.sprite(o.shape, o.colour, tile), o.cell) for o in level.objects]
-    things += [(assets.layered_sprite(assets.SAW_LAYERS, tile), s) for s in level.saws]
-    things += [(assets.layered_sprite(assets.ENEMY_LAYERS, tile), e) for e in level.enemies]
-    runner_sprite = assets.layered_sprite(assets.RUNNER_LAYERS, tile)
-    if facing_left:
-        runner_sprite = assets.Sprite(runner_sprite.rgb[:, ::-1], runner_sprite.alpha[:, ::-1])
-    things.append((runner_sprite, runner))
+    things = [(sprite, cell) for sprite, _, cell in _sprites(level, tile)]
+    things.append((_runner_sprite(tile, facing_left), runner))
     for sprite, (r, c) in things:
         assets.paste(image, sprite, r * tile, c * tile)
-    window = VIEW_TILES * tile
-    frame = np.empty((window, window, 3), np.uint8)
-    frame[:] = level.theme.background
-    top = runner[0] * tile + tile // 2 - window // 2
-    left = runner[1] * tile + tile // 2 - window // 2
-    h, w = image.shape[:2]
-    y0, x0, y1, x1 = max(top, 0), max(left, 0), min(top + window, h), min(left + window, w)
-    frame[y0 - top : y1 - top, x0 - left : x1 - left] = image[y0:y1, x0:x1]
-    if window != frame_size:
-        idx = np.arange(frame_size) * window // frame_size
-        frame = frame[idx][:, idx]
-    return np.ascontiguousarray(frame)
+    return _window(image, runner, tile, level.theme.background, frame_size)

@@ -25,7 +25,14 @@ import numpy as np
 import pybullet
 
 from arp_lightning import assets
-from arp_lightning.data.corpus.scene import Facts, SceneObject, direction
+from arp_lightning.data.corpus.scene import (
+    IGNORE,
+    Facts,
+    Regions,
+    SceneObject,
+    direction,
+    object_text,
+)
 from arp_lightning.panda import (
     ARM_JOINTS,
     FINGER_JOINTS,
@@ -49,6 +56,8 @@ MIN_OBJECT_DISTANCE = 0.12
 TABLE_X, TABLE_HALF_WIDTH, TABLE_THICKNESS = (-0.20, 0.90), 0.55, 0.04
 PARKED = (0.0, 3.0, -2.0)  # unused objects wait out of sight
 IK_ROUNDS = 3  # reset-and-solve rounds: each solution seeds the next
+STUFF = {"floor": "a floor", "wall": "a wall", "table": "a table"}  # region names of the scenery
+ROBOT = "a robot arm"
 
 
 @dataclass(frozen=True)
@@ -183,9 +192,25 @@ def agent_pixel(layout: Layout, gripper: Gripper, frame_size: int) -> tuple[int,
 
 def draw(layout: Layout, gripper: Gripper, frame_size: int) -> np.ndarray:
     """The scene as a uint8 [frame_size, frame_size, 3] frame from the layout's camera."""
-    world = _world()
-    world.pose(layout, gripper)
-    return world.render(layout.camera, frame_size)
+    return _world().picture(layout, gripper, frame_size)[0]
+
+
+def region_texts() -> set[str]:
+    """Every name :func:`regions` can give a pixel."""
+    objects = {object_text(SceneObject(s, c, (0, 0))) for s in SHAPES for c in COLOURS}
+    return objects | {f"a {c} line" for c in COLOURS} | set(STUFF.values()) | {ROBOT}
+
+
+def regions(layout: Layout, gripper: Gripper, frame_size: int) -> Regions:
+    """What each pixel of :func:`draw`'s frame shows (pybullet's segmentation of the same
+    render): the objects and the robot arm, the table, a line on it, the wall and floor."""
+    _, segmentation, names = _world().picture(layout, gripper, frame_size)
+    ids = np.full(segmentation.shape, IGNORE, np.uint8)
+    texts = sorted(set(names.values()))
+    for body, name in names.items():
+        ids[segmentation == body] = texts.index(name)
+    things = tuple(t not in STUFF.values() for t in texts)
+    return Regions(ids, tuple(texts), things)
 
 
 class World:
@@ -208,6 +233,7 @@ class World:
                  "ball": (pybullet.GEOM_SPHERE, {"radius": HEIGHT["ball"] / 2})}
         self.pool = {s: [self._body(g, PARKED, **kw) for _ in range(MAX_OBJECTS)]
                      for s, (g, kw) in geoms.items()}
+        self._last = None
 
     def _body(self, geom: int, position, **shape) -> int:
         visual = pybullet.createVisualShape(geom, physicsClientId=self.client, **shape)
@@ -225,7 +251,10 @@ class World:
         return [gripper.position if gripper.carried == i else (x, y, HEIGHT[o.shape] / 2)
                 for i, (o, (x, y)) in enumerate(zip(layout.objects, layout.places, strict=True))]
 
-    def pose(self, layout: Layout, gripper: Gripper) -> None:
+    def pose(self, layout: Layout, gripper: Gripper) -> dict[int, str]:
+        """Pose the world for one scene; the region name of each body in view."""
+        names = {self.floor: STUFF["floor"], self.wall: STUFF["wall"],
+                 self.table: STUFF["table"], self.arm: ROBOT}
         self._colour(self.table, layout.table_rgb)
         self._colour(self.wall, layout.wall_rgb)
         self._colour(self.floor, tuple(0.5 * v for v in layout.wall_rgb))
@@ -234,11 +263,13 @@ class World:
         else:
             self._place(self.line, (layout.line[0], 0.0, 0.0005))
             self._colour(self.line, _rgb(layout.line[1]))
+            names[self.line] = f"a {layout.line[1]} line"
         free = {s: list(bodies) for s, bodies in self.pool.items()}
         for o, centre in zip(layout.objects, self.object_centres(layout, gripper), strict=True):
             body = free[o.shape].pop()
             self._place(body, centre)
             self._colour(body, _rgb(o.colour))
+            names[body] = object_text(o)
         for bodies in free.values():
             for body in bodies:
                 self._place(body, PARKED)
@@ -250,6 +281,18 @@ class World:
                 pybullet.resetJointState(self.arm, joint, angle, physicsClientId=self.client)
         for finger in FINGER_JOINTS:
             pybullet.resetJointState(self.arm, finger, gripper.finger, physicsClientId=self.client)
+        return names
+
+    def picture(self, layout: Layout, gripper: Gripper, frame_size: int
+                ) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        """(frame uint8 [S, S, 3], pybullet's segmentation int [S, S], region name of each
+        body) of one scene; the last one is kept, so :func:`draw` and :func:`regions` of a
+        scene render it once."""
+        key = (layout, gripper, frame_size)
+        if self._last is None or self._last[0] != key:
+            names = self.pose(layout, gripper)
+            self._last = (key, *self.render(layout.camera, frame_size), names)
+        return self._last[1:]
 
     def grasp_point(self) -> np.ndarray:
         """Where the point between the fingertips is after :meth:`pose` (for tests)."""
@@ -273,13 +316,14 @@ class World:
     def in_frame(cell: tuple[int, int], frame_size: int = 64) -> bool:
         return 0 <= cell[0] < frame_size and 0 <= cell[1] < frame_size
 
-    def render(self, camera: Camera, frame_size: int) -> np.ndarray:
+    def render(self, camera: Camera, frame_size: int) -> tuple[np.ndarray, np.ndarray]:
+        """The frame uint8 [S, S, 3] and the body seen at each pixel int [S, S] (-1: none)."""
         view, projection = self.matrices(camera)
-        _, _, rgba, _, _ = pybullet.getCameraImage(
+        _, _, rgba, _, segmentation = pybullet.getCameraImage(
             frame_size, frame_size, view, projection, shadow=0,
-            renderer=pybullet.ER_TINY_RENDERER, flags=pybullet.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.client)
-        return np.asarray(rgba, np.uint8).reshape(frame_size, frame_size, 4)[:, :, :3].copy()
+            renderer=pybullet.ER_TINY_RENDERER, physicsClientId=self.client)
+        frame = np.asarray(rgba, np.uint8).reshape(frame_size, frame_size, 4)[:, :, :3].copy()
+        return frame, np.asarray(segmentation, np.int64).reshape(frame_size, frame_size)
 
 
 _WORLDS: dict[int, World] = {}

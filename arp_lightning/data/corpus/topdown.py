@@ -13,7 +13,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from arp_lightning import assets
-from arp_lightning.data.corpus.scene import Facts, SceneObject, direction, sample_objects
+from arp_lightning.data.corpus.scene import (
+    Facts,
+    RegionPainter,
+    Regions,
+    SceneObject,
+    direction,
+    object_colours,
+    object_shapes,
+    object_text,
+    sample_objects,
+)
 from arp_lightning.placement import path_distances
 
 GRID_SIZES = (5, 7, 9, 11, 13)
@@ -124,18 +134,44 @@ def pose(rng: np.random.Generator) -> dict[str, bool]:
     return {}
 
 
+def tiling(layout: Layout, frame_size: int) -> tuple[int, int]:
+    """(tile size, margin) in pixels: square tiles, the grid centred in the frame."""
+    tile = frame_size // layout.size
+    return tile, (frame_size - tile * layout.size) // 2
+
+
 def agent_pixel(layout: Layout, mouse: tuple[int, int], frame_size: int) -> tuple[int, int]:
     """The centre of the mouse's tile in a frame drawn by :func:`draw`."""
-    tile = frame_size // layout.size
-    margin = (frame_size - tile * layout.size) // 2
+    tile, margin = tiling(layout, frame_size)
     return margin + mouse[0] * tile + tile // 2, margin + mouse[1] * tile + tile // 2
+
+
+def region_texts() -> set[str]:
+    """Every name :func:`regions` can give a pixel."""
+    return ({object_text(SceneObject(s, c, (0, 0))) for s in object_shapes()
+             for c in object_colours()} | {"a mouse", "a wall", "a floor"})
+
+
+def regions(layout: Layout, mouse: tuple[int, int], frame_size: int) -> Regions:
+    """What each pixel of :func:`draw`'s frame shows: walls, floor, the objects and the mouse
+    (their sprites' pixels); the margin around the grid is left out."""
+    tile, margin = tiling(layout, frame_size)
+    paint = RegionPainter((frame_size, frame_size))
+    walls = np.repeat(np.repeat(layout.walls, tile, 0), tile, 1)
+    paint.paint(walls, "a wall", False, margin, margin)
+    paint.paint(~walls, "a floor", False, margin, margin)
+    things = [(assets.sprite(o.shape, o.colour, tile), object_text(o), o.cell)
+              for o in layout.objects]
+    things.append((assets.layered_sprite(assets.MOUSE_LAYERS, tile), "a mouse", mouse))
+    for sprite, name, (r, c) in things:
+        paint.paint(sprite.alpha >= 0.5, name, True, margin + r * tile, margin + c * tile)
+    return paint.regions()
 
 
 def draw(layout: Layout, mouse: tuple[int, int], frame_size: int) -> np.ndarray:
     """The scene as a uint8 [frame_size, frame_size, 3] frame, tiles centred in the margin."""
     size, theme = layout.size, layout.theme
-    tile = frame_size // size
-    margin = (frame_size - tile * size) // 2
+    tile, margin = tiling(layout, frame_size)
     frame = np.empty((frame_size, frame_size, 3), np.uint8)
     frame[:] = theme.background
     wall, floor = theme.tile("wall", tile), theme.tile("floor", tile)
