@@ -5,6 +5,11 @@ of the job's own settings and of the results of the jobs it depends on, and ever
 the marker lists still exists. A finished job writes its marker at once (atomically), so a
 killed pipeline resumes with the jobs that had not finished. Jobs run in
 :class:`~arp_lightning.jobs.JobPool` workers, each with its output in its own log.
+
+A job may also keep its result in a **record** (``arp experiment``'s results ledger), keyed
+by its :func:`lineage`, which reads no file: a recorded job is done even where its outputs,
+and those of the jobs it depends on, are gone, and a job that only recorded jobs depend on
+is not run at all.
 """
 
 from __future__ import annotations
@@ -31,6 +36,13 @@ def file_digest(path: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
+def lineage(job: Job) -> str:
+    """A fingerprint of the job's settings and of those of every job it depends on, all the
+    way up: what determines its result, computed without reading any output (a new machine
+    computes the same)."""
+    return fingerprint(job.settings, [lineage(d) for d in job.deps])
+
+
 def up_to_date(marker: Path, key: str) -> dict[str, Any] | None:
     """The result ``marker`` records if its key is ``key`` and every output it lists exists."""
     if not marker.is_file():
@@ -50,14 +62,20 @@ def write_marker(marker: Path, key: str, result: dict[str, Any]) -> None:
     partial.replace(marker)
 
 
+STATES = {"recorded": "recorded in the ledger", "cached": "up to date",
+          "unneeded": "not needed (what depends on it is recorded)"}
+
+
 @dataclass(eq=False)
 class Job:
     """One stage run: ``fn(*args(results of deps))`` in a worker, cached by its marker.
 
     ``settings`` (JSON-able) and the results of ``deps`` make the key; ``after`` only orders
     (a job that must not overlap another, e.g. two writers of one store). ``fresh``: a
-    folder deleted before the job runs (an unfinished or outdated attempt). ``summary``
-    turns the result into the text after "done in N s".
+    folder deleted before the job runs (an outdated attempt; with ``resume``, an unfinished
+    attempt with the same key is kept for the job to go on from). ``summary`` turns the
+    result into the text after "done in N s". ``record``: where the result is also kept,
+    an object with ``load(lineage) -> result | None`` and ``save(lineage, result, seconds)``.
     """
 
     name: str
@@ -69,7 +87,9 @@ class Job:
     after: Sequence[Job] = ()
     log: Path | None = None
     fresh: Path | None = None
+    resume: bool = False
     summary: Callable[[dict[str, Any]], str] | None = None
+    record: Any = None
 
     def key(self, dep_results: list[dict[str, Any]]) -> str:
         return fingerprint(self.settings, dep_results)
@@ -88,19 +108,41 @@ class Pipeline:
     jobs: int = 2
     torch_threads: int = 1
     results: dict[Job, dict[str, Any]] = field(default_factory=dict)
+    unneeded: set[Job] = field(default_factory=set)
     _pool: Any = None
 
     def cached(self, job: Job) -> dict[str, Any] | None:
-        """The job's recorded result if it and everything it depends on are up to date."""
+        """The job's result: its record's for a job with a record, else its marker's if it
+        and everything it depends on are up to date."""
         if job in self.results:
             return self.results[job]
-        deps = [self.cached(d) for d in job.deps]
-        if any(d is None for d in deps):
-            return None
-        saved = up_to_date(job.marker, job.key(deps))
+        if job.record is not None:
+            saved = job.record.load(lineage(job))
+        else:
+            deps = [self.cached(d) for d in job.deps]
+            if any(d is None for d in deps):
+                return None
+            saved = up_to_date(job.marker, job.key(deps))
         if saved is not None:
             self.results[job] = saved
         return saved
+
+    def recorded(self, job: Job) -> bool:
+        return job.record is not None and self.cached(job) is not None
+
+    def prune(self, jobs: Sequence[Job]) -> None:
+        """Mark the jobs that no unfinished job needs: those only recorded jobs depend on
+        (transitively); they are skipped however their outputs are."""
+        users = {d for job in jobs for d in job.deps}
+        needed: set[Job] = set()
+        todo = [job for job in jobs if (job.record is not None or job not in users)
+                and not self.recorded(job)]
+        while todo:
+            job = todo.pop()
+            if job not in needed:
+                needed.add(job)
+                todo += job.deps
+        self.unneeded = {job for job in jobs if job not in needed}
 
     def run(self, phase: Sequence[Job]) -> None:
         """Run the phase's jobs that are not up to date, each once its deps and ``after`` jobs
@@ -108,7 +150,7 @@ class Pipeline:
         markers, and the failures are raised together."""
         from arp_lightning.jobs import JobPool
 
-        todo = [job for job in phase if self._report_cached(job) is None]
+        todo = [job for job in phase if self._report_state(job) == "to run"]
         if not todo:
             return
         if self._pool is None:
@@ -139,24 +181,34 @@ class Pipeline:
             self._pool.__exit__(None, None, None)
             self._pool = None
 
-    def _report_cached(self, job: Job) -> dict[str, Any] | None:
-        saved = self.cached(job)
-        if saved is not None:
-            print(f"{self.prefix}:   {job.name}: up to date, skipped")
-        return saved
+    def _report_state(self, job: Job) -> str:
+        state = self.state(job)
+        if state != "to run":
+            print(f"{self.prefix}:   {job.name}: {STATES[state]}, skipped")
+        return state
+
+    def state(self, job: Job) -> str:
+        """``recorded``, ``cached``, ``unneeded`` or ``to run``."""
+        if self.recorded(job):
+            return "recorded"
+        if job in self.unneeded:
+            return "unneeded"
+        return "cached" if self.cached(job) is not None else "to run"
 
     def _start_ready(self, todo: list[Job], running: dict[Future, tuple[Job, str]]) -> None:
-        ready = [job for job in todo if all(d in self.results for d in (*job.deps, *job.after))]
+        ready = [job for job in todo if all(d in self.results for d in job.deps)
+                 and all(d in self.results or d in self.unneeded for d in job.after)]
         for job in ready[: self.jobs - len(running)]:
             todo.remove(job)
             beside = min(self.jobs, len(running) + len(ready))
             threads = max(self.torch_threads, self.jobs * self.torch_threads // beside)
             dep_results = [self.results[d] for d in job.deps]
-            if job.fresh is not None and job.fresh.exists():
-                shutil.rmtree(job.fresh)
+            key = job.key(dep_results)
+            if job.fresh is not None:
+                fresh_attempt(job.fresh, key, job.resume)
             log = job.log or job.marker.with_suffix(".log")
             future = self._pool.submit(log, job.fn, *job.args(dep_results), threads=threads)
-            running[future] = (job, job.key(dep_results))
+            running[future] = (job, key)
 
     def _finish(self, job: Job, key: str, future: Future, failures: list[str]) -> None:
         """Record a job that ended: its marker and line, or its failure."""
@@ -169,8 +221,22 @@ class Pipeline:
                             f"(all of it in {log})")
             return
         write_marker(job.marker, key, result)
+        if job.record is not None:
+            job.record.save(lineage(job), result, seconds)
         self.results[job] = result
         print(f"{self.prefix}:   {done_line(job, result, seconds)} (log: {log})")
+
+
+def fresh_attempt(folder: Path, key: str, resume: bool) -> None:
+    """Start a job's attempt in ``folder``: delete what is there, unless ``resume`` and it is
+    an unfinished attempt with the same ``key`` (``<folder>/.attempt``), which the job then
+    goes on from."""
+    attempt = folder / ".attempt"
+    same = resume and attempt.is_file() and attempt.read_text() == key
+    if folder.exists() and not same:
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    attempt.write_text(key)
 
 
 def done_line(job: Job, result: dict[str, Any], seconds: float) -> str:
@@ -180,11 +246,11 @@ def done_line(job: Job, result: dict[str, Any], seconds: float) -> str:
 
 
 def dry_run_lines(pipeline: Pipeline, phases: Iterable[tuple[str, Sequence[Job]]]) -> list[str]:
-    """One line per job, phase by phase: whether its marker says it is up to date."""
+    """One line per job, phase by phase: recorded, cached (its marker says it is up to
+    date), unneeded (only recorded jobs depend on it) or to run."""
     lines = []
     for title, jobs in phases:
         lines.append(f"{pipeline.prefix} {title}")
         for job in jobs:
-            state = "cached" if pipeline.cached(job) is not None else "to run"
-            lines.append(f"  {state:<7} {job.name}  ({job.marker.parent})")
+            lines.append(f"  {pipeline.state(job):<8} {job.name}  ({job.marker.parent})")
     return lines
