@@ -8,13 +8,15 @@ single-line message naming the field or file, with nothing written.
 """
 
 import hashlib
-import io
 import json
 import multiprocessing
 import os
 import re
+import shlex
 import shutil
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -189,18 +191,20 @@ class KillPlan:
         def die() -> None:
             os.kill(os.getpid(), signal.SIGKILL)
 
-        real_embed, real_file, real_publish = (RewardModel.embed_with_bases, h5py.File,
-                                               sidefiles_module.publish)
+        real_embed, real_write, real_publish = (RewardModel.embed_with_bases,
+                                                sidefiles_module.write_bytes,
+                                                sidefiles_module.publish)
 
         def embed(model, *args, **kwargs):
             if due("compute"):
                 die()
             return real_embed(model, *args, **kwargs)
 
-        def open_file(name, mode="r", **kwargs):
-            if mode == "w" and str(name).endswith(".partial") and due("bytes"):
-                return real_file(_DieAfter(name, self.byte, die), mode, **kwargs)
-            return real_file(name, mode, **kwargs)
+        def write_bytes(path, data):
+            if due("bytes"):
+                real_write(path, data[: self.byte])
+                die()
+            real_write(path, data)
 
         def publish(partial, final):
             if due("rename"):
@@ -210,24 +214,8 @@ class KillPlan:
                 die()
 
         RewardModel.embed_with_bases = embed
-        h5py.File = open_file
+        sidefiles_module.write_bytes = write_bytes
         sidefiles_module.publish = publish
-
-
-class _DieAfter(io.FileIO):
-    """A file that writes ``budget`` bytes, then calls ``die`` (h5py's fileobj driver)."""
-
-    def __init__(self, path, budget: int, die) -> None:
-        super().__init__(path, "w+")
-        self.budget, self.die = budget, die
-
-    def write(self, data) -> int:
-        data = bytes(data)
-        if len(data) >= self.budget:
-            super().write(data[: self.budget])
-            self.die()
-        self.budget -= len(data)
-        return super().write(data)
 
 
 def _killed_label(args: list[str], plan: KillPlan) -> None:
@@ -261,9 +249,9 @@ def test_a_kill_anywhere_in_label_leaves_every_finished_file_and_the_rerun_finis
     pristine = file_digests(work)
     sizes, passes = [], []
     with monkeypatch.context() as m:  # the uninterrupted run: its side files and passes
-        real_publish, real_embed = sidefiles_module.publish, RewardModel.embed_with_bases
-        m.setattr(sidefiles_module, "publish", lambda partial, final: sizes.append(
-            partial.stat().st_size) or real_publish(partial, final))
+        real_write, real_embed = sidefiles_module.write_bytes, RewardModel.embed_with_bases
+        m.setattr(sidefiles_module, "write_bytes", lambda path, data: sizes.append(
+            len(data)) or real_write(path, data))
         m.setattr(RewardModel, "embed_with_bases", lambda *a, **kw: passes.append(1) or
                   real_embed(*a, **kw))
         main(args)
@@ -289,6 +277,85 @@ def test_a_kill_anywhere_in_label_leaves_every_finished_file_and_the_rerun_finis
     with capsys.disabled():
         print(f"\n{KILL_TRIALS} of {KILL_TRIALS} killed labels left every finished file "
               f"bit-identical and reran to the reference files; kills by point: {landed}")
+
+
+SMALL_DISK = """
+import hashlib, json, shutil, sys
+from pathlib import Path
+import numpy as np
+from gymnasium import spaces
+from arp_lightning.cli import main
+from arp_lightning.data import sidefiles
+from arp_lightning.data.store import StoreError, StoreWriter
+from tests.store_fixtures import write_store
+
+disk, big, out = Path(sys.argv[1]), Path(sys.argv[2]), {}
+digests = lambda folder=disk: {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes())
+                               .hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+def stage(args):
+    try:
+        main(args)
+    except SystemExit as exc:
+        return str(exc.code)
+
+write_store(big / "done.h5", lengths=(5, 3, 7))  # a finished store, made where it fits
+shutil.copy(big / "done.h5", disk / "train.h5")
+label = ["label", "--stores", f"[{disk / 'train.h5'}]", "--encoder", sys.argv[3]]
+assert stage(label) is None
+before = digests()  # the store and its labels
+out["precheck"] = stage([*label, "--features", "f", "--patch_tokens", "patches"])
+out["kept"] = {k: v == before.get(k) for k, v in digests().items()}
+sidefiles.check_space = lambda path, needed: None  # now the write itself fills the disk
+out["midwrite"] = stage([*label, "--patch_tokens", "patches"])
+out["kept_midwrite"] = {k: v == before.get(k) for k, v in digests().items()}
+out["files"] = sorted(digests())
+finished = digests(big)
+try:
+    with StoreWriter(big / "noise.h5", env_id="e", instruction="i",
+                     action_space=spaces.Discrete(3), frame_shape=(64, 64, 3)) as writer:
+        for level in range(100):  # 1 MiB that does not compress per episode
+            noise = np.random.default_rng(level).integers(0, 256, (86, 64, 64, 3), np.uint8)
+            writer.add_episode(noise, np.zeros(85), np.zeros(85), True, False, True, level)
+except StoreError as exc:
+    out["collect"] = str(exc)
+out["store_kept"] = digests(big) == finished
+print(json.dumps(out))
+"""
+
+
+def test_a_full_disk_stops_with_one_line_and_leaves_every_finished_file(tmp_path):
+    """On a 400 KiB tmpfs (a private mount namespace made by the test): the store and its
+    labels fit, the patch tokens do not: ``arp label`` stops before writing, naming the side
+    file and the bytes needed; with the check skipped the disk fills during the write, with
+    the same line. On an 8 MiB one, the store writer (``arp collect``) stops likewise before
+    the episode that does not fit. Nothing finished changes, nothing partial stays."""
+    disk, big = tmp_path / "disk", tmp_path / "big"
+    disk.mkdir()
+    big.mkdir()
+    mount = (f"mount -t tmpfs -o size=400k arp {disk} && mount -t tmpfs -o size=8m arp {big} "
+             f"&& exec {sys.executable} -c {shlex.quote(SMALL_DISK)} {disk} {big} "
+             f"{shlex.quote(ENCODER)}")
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare to mount a small tmpfs with")
+    proc = subprocess.run(["unshare", "--user", "--map-root-user", "--mount", "sh", "-c", mount],
+                          capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0 and proc.stderr.startswith(("unshare:", "mount:")):
+        pytest.skip(f"cannot mount a small tmpfs here: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.splitlines()[-1])
+    patches = disk / "train.features" / "patches.h5"
+    needed = r"not enough disk space: \d+ bytes needed, \d+ free; free some space, then rerun"
+    assert re.fullmatch(rf"arp label: error: {re.escape(str(patches))}: {needed}",
+                        out["precheck"]), out["precheck"]
+    assert re.fullmatch(rf"arp label: error: {re.escape(str(patches))}: {needed}",
+                        out["midwrite"]), out["midwrite"]
+    assert re.fullmatch(rf"{re.escape(str(big / 'noise.h5'))}: {needed}", out["collect"])
+    assert out["store_kept"]  # the finished store as it was, no noise.h5.partial
+    finished = {"train.h5": True, "train.labels/arp.h5": True}
+    assert out["kept_midwrite"] == {**finished, "train.features/f.h5": False}
+    assert out["kept"] == {**finished, "train.features/f.h5": False}  # this run's, finished
+    assert out["files"] == ["train.features/f.h5", "train.h5", "train.labels/arp.h5"]
 
 
 def _checkpointing(init_args: dict, marker: Path | None = None) -> str:

@@ -20,6 +20,12 @@ FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 FULL_DISK_TEXTS = ("No space left", "Disk quota exceeded", "File too large")
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` as the file ``path`` (replacing it)."""
+    with open(path, "wb") as out:
+        out.write(data)
+
+
 def publish(partial: Path, final: Path) -> None:
     """Flush ``partial`` to the disk and rename it to ``final`` (replacing it), durably."""
     _fsync(partial, os.O_RDONLY)

@@ -11,10 +11,10 @@ stages compute for its steps lives beside it, one HDF5 file per item. For a stor
 
 Inside a side file the item has the path it would have inside the store (its attributes
 say what made it, as ``arp label`` writes them), so ``h5py.File(side)["labels/arp/reward"]``
-reads what ``TrajectoryStore.read("labels/arp/reward")`` gives. Each side file is written
-as ``<name>.h5.partial`` and renamed into place when complete (:func:`~arp_lightning.data.
-atomic.publish`); a side file whose ``store_fingerprint`` is not its store's (the store was
-collected again) is refused with one line.
+reads what ``TrajectoryStore.read("labels/arp/reward")`` gives. Each side file is made in
+memory, written as ``<name>.h5.partial`` and renamed into place when complete
+(:func:`~arp_lightning.data.atomic.publish`); a side file whose ``store_fingerprint`` is
+not its store's (the store was collected again) is refused with one line.
 """
 
 from __future__ import annotations
@@ -26,13 +26,19 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.data.atomic import check_space, is_full_disk, make_folder, no_space, publish
+from arp_lightning.data.atomic import (
+    check_space,
+    is_full_disk,
+    make_folder,
+    no_space,
+    publish,
+    write_bytes,
+)
 from arp_lightning.data.codecs import PARTIAL_SUFFIX, STEP_GROUPS, encode_attr, step_chunks
 from arp_lightning.errors import StoreError
 
 SIDE_FILE_VERSION = 1
 SIDE_SUFFIX = ".h5"
-OVERHEAD_BYTES = 1 << 16  # HDF5's own structures in a side file, at most
 
 
 def side_folder(store: Path, group: str) -> Path:
@@ -97,8 +103,10 @@ def write_side_file(
     """Write ``<group>/<name>`` of ``store`` (a mapping of arrays: a group of datasets; one
     array: a dataset) as its side file, atomically, replacing an older one.
 
-    Stops before writing when the disk lacks the bytes it needs, and on a disk that fills
-    meanwhile, with one line naming the file; the older side file is left as it was.
+    The file is made in memory, then its bytes go to ``<name>.h5.partial``, which is renamed
+    into place: HDF5 never writes to the disk itself, so a full disk, before the write or
+    during it, is one line naming the file and the bytes needed, and the older side file
+    stays as it was.
     """
     check_name(group, name)
     items = list(arrays.items()) if isinstance(arrays, Mapping) else [(None, arrays)]
@@ -108,25 +116,27 @@ def write_side_file(
             raise StoreError(f"{store}: {where} has {len(values)} rows for {num_steps} steps")
     final = side_file(store, group, name)
     partial = final.with_name(final.name + PARTIAL_SUFFIX)
-    needed = sum(np.asarray(values).nbytes for _, values in items) + OVERHEAD_BYTES
-    check_space(final, needed)
+    with h5py.File(partial, "w", driver="core", backing_store=False) as f:
+        f.attrs.update(side_file_version=SIDE_FILE_VERSION, store=store.name,
+                       store_fingerprint=fingerprint)
+        path = f"{group}/{name}"
+        if isinstance(arrays, Mapping):
+            target = f.create_group(path)
+            for key, values in items:
+                target.create_dataset(key, data=values, chunks=step_chunks(values))
+        else:
+            target = f.create_dataset(path, data=arrays, chunks=step_chunks(arrays))
+        target.attrs.update({k: encode_attr(v) for k, v in attrs.items()})
+        f.flush()
+        image = f.id.get_file_image()
+    check_space(final, len(image))
     try:
         make_folder(final.parent)
-        with h5py.File(partial, "w") as f:
-            f.attrs.update(side_file_version=SIDE_FILE_VERSION, store=store.name,
-                           store_fingerprint=fingerprint)
-            path = f"{group}/{name}"
-            if isinstance(arrays, Mapping):
-                target = f.create_group(path)
-                for key, values in items:
-                    target.create_dataset(key, data=values, chunks=step_chunks(values))
-            else:
-                target = f.create_dataset(path, data=arrays, chunks=step_chunks(arrays))
-            target.attrs.update({k: encode_attr(v) for k, v in attrs.items()})
+        write_bytes(partial, image)
         publish(partial, final)
     except BaseException as exc:
         partial.unlink(missing_ok=True)
         if is_full_disk(exc):
-            raise no_space(final, needed) from exc
+            raise no_space(final, len(image)) from exc
         raise
     return final

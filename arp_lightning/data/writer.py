@@ -19,7 +19,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.data.atomic import is_full_disk, no_space, publish
+from arp_lightning.data.atomic import check_space, is_full_disk, no_space, publish
 from arp_lightning.data.codecs import (
     FRAME_CHUNK,
     PARTIAL_SUFFIX,
@@ -31,6 +31,7 @@ from arp_lightning.data.reader import TrajectoryStore, close_readers
 from arp_lightning.data.sidefiles import write_side_file
 from arp_lightning.errors import StoreError
 
+WRITE_MARGIN = 4 << 20  # what HDF5 may still hold unwritten in its chunk caches, at most
 
 class StoreWriter:
     """Appends episodes to ``<path>.partial`` and renames it to ``path`` on :meth:`close`.
@@ -99,7 +100,6 @@ class StoreWriter:
         self.frame_shape = (h, w, c)
         self.num_episodes = 0
         self.num_steps = 0
-        self._last_bytes = 0
 
     def add_episode(
         self,
@@ -125,7 +125,7 @@ class StoreWriter:
             )
         if env_rewards.shape != (t,):
             raise StoreError(f"{self.path}: env_rewards must have shape ({t},)")
-        with self._space_for(frames.nbytes + actions.nbytes + env_rewards.nbytes):
+        with self._space_for(frames.nbytes + actions.nbytes + env_rewards.nbytes + WRITE_MARGIN):
             self._append(frames, actions, env_rewards, terminated, truncated, success,
                          level_seed)
 
@@ -159,26 +159,31 @@ class StoreWriter:
         offsets.resize(e + 2, axis=0)
         offsets[e + 1] = n1
         self.num_episodes, self.num_steps = e + 1, n1
-        self._last_bytes = frames.nbytes
 
     @contextlib.contextmanager
     def _space_for(self, needed: int):
-        """A full disk inside the block: the partial file is removed and one line says how
-        many bytes were needed."""
+        """Stop with one line, removing the partial file, when the disk lacks ``needed``
+        bytes before the block (HDF5 is not let near a full disk: it cannot close a file
+        whose write failed) or fills up inside it all the same."""
         try:
+            check_space(self.path, needed)
             yield
+        except StoreError:
+            self.abort()
+            raise
         except Exception as exc:
             if not is_full_disk(exc):
                 raise
+            error = no_space(self.path, needed)
             self.abort()
-            raise no_space(self.path, needed) from exc
+            raise error from exc
 
     def close(self) -> Path:
         """Mark the file complete and give it its final name."""
         if self.num_episodes == 0:
             self.abort()
             raise StoreError(f"{self.path}: no episodes were written")
-        with self._space_for(self._last_bytes):
+        with self._space_for(WRITE_MARGIN):
             self._file.attrs["complete"] = True
             self._file.close()
             publish(self.partial, self.path)
