@@ -1,13 +1,21 @@
-"""``arp experiment``: the job scheduler, the experiment files, the report, and a tiny
-two-task, two-method experiment end to end through the CLI (dry run, run, cached rerun)."""
+"""``arp experiment``: the job scheduler, the experiment files, the report, the results
+ledger, step budgets, and a tiny two-task, two-method experiment end to end through the CLI
+(dry run, run, cached rerun, rerun from the ledger alone with runs and stores deleted)."""
 
 import json
+import multiprocessing
+import re
+import shutil
 from pathlib import Path
 
+import lightning.pytorch as pl
 import pytest
+import torch
 import yaml
 
 from arp_lightning.cli import main
+from arp_lightning.experiments import steps
+from arp_lightning.experiments.plan import budget_arguments
 from arp_lightning.experiments.report import SeedRun, check_ordering, experiment_report
 from arp_lightning.pipeline import Job, Pipeline
 
@@ -26,9 +34,9 @@ def fail(message: str) -> dict:
     raise ValueError(message)
 
 
-def _job(tmp_path, name, fn, args, deps=()):
+def _job(tmp_path, name, fn, args, deps=(), record=None):
     return Job(name, tmp_path / f"{name}.json", [name, args], fn, lambda _: args, deps=deps,
-               log=tmp_path / f"{name}.log")
+               log=tmp_path / f"{name}.log", record=record)
 
 
 def test_a_failed_job_stops_what_follows_and_a_rerun_resumes_with_the_unfinished(tmp_path,
@@ -66,9 +74,10 @@ def test_every_experiment_file_plans_at_both_scales(path, capsys):
     for scale in ("cpu", "paper"):
         main(["experiment", "--config", str(path), "--config",
               str(ROOT / f"configs/experiments/scales/{scale}.yaml"), "--dry_run", "true",
-              "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data"])
+              "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data",
+              "--ledger_dir", "/nonexistent/ledger"])
         out = capsys.readouterr().out
-        assert f"/nonexistent/runs/{scale}/report.md" in out
+        assert f"/nonexistent/ledger/{scale}/report.md" in out
         assert " 0 cached" in out and "fit " in out and "evaluate " in out
 
 
@@ -90,26 +99,52 @@ def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys
         main(["experiment", "--tasks", json.dumps(tasks), *common])
 
 
-@pytest.mark.parametrize("tasks, methods, message", [
-    ({"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"), "finetun": "x"}}, None,
+MAZE_I = {"data": str(ROOT / "configs/maze_i/data.yaml")}
+ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"tasks": {"Maze I": {**MAZE_I, "finetun": "x"}}},
      r"tasks.Maze I: unknown field 'finetun'; expected one of data, dataset,"),
-    ({"Maze I": {"finetune": "configs/maze_i/finetune.yaml"}}, None,
+    ({"tasks": {"Maze I": {"finetune": "configs/maze_i/finetune.yaml"}}},
      r"tasks.Maze I.data: missing"),
-    (None, {"ARP-DT": {"config": str(ROOT / "configs/maze_i/arp_dt.yaml"), "label": "nope"}},
+    ({"tasks": {"Maze I": {"data": "configs/maze_i/nope.yaml"}}},
+     r"tasks.Maze I.data: configs/maze_i/nope.yaml not found"),
+    ({"methods": {"ARP-DT": {"config": ARP_DT, "label": "nope"}}},
      r"methods.ARP-DT: trains on label 'nope', which `labels` does not define"),
-    (None, {"ARP-DT": "configs/maze_i/missing.yaml"},
+    ({"methods": {"ARP-DT": "configs/maze_i/missing.yaml"}},
      r"methods.ARP-DT.config: configs/maze_i/missing.yaml not found"),
+    ({"methods": {"ARP-DT": "BROKEN"}},
+     r"methods.ARP-DT.config: .*broken.yaml:3:1: invalid YAML: expected"),
+    ({"methods": {"ARP-DT": {"config": ARP_DT, "paper": {"Maze 1": {"test": 1}}}}},
+     r"methods.ARP-DT.paper.Maze 1: 'Maze 1' is not a task of this experiment \(tasks: Maze "
+     r"I\); did you mean 'Maze I'\?"),
+    ({"tasks": {"Maze I": {**MAZE_I, "methods": {"ARP-DX": ARP_DT}}},
+      "methods": {"ARP-DT": ARP_DT}},
+     r"tasks.Maze I.methods.ARP-DX: 'ARP-DX' is not a method of this experiment"),
+    ({"tasks": {"Maze I": {**MAZE_I, "methods": {"ARP-DT": 3}}}, "methods": {"ARP-DT": ARP_DT}},
+     r"tasks.Maze I.methods.ARP-DT: expected an `arp fit` config file or a list of them"),
+    ({"tasks": {"Maze I": {**MAZE_I, "methods": {"ARP-DT": "BROKEN"}}},
+      "methods": {"ARP-DT": ARP_DT}},
+     r"tasks.Maze I.methods.ARP-DT: .*broken.yaml:3:1: invalid YAML: expected"),
+    ({"orderings": [{"order": "ARP-DT > GC-DT"}]},
+     r"orderings\[0\].order: 'GC-DT' is not a method of this experiment \(methods: ARP-DT,"),
+    ({"orderings": [{"order": "ARP-DT > InstructRL", "tasks": ["Maze IV"]}]},
+     r"orderings\[0\].tasks: 'Maze IV' is not a task of this experiment"),
+    ({"max_steps": 0}, r"max_steps must be at least 1, got 0"),
 ])
-def test_bad_experiment_settings_are_one_line(tmp_path, tasks, methods, message):
-    args = ["experiment", "--dry_run", "true", "--out_dir", str(tmp_path)]
-    args += ["--tasks", json.dumps(tasks)] if tasks else []
-    args += ["--methods", json.dumps(methods)] if methods else []
+def test_bad_experiment_settings_are_one_line(tmp_path, settings, message):
+    (tmp_path / "broken.yaml").write_text("model:\n  init: [1\n")
+    args = ["experiment", "--dry_run", "true", "--out_dir", str(tmp_path / "runs")]
+    for key, value in settings.items():
+        args += [f"--{key}", json.dumps(value).replace("BROKEN", str(tmp_path / "broken.yaml"))]
     with pytest.raises(SystemExit, match=message) as err:
         main(args)
     assert "\n" not in str(err.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]  # nothing written
 
 
-def canned_runs(tmp_path) -> dict:
+def canned_runs() -> dict:
     """Two tasks x two methods x two seeds of evaluation (and cycle) files."""
     scores = {  # task, method -> per seed (train score, test score, test goal misgen.)
         ("Maze I", "ARP-DT"): [(0.9, 0.4, 0.2), (0.8, 0.6, 0.4)],
@@ -120,26 +155,22 @@ def canned_runs(tmp_path) -> dict:
     runs: dict = {}
     for (task, method), seeds in scores.items():
         for seed, (train, test, misgen) in enumerate(seeds):
-            folder = tmp_path / task / method / str(seed)
-            folder.mkdir(parents=True)
-            (folder / "evaluation.json").write_text(json.dumps({
+            evaluation = {
                 "seed": seed, "episodes": 10, "train/success_rate": train,
                 "train/expert_normalized_score": train, "test/success_rate": test,
                 "test/expert_normalized_score": test, "test/goal_misgeneralization": misgen,
-                "test/episode_length": 50.0}))
+                "test/episode_length": 50.0}
             cycle = None
             if task == "CoinRun":
-                cycle = folder / "cycle_consistency.json"
-                cycle.write_text(json.dumps({
-                    "succ_succ_across_levels": 20.0 + seed, "fail_fail_across_levels": None,
-                    "succ_fail_within_level": 10.0 if method == "ARP-DT" else 30.0}))
+                cycle = {"succ_succ_across_levels": 20.0 + seed, "fail_fail_across_levels": None,
+                         "succ_fail_within_level": 10.0 if method == "ARP-DT" else 30.0}
             runs.setdefault(task, {}).setdefault(method, []).append(
-                SeedRun(seed, folder / "evaluation.json", cycle))
+                SeedRun(seed, evaluation, cycle))
     return runs
 
 
 def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path):
-    runs = canned_runs(tmp_path / "runs")
+    runs = canned_runs()
     paper = {"ARP-DT": {"CoinRun": {"train": "89.58 ± 2.08", "test": "63.32 ± 2.01",
                                     "succ_fail_within_level": "30.18 ± 1.21",
                                     "source": "Table 5"}}}
@@ -185,8 +216,8 @@ def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path)
     assert len(csv) == 1 + 8 and (tmp_path / "out/scores.png").is_file()
 
 
-def test_an_ordering_without_a_measurement_is_not_judged(tmp_path):
-    runs = canned_runs(tmp_path)
+def test_an_ordering_without_a_measurement_is_not_judged():
+    runs = canned_runs()
     scores = {t: {m: [r.scores() for r in rs] for m, rs in by.items()} for t, by in runs.items()}
     verdict, numbers = check_ordering(scores, {"order": "ARP-DT >= GC-DT"}, "Maze I")
     assert verdict == "n/a (not measured)" and numbers == "ARP-DT 0.500 >= GC-DT n/a"
@@ -201,10 +232,16 @@ def _events(folder: Path):
 
 
 def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys):
+    """Run, cached rerun, per-task method configs, the ledger's records, a rerun on a "new
+    machine" (runs, stores and caches deleted) from the ledger alone, a corrupt record
+    refused (a stale one: tests/test_jobs.py)."""
+    from arp_lightning.errors import read_checkpoint
     from arp_lightning.models.clip_pretrain import export_open_clip_weights
     from arp_lightning_plugins.encoders.mini_clip import mini_clip
 
     checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
+    overlay = tmp_path / "lr.yaml"
+    overlay.write_text("model:\n  init_args:\n    lr: 0.0007\n")
     tiny = {"model.init_args.width": 16, "model.init_args.obs_encoder": TINY_POLICY,
             "data.init_args.features": "mini_clip"}
     experiment = {
@@ -215,7 +252,9 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
             "Maze III": {"data": str(ROOT / "configs/maze_ii/data.yaml"),
                          "finetune": str(ROOT / "configs/maze_ii/finetune.yaml"),
                          "envs": {"train": "arp/MazeII-train-v0",
-                                  "test": "arp/MazeIII-test-v0"}},
+                                  "test": "arp/MazeIII-test-v0"},
+                         "methods": {"InstructRL": [
+                             str(ROOT / "configs/maze_i/instructrl.yaml"), str(overlay)]}},
         },
         "methods": {
             "ARP-DT+": {"config": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
@@ -224,7 +263,8 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
                            "overrides": tiny},
         },
         "orderings": [{"order": "ARP-DT+ >= InstructRL"}],
-        "out_dir": str(tmp_path / "runs"), "data_dir": str(tmp_path / "data"), "scale": "tiny",
+        "out_dir": str(tmp_path / "runs"), "data_dir": str(tmp_path / "data"),
+        "ledger_dir": str(tmp_path / "ledger"), "scale": "tiny",
         "episodes": {"train": 4, "val": 2, "test": 2}, "mini_clip_checkpoint": str(checkpoint),
         "seeds": [0], "finetune_epochs": 1, "max_epochs": 1, "eval_episodes": 2,
         "eval_batch_size": 2, "eval_env_kwargs": {"max_episode_steps": 10},
@@ -236,21 +276,21 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
 
     main(["experiment", "--config", str(config), "--dry_run", "true"])
     planned = capsys.readouterr().out
-    assert "to run  fit ARP-DT+ seed 0 on maze_i " in planned
-    assert "to run  evaluate InstructRL seed 0 on Maze III " in planned
-    assert "to run  fine-tune maze_ii arp_plus " in planned
+    assert "to run   fit ARP-DT+ seed 0 on maze_i " in planned
+    assert "to run   evaluate InstructRL seed 0 on Maze III " in planned
+    assert "to run   fine-tune maze_ii arp_plus " in planned
     assert " 0 cached" in planned
 
     main(["experiment", "--config", str(config)])
     out = capsys.readouterr().out
     assert "arp experiment [5/5] results" in out and "Epoch 0" not in out
-    runs = tmp_path / "runs/tiny"
-    report = (runs / "report.md").read_text()
+    runs, ledger = tmp_path / "runs/tiny", tmp_path / "ledger/tiny"
+    report = (ledger / "report.md").read_text()
     assert report.startswith("# Tiny")
     for header in ("Maze I test", "Maze III test", "Maze III goal misgen.",
                    "(succ, fail) within a level", "ARP-DT+ >= InstructRL"):
         assert header in report
-    assert len((runs / "results.csv").read_text().splitlines()) == 1 + 4
+    assert len((ledger / "results.csv").read_text().splitlines()) == 1 + 4
     assert (runs / "reward_maps/maze_iii/arp_plus/reward_map.json").is_file()
     evaluation = runs / "maze_ii/instructrl/seed_0/maze_iii"
     scores = json.loads((evaluation / "evaluation.json").read_text())
@@ -266,6 +306,105 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
 
     main(["experiment", "--config", str(config), "--dry_run", "true"])
     assert " 0 to run" in capsys.readouterr().out
+
+    def lr(dataset: str) -> float:
+        ckpt = runs / dataset / "instructrl/seed_0/checkpoints/final.ckpt"
+        return read_checkpoint(ckpt, "ckpt")["hyper_parameters"]["lr"]
+
+    assert lr("maze_ii") == 0.0007 and lr("maze_i") == 0.0005  # Maze III's own configs
+
+    record = json.loads((ledger / "jobs/maze_iii/instructrl/seed_0.json").read_text())
+    assert record["job"] == "evaluate InstructRL seed 0 on Maze III"
+    assert record["result"] == {"scores": scores} and record["wall_s"] > 0
+    assert record["commit"] and record["machine"] and len(record["fingerprint"]) == 16
+    cycle = json.loads((ledger / "jobs/maze_iii/instructrl/seed_0.cycle.json").read_text())
+    assert set(cycle["result"]["table"]) >= {"succ_succ_across_levels"}
+    assert (ledger / "jobs/maze_iii/reward_map/arp_plus/reward_map_arp_MazeIII-test-v0.png"
+            ).is_file()
+    assert "](jobs/maze_iii/reward_map/arp_plus/reward_map_arp_MazeIII-test-v0.png)" in report
+
+    csv = (ledger / "results.csv").read_text()
+    for folder in ("runs", "data", "cache"):  # a new machine: only the ledger is left
+        shutil.rmtree(tmp_path / folder)
+    main(["experiment", "--config", str(config)])
+    out = capsys.readouterr().out
+    assert " done in " not in out.replace("arp experiment: done in", "")  # no job redone
+    assert "evaluate InstructRL seed 0 on Maze III: recorded in the ledger, skipped" in out
+    assert "fit ARP-DT+ seed 0 on maze_i: not needed (what depends on it is recorded)" in out
+    assert (ledger / "report.md").read_text() == report
+    assert (ledger / "results.csv").read_text() == csv
+    assert not (tmp_path / "data").exists()
+
+    corrupt = ledger / "jobs/maze_i/reward_map/arp.json"
+    corrupt.write_text("{")
+    with pytest.raises(SystemExit, match=rf"^arp experiment: error: {re.escape(str(corrupt))}: "
+                                         r"not a readable ledger record \(.+\); delete it to "
+                                         r"redo its job$"):
+        main(["experiment", "--config", str(config), "--dry_run", "true"])
+
+
+def hold_the_lock(path: str, held, release) -> None:
+    from arp_lightning.data.store import StoreLock
+
+    with StoreLock([path], exclusive=True):
+        held.set()
+        release.wait()
+
+
+def test_a_second_experiment_on_a_busy_out_dir_stops_at_once_and_writes_nothing(tmp_path):
+    out = tmp_path / "runs"
+    fork = multiprocessing.get_context("fork")  # another process, started at once
+    held, release = fork.Event(), fork.Event()
+    holder = fork.Process(target=hold_the_lock, args=(str(out), held, release))
+    holder.start()
+    try:
+        assert held.wait(60)
+        with pytest.raises(SystemExit, match=rf"^arp experiment: error: {re.escape(str(out))}: "
+                                             rf"in use by `.+`, pid {holder.pid}; wait for it "
+                                             r"to finish, then rerun$"):
+            main(["experiment", "--out_dir", str(out), "--data_dir", str(tmp_path / "data")])
+    finally:
+        release.set()
+        holder.join()
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+class StopAt(pl.Callback):
+    """Writes the step a fit starts at into ``started``; fails after optimizer step ``step``
+    (a fit killed there)."""
+
+    def __init__(self, started: str, step: int = 0):
+        self.started, self.step = started, step
+
+    def on_train_start(self, trainer, pl_module):
+        with open(self.started, "a") as f:
+            f.write(f"{trainer.global_step}\n")
+
+    def on_train_batch_end(self, trainer, *args):
+        if trainer.global_step == self.step:
+            raise RuntimeError(f"stopped at step {self.step}")
+
+
+def test_a_step_budget_stops_where_it_says_and_a_stopped_fit_goes_on_from_there(tmp_path):
+    checkpoints, log = tmp_path / "checkpoints", tmp_path / "started"
+    args = ["fit", "--model", "tests.tiny_lightning.TinyRegression", "--data",
+            "tests.tiny_lightning.RandomData", "--trainer.logger=false",  # 4 steps an epoch
+            "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
+            f"--trainer.default_root_dir={tmp_path}",
+            *budget_arguments(1, 7, 2, checkpoints)]  # 7 steps, a checkpoint every 2
+
+    def stop_at(step: int) -> str:
+        return ("--trainer.callbacks+=" + json.dumps(
+            {"class_path": "tests.test_experiment.StopAt",
+             "init_args": {"started": str(log), "step": step}}))
+
+    with pytest.raises(RuntimeError, match="stopped at step 5"):
+        steps.fit([*args, stop_at(5)], str(checkpoints))
+    assert torch.load(checkpoints / "last.ckpt", weights_only=False)["global_step"] == 4
+    result = steps.fit([*args, stop_at(0)], str(checkpoints))
+    assert log.read_text() == "0\n4\n"  # the rerun went on from step 4
+    assert torch.load(result["ckpt"], weights_only=False)["global_step"] == 7
+    assert result["ckpt"] == str(checkpoints / "final.ckpt")
 
 
 def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_own():

@@ -1,12 +1,17 @@
-"""The worker pool the quickstart runs its fit and evaluate jobs in."""
+"""The worker pool the quickstart runs its fit and evaluate jobs in, and the pipeline's
+results records (``arp experiment``'s ledger)."""
 
+import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from arp_lightning.data.store import TrajectoryStore, write_step_group
+from arp_lightning.experiments.ledger import Record
 from arp_lightning.jobs import JobPool
+from arp_lightning.pipeline import Job, Pipeline
 from tests.store_fixtures import write_store
 
 
@@ -67,3 +72,44 @@ def test_a_job_leaves_no_store_open_in_its_reused_worker(tmp_path):
         pool.submit(tmp_path / "read.log", read_frames, str(path)).result()
         write_step_group(path, "labels", "late", {"rewards": np.zeros(15, np.float32)}, {})
     assert TrajectoryStore(path).label_attrs("late") == {}
+
+
+def write_text(path: str, text: str) -> dict:
+    Path(path).write_text(text)
+    return {"outputs": [path], "text": text}
+
+
+def test_a_recorded_job_is_done_without_any_output_and_a_stale_record_is_redone(tmp_path,
+                                                                                capsys):
+    """``made`` feeds ``scored``, whose result the ledger keeps: with every output and
+    marker deleted, nothing runs; with another setting of ``made`` (a stale fingerprint),
+    both run again, and the record is replaced."""
+    def plan(text: str) -> list[Job]:
+        made = Job("made", tmp_path / "made.json", [text], write_text,
+                   lambda _: (str(tmp_path / "made.txt"), text))
+        scored = Job("scored", tmp_path / "scored.json", ["score"], write_text,
+                     lambda results: (str(tmp_path / "scored.txt"), results[0]["text"] + "!"),
+                     deps=[made], record=Record(tmp_path / "ledger/scored.json", "scored"))
+        return [made, scored]
+
+    def run(jobs: list[Job]) -> str:
+        pipeline = Pipeline("arp test", jobs=1, _pool=pool)
+        pipeline.prune(jobs)
+        pipeline.run(jobs)
+        return capsys.readouterr().out
+
+    record = tmp_path / "ledger/scored.json"
+    with JobPool(1) as pool:
+        run(plan("A"))
+        first = json.loads(record.read_text())
+        assert first["job"] == "scored" and first["result"] == {"text": "A!"}
+        for path in tmp_path.glob("*.*"):  # a new machine: outputs and markers gone
+            path.unlink()
+        out = run(plan("A"))
+        assert "scored: recorded in the ledger, skipped" in out
+        assert "made: not needed (what depends on it is recorded), skipped" in out
+        assert " done in " not in out and not (tmp_path / "made.txt").exists()
+        out = run(plan("B"))
+    assert "made done in" in out and "scored done in" in out
+    second = json.loads(record.read_text())
+    assert second["result"] == {"text": "B!"} and second["fingerprint"] != first["fingerprint"]

@@ -7,7 +7,9 @@ Layout: stores in ``<data>/<dataset>/<split>.h5``; per dataset ``<out>/<dataset>
 label reports, the fine-tuned adapters (``finetune_<label>/``) and one TensorBoard run per
 method and seed (``<method>/seed_<n>/``), inside which every task scored with that agent
 has its folder (``<task>/evaluation.json``, ``cycle_consistency.json``, TensorBoard events).
-Reward maps go to ``<out>/reward_maps/<task>/<label>/``.
+Reward maps go to ``<out>/reward_maps/<task>/<label>/``. Evaluations, cycle-consistency
+and reward maps also keep their results in the ledger (:mod:`.ledger`), which makes them
+done whatever is left of the rest.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
+from arp_lightning.experiments.ledger import Ledger
 from arp_lightning.experiments.spec import (
     BASE_LABEL,
     Dataset,
@@ -35,10 +38,13 @@ class Settings:
     """The scale and machine settings every job shares (see ``arp experiment``)."""
 
     out: Path
+    ledger: Ledger
     mini_clip_checkpoint: str | None
     seeds: list[int]
     finetune_epochs: int
     max_epochs: int
+    max_steps: int | None
+    checkpoint_every: int
     num_workers: int
     eval_episodes: int
     eval_batch_size: int
@@ -59,24 +65,19 @@ class Run:
     task: Task
     method: Method
     seed: int
-    dir: Path
     evaluate: Job
     cycle: Job | None
-
-    @property
-    def evaluation(self) -> Path:
-        return self.dir / self.task.slug / "evaluation.json"
-
-    @property
-    def cycle_consistency(self) -> Path | None:
-        return None if self.cycle is None else self.dir / self.task.slug / "cycle_consistency.json"
 
 
 @dataclass
 class Plan:
     phases: list[tuple[str, list[Job]]] = field(default_factory=list)
     runs: list[Run] = field(default_factory=list)
-    reward_maps: dict[str, dict[str, Path]] = field(default_factory=dict)
+    reward_maps: dict[str, dict[str, Job]] = field(default_factory=dict)
+
+    @property
+    def jobs(self) -> list[Job]:
+        return [job for _, phase in self.phases for job in phase]
 
 
 def with_mini_clip(spec: dict[str, Any], checkpoint: str | None) -> dict[str, Any]:
@@ -113,15 +114,14 @@ class _Jobs:
         return known
 
 
-def build_plan(tasks: list[Task], methods: list[Method], labels: list[Label],
+def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list[Label],
                s: Settings) -> Plan:
     """Every job of the experiment, in its phase: per dataset the collections, the labels
     (chained: one writer per store at a time), the fine-tunings and relabels; per task,
-    method and seed the fit (shared by tasks on one dataset), evaluation and
-    cycle-consistency; per task and label a reward map."""
+    method (``methods[task]``) and seed the fit (shared by tasks on one dataset),
+    evaluation and cycle-consistency; per task and label a reward map."""
     plan, jobs = Plan(), _Jobs()
     encoder = with_mini_clip({"name": "mini_clip"}, s.mini_clip_checkpoint)
-    caches = label_caches(methods)
     collects, label_jobs, finetunes = {}, {}, {}
     phase = {k: [] for k in ("collect", "label", "finetune", "fit")}
     datasets = list({t.dataset.name: t.dataset for t in tasks}.values())
@@ -129,6 +129,7 @@ def build_plan(tasks: list[Task], methods: list[Method], labels: list[Label],
         collects[dataset.name] = [  # training split first: its instruction is the task's
             _keep(phase["collect"], _collect_job(dataset, split))
             for split in sorted(dataset.splits, key=lambda split: split != "train")]
+        caches = label_caches([m for t in tasks if t.dataset == dataset for m in methods[t.name]])
         previous: Job | None = None
         for lb in labels:
             if lb.finetune is None:
@@ -156,29 +157,31 @@ def build_plan(tasks: list[Task], methods: list[Method], labels: list[Label],
                                                              after))
             label_jobs[dataset.name, lb.name] = previous
     for task in tasks:
-        for method in methods:
+        for method in methods[task.name]:
+            labelled = [label_jobs[task.dataset.name, method.label]]
+            if method.data.get("features") and method.label != BASE_LABEL:
+                labelled.append(label_jobs[task.dataset.name, BASE_LABEL])  # writes the caches
             for seed in s.seeds:
                 run_dir = s.out / _dir(task.dataset) / method.slug / f"seed_{seed}"
                 fit_job = _keep(phase["fit"], jobs.add(_fit_job(
-                    task, method, seed, run_dir, s, label_jobs[task.dataset.name, method.label]),
-                    f"tasks.{task.name}"))
+                    task, method, seed, run_dir, s, labelled), f"tasks.{task.name}"))
                 evaluate = _keep(phase["fit"], _evaluate_job(task, method, seed, run_dir, s,
                                                              fit_job))
                 cycle = (_keep(phase["fit"], _cycle_job(task, method, seed, run_dir, s, fit_job))
                          if s.cycle is not None else None)
-                plan.runs.append(Run(task, method, seed, run_dir, evaluate, cycle))
+                plan.runs.append(Run(task, method, seed, evaluate, cycle))
         if s.reward_map_levels > 0:
             for lb in labels:
                 tuning = finetunes.get((task.dataset.name, lb.name))
-                job = _reward_map_job(task, lb, s, encoder, tuning)
-                plan.reward_maps.setdefault(task.name, {})[lb.name] = job.marker.parent
-                _keep(phase["fit"], job)
+                job = _keep(phase["fit"], _reward_map_job(task, lb, s, encoder, tuning))
+                plan.reward_maps.setdefault(task.name, {})[lb.name] = job
     plan.phases = [("collect expert demonstrations", phase["collect"]),
                    ("label rewards and returns (and cache policy features)", phase["label"])]
     if phase["finetune"]:
         plan.phases.append(("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)",
                             phase["finetune"]))
-    plan.phases.append((f"fit and evaluate {', '.join(m.name for m in methods)} on "
+    names = dict.fromkeys(m.name for task in tasks for m in methods[task.name])
+    plan.phases.append((f"fit and evaluate {', '.join(names)} on "
                         f"{', '.join(t.name for t in tasks)} (seeds "
                         f"{', '.join(map(str, s.seeds))}; {s.jobs} at a time)", phase["fit"]))
     return plan
@@ -202,7 +205,8 @@ def _collect_job(dataset: Dataset, split: str) -> Job:
     settings = dict(dataset.splits[split])
     return Job(
         name=f"collect {_dir(dataset)}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
-        settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings],
+        settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings,
+                  steps.VERSIONS["collect"]],
         fn=steps.collect_split,
         args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
                         settings))
@@ -213,7 +217,8 @@ def _label_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], af
     report = s.out / _dir(dataset) / f"label_{lb.name}"
     return Job(
         name=f"label {_dir(dataset)} {lb.name}", marker=_markers(dataset) / f"label_{lb.name}.json",
-        settings=[lb.name, options, encoder, s.encoder_fingerprint, str(report)],
+        settings=[lb.name, options, encoder, s.encoder_fingerprint, str(report),
+                  steps.VERSIONS["label"]],
         fn=steps.label_stores, deps=collects, after=after,
         args=lambda _: (dataset.stores, lb.name, encoder, options, str(report)))
 
@@ -235,7 +240,8 @@ def _finetune_job(task: Task, lb: Label, s: Settings, collects: list[Job],
 
     return Job(
         name=f"fine-tune {_dir(dataset)} {lb.name}", marker=run.parent / f"finetune_{lb.name}.json",
-        settings=[file_digest(task.finetune), overrides, lb.finetune, s.encoder_fingerprint],
+        settings=[file_digest(task.finetune), overrides, lb.finetune, s.encoder_fingerprint,
+                  steps.VERSIONS["finetune"]],
         fn=steps.finetune, deps=collects, fresh=run,
         log=run.parent / f"finetune_{lb.name}.log", args=args)
 
@@ -245,7 +251,8 @@ def _relabel_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], 
     report = s.out / _dir(dataset) / f"label_{lb.name}"
     return Job(
         name=f"label {_dir(dataset)} {lb.name}", marker=_markers(dataset) / f"label_{lb.name}.json",
-        settings=[lb.name, lb.options, str(report)], fn=steps.label_stores,
+        settings=[lb.name, lb.options, str(report), steps.VERSIONS["label"]],
+        fn=steps.label_stores,
         deps=[*collects, tuning], after=after,
         args=lambda results: (dataset.stores, lb.name,
                               {"name": "adapter", "checkpoint": results[-1]["ckpt"]},
@@ -271,11 +278,10 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
         if isinstance(spec, dict):
             overrides[f"model.init_args.{key}"] = with_mini_clip(spec, s.mini_clip_checkpoint)
     return [
-        "fit", "--config", method.config,
+        "fit", *[arg for config in method.configs for arg in ("--config", config)],
         f"--seed_everything={seed}",
-        f"--trainer.max_epochs={s.max_epochs}",
+        *budget_arguments(s.max_epochs, s.max_steps, s.checkpoint_every, run_dir / "checkpoints"),
         f"--trainer.accelerator={s.accelerator}",
-        "--trainer.callbacks=[]",
         f"--trainer.logger.init_args.save_dir={run_dir.parent.parent}",
         f"--trainer.logger.init_args.name={run_dir.parent.name}",
         f"--trainer.logger.init_args.version={run_dir.name}",
@@ -287,16 +293,33 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
     ]
 
 
+def budget_arguments(max_epochs: int, max_steps: int | None, checkpoint_every: int,
+                     checkpoints: Path) -> list[str]:
+    """The trainer's budget, ``max_epochs`` or a step budget, and its checkpoints in
+    ``checkpoints``: ``last.ckpt`` after every epoch, or every ``checkpoint_every`` steps
+    with a step budget, for a stopped fit to go on from (:func:`steps.fit`)."""
+    every = {"every_n_train_steps": checkpoint_every} if max_steps else {}
+    checkpoint = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+                  "init_args": {"dirpath": str(checkpoints), "save_last": True, **every}}
+    budget = ([f"--trainer.max_steps={max_steps}", "--trainer.max_epochs=-1"] if max_steps
+              else [f"--trainer.max_epochs={max_epochs}"])
+    return [*budget, f"--trainer.callbacks={json.dumps([checkpoint])}"]
+
+
 def _fit_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
-             label_job: Job) -> Job:
+             labelled: list[Job]) -> Job:
+    """The fit of ``method`` on the task's dataset with ``seed``, on the label jobs' stores
+    (the method's label first); a stopped attempt with the same key goes on where it was."""
     static = fit_arguments(task, method, seed, run_dir, s, None)
     return Job(
         name=f"fit {method.name} seed {seed} on {_dir(task.dataset)}",
-        marker=run_dir / "fit.marker.json", log=run_dir / "fit.log", fresh=run_dir,
-        settings=[file_digest(method.config), static, s.encoder_fingerprint],
-        fn=steps.fit, deps=[label_job],
+        marker=run_dir / "fit.marker.json", log=run_dir / "fit.log", fresh=run_dir, resume=True,
+        settings=[[file_digest(c) for c in method.configs], static, s.encoder_fingerprint,
+                  steps.VERSIONS["fit"]],
+        fn=steps.fit, deps=labelled,
         args=lambda results: (fit_arguments(task, method, seed, run_dir, s,
-                                             results[0]["instruction"]),))
+                                             results[0]["instruction"]),
+                              str(run_dir / "checkpoints")))
 
 
 def _scored(task: Task, method: Method, seed: int) -> str:
@@ -313,10 +336,12 @@ def _evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
                   env_kwargs=s.eval_env_kwargs, env_instruction=True,
                   hparams={"method": method.name, "task": task.name, "seed": seed,
                            "dataset": _dir(task.dataset), "label": method.label})
+    name = f"evaluate {_scored(task, method, seed)}"
     return Job(
-        name=f"evaluate {_scored(task, method, seed)}", marker=folder / "evaluate.marker.json",
-        log=folder / "evaluate.log", settings=kwargs, fn=_evaluate_call, deps=[fit_job],
-        summary=steps.evaluation_summary,
+        name=name, marker=folder / "evaluate.marker.json",
+        log=folder / "evaluate.log", settings=[kwargs, steps.VERSIONS["evaluate"]],
+        fn=_evaluate_call, deps=[fit_job], summary=steps.evaluation_summary,
+        record=s.ledger.evaluation(task, method, seed, name),
         args=lambda results: (str(folder / "evaluation.json"), results[0]["ckpt"], kwargs,
                               s.device))
 
@@ -335,10 +360,11 @@ def _cycle_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings
     kwargs = dict(env=task.envs["test"], seed=seed, expert=task.dataset.expert,
                   batch_size=s.eval_batch_size, cache_dir=s.cache_dir,
                   env_kwargs=s.eval_env_kwargs, env_instruction=True, **(s.cycle or {}))
+    name = f"cycle-consistency {_scored(task, method, seed)}"
     return Job(
-        name=f"cycle-consistency {_scored(task, method, seed)}",
-        marker=folder / "cycle.marker.json", log=folder / "cycle.log", settings=kwargs,
-        fn=_cycle_call, deps=[fit_job],
+        name=name, marker=folder / "cycle.marker.json", log=folder / "cycle.log",
+        settings=[kwargs, steps.VERSIONS["cycle"]], fn=_cycle_call, deps=[fit_job],
+        record=s.ledger.cycle(task, method, seed, name),
         args=lambda results: (str(folder / "cycle_consistency.json"), results[0]["ckpt"],
                               kwargs, s.device))
 
@@ -355,10 +381,12 @@ def _reward_map_job(task: Task, lb: Label, s: Settings, encoder: dict[str, Any],
         spec = {"name": "adapter", "checkpoint": results[0]["ckpt"]} if tuning else encoder
         return (str(out), spec, kwargs)
 
+    name = f"reward map {task.name} {lb.name}"
     return Job(
-        name=f"reward map {task.name} {lb.name}", marker=out / "reward_map.marker.json",
-        settings=[kwargs, encoder, s.encoder_fingerprint], fn=_reward_map_call,
-        deps=[tuning] if tuning else [], args=args)
+        name=name, marker=out / "reward_map.marker.json",
+        settings=[kwargs, encoder, s.encoder_fingerprint, steps.VERSIONS["reward_map"]],
+        fn=_reward_map_call, deps=[tuning] if tuning else [], args=args,
+        record=s.ledger.reward_map(task, lb.name, name))
 
 
 def _reward_map_call(out_dir: str, encoder: dict[str, Any],

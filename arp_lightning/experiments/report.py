@@ -3,14 +3,14 @@ task, train and test expert-normalized scores (mean ± std over seeds, in %), th
 goal-misgeneralization rate beside test success, the paper's numbers where it has them,
 cycle-consistency (Table 5's layout), reward maps, and each stated ordering checked.
 
-Inputs are files: per (task, method) the ``evaluation.json`` (and ``cycle_consistency.json``)
-of every seed, per task and label a reward-map folder. Writes ``report.md``,
-``results.csv`` and ``scores.png`` into one folder.
+Inputs are results (``arp experiment`` reads them from its ledger): per (task, method) the
+evaluation scores (and cycle-consistency table) of every seed, per task and label a reward
+map's figures and plots. Writes ``report.md``, ``results.csv`` and ``scores.png`` into one
+folder.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -34,19 +34,31 @@ MISGENERALIZATION = "test/goal_misgeneralization"
 
 @dataclass(frozen=True)
 class SeedRun:
-    """One seed's result files for one (task, method)."""
+    """One seed's results for one (task, method): ``arp evaluate``'s scores and ``arp
+    cycle``'s table."""
 
     seed: int
-    evaluation: Path
-    cycle: Path | None = None
+    evaluation: dict[str, Any]
+    cycle: dict[str, Any] | None = None
 
     def scores(self) -> dict[str, Any]:
         """The evaluation's scores, with the cycle-consistency table as ``cycle/<pair>``."""
-        scores = json.loads(self.evaluation.read_text())
-        if self.cycle is not None and self.cycle.is_file():
-            table = json.loads(self.cycle.read_text())
-            scores.update({f"cycle/{k}": table.get(k) for k in PAIR_TYPES})
+        scores = dict(self.evaluation)
+        if self.cycle is not None:
+            scores.update({f"cycle/{k}": self.cycle.get(k) for k in PAIR_TYPES})
         return scores
+
+
+@dataclass(frozen=True)
+class RewardMap:
+    """One label's reward map of a task: ``arp reward-map``'s figures per env, its plots."""
+
+    figures: dict[str, dict[str, Any]]
+    images: list[Path]
+
+    def image(self, env_id: str) -> Path | None:
+        name = f"reward_map_{env_id.replace('/', '_')}.png"
+        return next((p for p in self.images if p.name == name), None)
 
 
 def _values(runs: Sequence[dict[str, Any]], key: str) -> list[float]:
@@ -152,7 +164,7 @@ def _fmt(value: float | None) -> str:
 
 
 def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[dict[str, Any]],
-                      tasks: list[str], reward_maps: dict[str, dict[str, Path]]) -> str:
+                      tasks: list[str], reward_maps: dict[str, dict[str, RewardMap]]) -> str:
     """Each stated ordering per task, with the numbers; where it does not hold, the test
     goal-misgeneralization rates and the reward maps' figures that may explain it."""
     lines = ["## The paper's orderings, measured (means over seeds)"]
@@ -173,32 +185,26 @@ def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[
     return "\n".join(lines)
 
 
-def _reward_map_results(folder: Path) -> dict[str, Any]:
-    path = folder / "reward_map.json"
-    return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def reward_map_summary(maps: dict[str, Path]) -> str:
+def reward_map_summary(maps: dict[str, RewardMap]) -> str:
     """``arp: MazeI-test Spearman 0.01; ...``: each label's figures per env, in one line."""
     parts = []
-    for label, folder in maps.items():
-        for env_id, result in _reward_map_results(folder).items():
+    for label, reward_map in maps.items():
+        for env_id, result in reward_map.figures.items():
             auc = result.get("goal_vs_distractor_auc")
             parts.append(f"{label} on {env_id}: Spearman {_fmt(result.get('spearman'))}"
                          + ("" if auc is None else f", goal-vs-distractor AUC {_fmt(auc)}"))
     return "; ".join(parts)
 
 
-def reward_map_section(reward_maps: dict[str, dict[str, Path]], folder: Path) -> str:
+def reward_map_section(reward_maps: dict[str, dict[str, RewardMap]], folder: Path) -> str:
     parts = []
     for task, maps in reward_maps.items():
         rows, images = [], []
-        for label, out in maps.items():
-            for env_id, result in _reward_map_results(out).items():
+        for label, reward_map in maps.items():
+            for env_id, result in reward_map.figures.items():
                 auc = result.get("goal_vs_distractor_auc")
                 rows.append([label, env_id, _fmt(result.get("spearman")), _fmt(auc)])
-                png = out / f"reward_map_{env_id.replace('/', '_')}.png"
-                if png.is_file():
+                if (png := reward_map.image(env_id)) is not None:
                     images.append(f"![{label} {env_id}]({os.path.relpath(png, folder)})")
         if rows:
             parts += [f"### {task}", _table(["label", "env", "Spearman", "goal-vs-distractor AUC"],
@@ -242,7 +248,7 @@ def experiment_report(
     runs: dict[str, dict[str, list[SeedRun]]],
     paper: dict[str, dict[str, Any]] | None = None,
     orderings: list[dict[str, Any]] | None = None,
-    reward_maps: dict[str, dict[str, Path]] | None = None,
+    reward_maps: dict[str, dict[str, RewardMap]] | None = None,
     title: str = "Results",
     notes: str = "",
 ) -> str:

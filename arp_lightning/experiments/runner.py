@@ -6,7 +6,10 @@ reward (section 3.1), fine-tune CLIP-Adapters and relabel for the "+" methods (s
 fit every method with every seed, evaluate on the task's train and test envs (section 4.1),
 optionally measure cycle-consistency (section 4.5) and reward maps, then write the report.
 Jobs run ``jobs`` at a time in worker processes; a killed run resumes with what had not
-finished; ``--dry_run`` lists the jobs and which are cached.
+finished; ``--dry_run`` lists the jobs and which are cached. Evaluations, cycle-consistency
+and reward maps keep their results in the experiment's ledger
+(:mod:`~arp_lightning.experiments.ledger`), from which alone the report is made: a job
+recorded there is done even on a machine with none of the runs and stores.
 """
 
 from __future__ import annotations
@@ -45,12 +48,15 @@ def experiment(
     notes: str = "",
     out_dir: str = "runs/quickstart",
     data_dir: str = "data/quickstart",
+    ledger_dir: str | None = None,
     scale: str | None = None,
     episodes: dict[str, int] | None = None,
     mini_clip_checkpoint: str | None = None,
     seeds: list[int] | None = None,
     finetune_epochs: int = 2,
     max_epochs: int = 3,
+    max_steps: int | None = None,
+    checkpoint_every: int = 500,
     num_workers: int = 0,
     eval_episodes: int = 30,
     eval_batch_size: int = 30,
@@ -67,12 +73,13 @@ def experiment(
 
     Args:
         tasks: task name -> ``{data: <arp collect config>, finetune: <fine-tuning config>,
-            envs: {train: id, test: id}, return_weight: lambda, dataset: name, overrides:
-            {dotted.key: value}}``; tasks with the same data share a dataset and its agents
-            (default: Maze I).
-        methods: method name -> its ``arp fit`` config, or ``{config, label, overrides,
-            paper: {<task>: {train, test, <cycle pair>, source}}}`` (default: ARP-DT,
-            ARP-DT+, InstructRL).
+            envs: {train: id, test: id}, return_weight: lambda, dataset: name, methods:
+            {<method>: <its arp fit config(s) for this task>}, overrides: {dotted.key:
+            value}}``; tasks with the same data share a dataset and its agents (default:
+            Maze I).
+        methods: method name -> its ``arp fit`` config (or a list: a config, then overlays),
+            or ``{config, label, overrides, paper: {<task>: {train, test, <cycle pair>,
+            source}}}`` (default: ARP-DT, ARP-DT+, InstructRL).
         labels: label name -> ``{finetune: {dotted.key: value}}`` (CLIP-Adapters fine-tuned
             with the task's config and these overrides) and/or ``arp label`` options
             (reward, instruction, ...); ``arp`` (frozen) and ``arp_plus`` (fine-tuned) exist.
@@ -80,8 +87,10 @@ def experiment(
             test/expert_normalized_score, tasks: [...], claim: text}``.
         title: the report's heading.
         notes: a paragraph under it (what the experiment reproduces).
-        out_dir: runs, reports and TensorBoard events (under ``<scale>/`` if given).
+        out_dir: runs and TensorBoard events (under ``<scale>/`` if given).
         data_dir: the stores, ``<data_dir>[/<scale>]/<dataset>/<split>.h5``.
+        ledger_dir: the results ledger and the report, ``<ledger_dir>[/<scale>]/``
+            (``jobs/<task>/<method>/seed_<n>.json``, ``report.md``); null: ``out_dir``.
         scale: the scale's name (``cpu``, ``paper``), a folder level of outputs and stores.
         episodes: demonstrations per split name for every dataset (null: each data config's,
             the paper's 500 CoinRun / 1000 Maze).
@@ -89,6 +98,10 @@ def experiment(
         seeds: training and evaluation seeds (default: [0, 1]).
         finetune_epochs: fine-tuning epochs (the paper: 20).
         max_epochs: training epochs per method (the paper: 50).
+        max_steps: a budget of optimizer steps per fit instead of ``max_epochs`` (null:
+            epochs).
+        checkpoint_every: with ``max_steps``, the steps between the checkpoints a stopped
+            fit goes on from (with epochs: every epoch).
         num_workers: DataLoader workers; on 2 cores, loading in the training process is
             fastest.
         eval_episodes: levels per env in the evaluation (the paper: 100).
@@ -122,43 +135,66 @@ stage("quickstart")(quickstart)
 
 def run_experiment(settings: dict[str, Any], command: str) -> None:
     """Plan the jobs, run them phase by phase (or list them), then write the report."""
-    from arp_lightning.encoder import build_encoder
-    from arp_lightning.experiments.plan import Settings, build_plan, with_mini_clip
-    from arp_lightning.experiments.report import SeedRun, experiment_report
-    from arp_lightning.experiments.spec import parse_labels, parse_methods, parse_tasks
-    from arp_lightning.pipeline import Pipeline, dry_run_lines
+    from arp_lightning.data.store import StoreLock
+    from arp_lightning.experiments.spec import (
+        check_orderings,
+        parse_labels,
+        parse_methods,
+        parse_tasks,
+    )
 
     defaults = {k: p.default for k, p in inspect.signature(experiment).parameters.items()}
     a = {**defaults, **settings}
-    for field in ("jobs", "torch_threads"):
-        if a[field] < 1:
+    for field in ("jobs", "torch_threads", "checkpoint_every", "max_steps"):
+        if a[field] is not None and a[field] < 1:
             raise ValueError(f"{field} must be at least 1, got {a[field]}")
     prefix = f"arp {command}"
     started = time.time()
     out, data = Path(a["out_dir"]), Path(a["data_dir"])
+    ledger = Path(a["ledger_dir"]) if a["ledger_dir"] is not None else out
     if a["scale"]:
-        out, data = out / a["scale"], data / a["scale"]
+        out, data, ledger = out / a["scale"], data / a["scale"], ledger / a["scale"]
     episodes = a["episodes"] if a["tasks"] else a["episodes"] or DEFAULT_EPISODES
     tasks = parse_tasks(a["tasks"] or DEFAULT_TASKS, data, episodes)
-    methods = parse_methods(a["methods"] or DEFAULT_METHODS)
-    labels = parse_labels(a["labels"], methods, tasks)
+    methods = parse_methods(a["methods"] or DEFAULT_METHODS, tasks)
+    every_method = [m for task in tasks for m in methods[task.name]]
+    labels = parse_labels(a["labels"], every_method, tasks)
+    check_orderings(a["orderings"], [m.name for m in every_method], [t.name for t in tasks])
+    lock = StoreLock([] if a["dry_run"] else dict.fromkeys([out, ledger]), exclusive=True)
+    for folder in lock.paths:  # two experiments never write one folder at once
+        folder.parent.mkdir(parents=True, exist_ok=True)
+    with lock:
+        _run(a, tasks, methods, labels, out, ledger, prefix)
+    if not a["dry_run"]:
+        print(f"{prefix}: done in {time.time() - started:.0f} s; report {ledger / 'report.md'}, "
+              f"TensorBoard: tensorboard --logdir {out}")
+
+
+def _run(a: dict[str, Any], tasks: list, methods: dict[str, list], labels: list, out: Path,
+         ledger: Path, prefix: str) -> None:
+    """Plan the experiment's jobs and list them (``dry_run``), or run them and report."""
+    from arp_lightning.encoder import build_encoder
+    from arp_lightning.experiments.ledger import Ledger
+    from arp_lightning.experiments.plan import Settings, build_plan, with_mini_clip
+    from arp_lightning.pipeline import Pipeline, dry_run_lines
+
     seeds = a["seeds"] if a["seeds"] is not None else [0, 1]
     encoder = with_mini_clip({"name": "mini_clip"}, a["mini_clip_checkpoint"])
-    s = Settings(out, a["mini_clip_checkpoint"], seeds, a["finetune_epochs"], a["max_epochs"],
-                 a["num_workers"], a["eval_episodes"], a["eval_batch_size"],
-                 a["eval_env_kwargs"], a["cycle"], a["reward_map_levels"], a["accelerator"],
-                 _device(a["accelerator"]), a["cache_dir"], build_encoder(encoder).fingerprint,
-                 a["jobs"])
+    s = Settings(out, Ledger(ledger), a["mini_clip_checkpoint"], seeds, a["finetune_epochs"],
+                 a["max_epochs"], a["max_steps"], a["checkpoint_every"], a["num_workers"],
+                 a["eval_episodes"], a["eval_batch_size"], a["eval_env_kwargs"], a["cycle"],
+                 a["reward_map_levels"], a["accelerator"], _device(a["accelerator"]),
+                 a["cache_dir"], build_encoder(encoder).fingerprint, a["jobs"])
     plan = build_plan(tasks, methods, labels, s)
     total = len(plan.phases) + 1
     phases = [(f"[{i}/{total}] {title}", phase) for i, (title, phase) in enumerate(plan.phases, 1)]
     pipeline = Pipeline(prefix, a["jobs"], a["torch_threads"])
+    pipeline.prune(plan.jobs)
     if a["dry_run"]:
         print("\n".join(dry_run_lines(pipeline, phases)))
-        every = [job for _, phase in phases for job in phase]
-        cached = sum(pipeline.cached(job) is not None for job in every)
-        print(f"{prefix}: dry run: {len(every)} jobs, {cached} cached, {len(every) - cached} to "
-              f"run; report {out / 'report.md'}")
+        to_run = sum(pipeline.state(job) == "to run" for job in plan.jobs)
+        print(f"{prefix}: dry run: {len(plan.jobs)} jobs, {len(plan.jobs) - to_run} cached, "
+              f"recorded or not needed, {to_run} to run; report {ledger / 'report.md'}")
         return
     try:
         for title, phase in phases:
@@ -167,12 +203,30 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
     finally:
         pipeline.close()
     print(f"{prefix} [{total}/{total}] results")
+    print(write_report(plan, ledger, a))
+
+
+def write_report(plan: Any, folder: Path, a: dict[str, Any]) -> str:
+    """The report of a finished plan into ``folder``, made from the ledger's records alone;
+    returns the per-task tables."""
+    from arp_lightning.experiments.report import RewardMap, SeedRun, experiment_report
+    from arp_lightning.pipeline import lineage
+
+    def recorded(job) -> dict[str, Any]:
+        return job.record.load(lineage(job))
+
     runs: dict[str, dict[str, list[SeedRun]]] = {}
+    paper = {}
     for run in plan.runs:
+        cycle = recorded(run.cycle)["table"] if run.cycle is not None else None
         runs.setdefault(run.task.name, {}).setdefault(run.method.name, []).append(
-            SeedRun(run.seed, run.evaluation, run.cycle_consistency))
-    tables = experiment_report(out, runs, {m.name: m.paper for m in methods}, a["orderings"],
-                               plan.reward_maps, a["title"], a["notes"])
-    print(tables)
-    print(f"{prefix}: done in {time.time() - started:.0f} s; report {out / 'report.md'}, "
-          f"TensorBoard: tensorboard --logdir {out}")
+            SeedRun(run.seed, recorded(run.evaluate)["scores"], cycle))
+        paper[run.method.name] = run.method.paper
+    reward_maps: dict[str, dict[str, RewardMap]] = {}
+    for task, maps in plan.reward_maps.items():
+        for label, job in maps.items():
+            result = recorded(job)
+            reward_maps.setdefault(task, {})[label] = RewardMap(result["figures"],
+                                                                job.record.images(result))
+    return experiment_report(folder, runs, paper, a["orderings"], reward_maps, a["title"],
+                             a["notes"])

@@ -3,11 +3,12 @@
 A **task** (paper, section 4.1) is a training dataset plus the envs its agents are scored
 on; tasks that train on the same demonstrations (CoinRun and CoinRun-bluegem; Maze II and
 Maze III, section 4.3) share one dataset, and so one set of fitted agents. A **method** is
-one ``arp fit`` config (the Maze I files serve every task: the runner sets the data paths,
-the training instruction and the task's lambda). A **label** is one way of computing
-rewards and returns on a dataset: with the frozen encoder, with CLIP-Adapters fine-tuned
-by the task's fine-tuning config (section 3.3), with another reward or text. Every mistake
-is one line naming the field.
+one ``arp fit`` config, or a config and overlays composed in order (the runner sets the data
+paths, the training instruction and the task's lambda); a task may name its own for a
+method (``tasks.<task>.methods``: CoinRun's, with the paper's augmentation). A **label** is
+one way of computing rewards and returns on a dataset: with the frozen encoder, with
+CLIP-Adapters fine-tuned by the task's fine-tuning config (section 3.3), with another reward
+or text. Every mistake is one line naming the field.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ from typing import Any
 
 import yaml
 
-from arp_lightning.errors import ConfigError
+from arp_lightning.errors import ConfigError, describe_yaml_error, did_you_mean
 
 DEFAULT_LABELS: dict[str, dict[str, Any]] = {"arp": {}, "arp_plus": {"finetune": {}}}
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
-TASK_FIELDS = ("data", "dataset", "envs", "finetune", "return_weight", "overrides")
+TASK_FIELDS = ("data", "dataset", "envs", "finetune", "return_weight", "methods", "overrides")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
 # What a policy's frozen-encoder inputs are (its ``encoder_output``) -> the ``arp label``
 # option that caches them under the name the DataModule's ``features`` gives.
@@ -39,7 +40,10 @@ def slug(name: str) -> str:
 def _read_yaml(path: str, field_name: str) -> dict[str, Any]:
     if not Path(path).is_file():
         raise FileNotFoundError(f"{field_name}: {path} not found")
-    loaded = yaml.safe_load(Path(path).read_text())
+    try:
+        loaded = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{field_name}: {describe_yaml_error(Path(path), exc)}") from None
     if not isinstance(loaded, dict):
         raise ConfigError(f"{field_name}: {path} is not a YAML mapping")
     return loaded
@@ -80,6 +84,7 @@ class Task:
     finetune: str | None
     return_weight: float | None
     overrides: dict[str, Any]
+    methods: dict[str, tuple[str, ...]] = field(default_factory=dict)  # its own configs
 
     @property
     def slug(self) -> str:
@@ -88,8 +93,10 @@ class Task:
 
 @dataclass(frozen=True)
 class Method:
+    """``configs``: the ``arp fit`` config and its overlays, composed in order."""
+
     name: str
-    config: str
+    configs: tuple[str, ...]
     label: str
     model: dict[str, Any]
     data: dict[str, Any]
@@ -155,35 +162,94 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
         finetune = entry.get("finetune")
         if finetune is not None and not Path(finetune).is_file():
             raise FileNotFoundError(f"{where}.finetune: {finetune} not found")
+        methods = {method: _configs(configs, f"{where}.methods.{method}")
+                   for method, configs in (entry.get("methods") or {}).items()}
         out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
-                        dict(entry.get("overrides") or {})))
+                        dict(entry.get("overrides") or {}), methods))
     return out
 
 
-def parse_methods(methods: dict[str, str | dict[str, Any]]) -> list[Method]:
+def _configs(given: Any, where: str) -> tuple[str, ...]:
+    """An ``arp fit`` config file, or a list of them (a config, then overlays)."""
+    files = [given] if isinstance(given, str) else given
+    if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
+        raise ConfigError(f"{where}: expected an `arp fit` config file or a list of them (a "
+                          f"config, then overlays), got {given!r}")
+    return tuple(files)
+
+
+def _init_args(configs: tuple[str, ...], where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``model.init_args`` and ``data.init_args`` of the configs composed in order."""
+    model: dict[str, Any] = {}
+    data: dict[str, Any] = {}
+    for path in configs:
+        config = _read_yaml(path, where)
+        for key, into in (("model", model), ("data", data)):
+            section = config.get(key, {})
+            if not isinstance(section, dict) or not isinstance(section.get("init_args", {}), dict):
+                raise ConfigError(f"{where}: {path}: {key} is not a mapping with init_args")
+            into.update(section.get("init_args", {}))
+    if not model or not data:
+        raise ConfigError(f"{where}: {configs[0]} has no model.init_args and data.init_args")
+    return model, data
+
+
+def parse_methods(methods: dict[str, Any], tasks: list[Task]) -> dict[str, list[Method]]:
+    """Per task, its methods in the file's order: each with the configs the task names for
+    it (``tasks.<task>.methods``), else the method's own."""
     if not methods:
         raise ConfigError("methods: give at least one method, e.g. {ARP-DT: "
                           "configs/maze_i/arp_dt.yaml}")
-    out = []
+    specs = {}
     for name, entry in methods.items():
         where = f"methods.{name}"
-        spec = {"config": entry} if isinstance(entry, str) else dict(entry or {})
+        spec = {"config": entry} if isinstance(entry, str | list) else dict(entry or {})
         _check_fields(spec, METHOD_FIELDS, where)
         if "config" not in spec:
             raise ConfigError(f"{where}.config: missing; give an `arp fit` config")
-        config = _read_yaml(spec["config"], f"{where}.config")
-        try:
-            model, data = config["model"]["init_args"], config["data"]["init_args"]
-        except (KeyError, TypeError):
-            raise ConfigError(f"{where}.config: {spec['config']} has no model.init_args and "
-                              "data.init_args") from None
-        overrides = dict(spec.get("overrides") or {})
-        model = {**model, **_section(overrides, "model.init_args.")}
-        data = {**data, **_section(overrides, "data.init_args.")}
-        label = spec.get("label") or data.get("label") or BASE_LABEL
-        out.append(Method(name, spec["config"], label, model, data, overrides,
-                          dict(spec.get("paper") or {})))
-    return out
+        for task in spec.get("paper") or {}:
+            _check_name(task, [t.name for t in tasks], f"{where}.paper.{task}", "task")
+        specs[name] = spec
+    for task in tasks:
+        for name in task.methods:
+            _check_name(name, specs, f"tasks.{task.name}.methods.{name}", "method")
+    return {task.name: [_method(name, spec, task) for name, spec in specs.items()]
+            for task in tasks}
+
+
+def _method(name: str, spec: dict[str, Any], task: Task) -> Method:
+    if name in task.methods:
+        where, configs = f"tasks.{task.name}.methods.{name}", task.methods[name]
+    else:
+        where = f"methods.{name}.config"
+        configs = _configs(spec["config"], where)
+    model, data = _init_args(configs, where)
+    overrides = dict(spec.get("overrides") or {})
+    model = {**model, **_section(overrides, "model.init_args.")}
+    data = {**data, **_section(overrides, "data.init_args.")}
+    label = spec.get("label") or data.get("label") or BASE_LABEL
+    return Method(name, configs, label, model, data, overrides, dict(spec.get("paper") or {}))
+
+
+def _check_name(name: str, known: Any, where: str, kind: str) -> None:
+    if name not in known:
+        raise ConfigError(f"{where}: '{name}' is not a {kind} of this experiment ({kind}s: "
+                          f"{', '.join(known)}){did_you_mean(name, known)}")
+
+
+def check_orderings(orderings: list[dict[str, Any]] | None, methods: list[str],
+                    tasks: list[str]) -> None:
+    """Every ordering names methods and tasks of the experiment."""
+    from arp_lightning.experiments.report import parse_order
+
+    for i, ordering in enumerate(orderings or []):
+        where = f"orderings[{i}]"
+        if not isinstance(ordering, dict) or not isinstance(ordering.get("order"), str):
+            raise ConfigError(f"{where}.order: missing; give e.g. 'ARP-DT > InstructRL'")
+        for name in parse_order(ordering["order"])[0]:
+            _check_name(name, methods, f"{where}.order", "method")
+        for task in ordering.get("tasks") or []:
+            _check_name(task, tasks, f"{where}.tasks", "task")
 
 
 def _section(overrides: dict[str, Any], prefix: str) -> dict[str, Any]:

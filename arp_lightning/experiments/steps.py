@@ -13,6 +13,12 @@ from typing import Any
 
 from arp_lightning.pipeline import file_digest
 
+# Each stage's version: raise one when a change of the code changes what the stage makes, so
+# the jobs it affects are redone (it is part of every job's settings, and so of the results
+# ledger's fingerprints).
+VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "fit": 1, "evaluate": 1, "cycle": 1,
+            "reward_map": 1}
+
 
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,
                   settings: dict[str, Any]) -> dict[str, Any]:
@@ -70,12 +76,17 @@ def finetune(config: str, run_dir: str, train: str, val: str, args: list[str]) -
     return _checkpoint_result(cli.trainer.checkpoint_callback.best_model_path)
 
 
-def fit(args: list[str]) -> dict[str, Any]:
-    """``arp fit`` with the given arguments; the result names the final checkpoint."""
+def fit(args: list[str], checkpoints: str) -> dict[str, Any]:
+    """``arp fit`` with the given arguments, going on from ``<checkpoints>/last.ckpt`` where
+    an unfinished attempt left one; the result names the final model, ``final.ckpt``."""
     from arp_lightning.cli import ArpLightningCLI
 
-    cli = ArpLightningCLI.run(args)
-    return _checkpoint_result(cli.trainer.checkpoint_callback.best_model_path)
+    folder = Path(checkpoints)
+    last = folder / "last.ckpt"
+    cli = ArpLightningCLI.run([*args, *([f"--ckpt_path={last}"] if last.is_file() else [])])
+    final = folder / "final.ckpt"
+    cli.trainer.save_checkpoint(final)
+    return _checkpoint_result(str(final))
 
 
 def _checkpoint_result(ckpt: str) -> dict[str, Any]:
@@ -99,11 +110,16 @@ def cycle(out: str, **kwargs: Any) -> dict[str, Any]:
 
 
 def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:
-    """``arp reward-map`` of one label's reward on the task's envs."""
+    """``arp reward-map`` of one label's reward on the task's envs: its figures per env and
+    its plots (``images``)."""
     from arp_lightning.reward_map import reward_map as reward_map_stage
 
     reward_map_stage(out_dir=out_dir, **kwargs)
-    return {"outputs": [str(Path(out_dir) / "reward_map.json")]}
+    out = Path(out_dir)
+    figures = json.loads((out / "reward_map.json").read_text())
+    images = [out / f"reward_map_{env_id.replace('/', '_')}.png" for env_id in figures]
+    return {"outputs": [str(out / "reward_map.json")], "figures": figures,
+            "images": [str(p) for p in images if p.is_file()]}
 
 
 def evaluation_summary(result: dict[str, Any]) -> str:
