@@ -8,6 +8,7 @@ notes: >-
   (beta = 0) and L_VIP + 1.5 L_IDM.
 out_dir: runs/experiments/ablation_finetune
 data_dir: data/experiments/ablation_finetune
+ledger_dir: docs/results/ablation_finetune  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:

@@ -9,6 +9,7 @@ notes: >-
   observation features are the pretrained encoder's in both rows (only the reward differs).
 out_dir: runs/experiments/ablation_pretrain
 data_dir: data/experiments/ablation_pretrain
+ledger_dir: docs/results/ablation_pretrain  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:

@@ -8,6 +8,7 @@ notes: >-
   (ARP-DT+).
 out_dir: runs/experiments/ablation_return_head
 data_dir: data/experiments/ablation_return_head
+ledger_dir: docs/results/ablation_return_head  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:

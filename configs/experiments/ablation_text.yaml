@@ -9,6 +9,7 @@ notes: >-
   paper shows this ablation only as a figure, so there is no paper column.
 out_dir: runs/experiments/ablation_text
 data_dir: data/experiments/ablation_text
+ledger_dir: docs/results/ablation_text  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:

@@ -10,6 +10,7 @@ notes: >-
   fails) in `attempts` tries give no within-level pair.
 out_dir: runs/experiments/cycle_consistency
 data_dir: data/experiments/cycle_consistency
+ledger_dir: docs/results/cycle_consistency  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 cycle: {levels: 10, attempts: 8, last_steps: 10}

@@ -4,7 +4,9 @@
 #   arp experiment --config configs/experiments/paper_main.yaml --config configs/experiments/scales/cpu.yaml
 #   arp experiment ... --dry_run true        # the jobs, and which are cached
 # CoinRun-bluegem scores the CoinRun agents, Maze III the Maze II agents (same dataset, so
-# the same fits); their test envs bring their own instruction (section 4.3).
+# the same fits); their test envs bring their own instruction (section 4.3). CoinRun trains
+# InstructRL, ARP-DT and ARP-DT+ with its own configs (tasks.CoinRun.methods), the rest of
+# the methods and tasks with the Maze I files.
 title: Main results (paper, sections 4.1, 4.3, 4.4)
 notes: >-
   ARP-DT and ARP-DT+ against the text-conditioned InstructRL-style baseline, BC and the
@@ -13,6 +15,7 @@ notes: >-
   (Table 2) and ARP-DT+ on Maze I / II (Table 4); the rest are in its Figures 3 and 6.
 out_dir: runs/experiments/paper_main
 data_dir: data/experiments/paper_main
+ledger_dir: docs/results/paper_main  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:
@@ -21,6 +24,10 @@ tasks:
     finetune: configs/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01             # lambda, appendix A: 0.01 CoinRun, 0.001 Maze
+    methods:                        # CoinRun's own configs: the paper's colour jitter and
+      InstructRL: configs/coinrun/instructrl.yaml    # rotation (the others: the Maze I files)
+      ARP-DT: configs/coinrun/arp_dt.yaml
+      ARP-DT+: configs/coinrun/arp_dt_plus.yaml
   CoinRun-bluegem:
     <<: *coinrun
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRunBluegem-test-v0}

@@ -12,6 +12,7 @@ notes: >-
   the success rates in its Figure 5 (about 20%, 20% and 50.9% on the test region).
 out_dir: runs/experiments/pickup_cup
 data_dir: data/experiments/pickup_cup
+ledger_dir: docs/results/pickup_cup  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 tasks:
