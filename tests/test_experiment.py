@@ -18,20 +18,12 @@ from arp_lightning.experiments import steps
 from arp_lightning.experiments.plan import budget_arguments
 from arp_lightning.experiments.report import SeedRun, check_ordering, experiment_report
 from arp_lightning.pipeline import Job, Pipeline
+from tests.test_jobs import fail, write_text
 
 ROOT = Path(__file__).parent.parent
 EXPERIMENTS = sorted((ROOT / "configs/experiments").glob("*.yaml"))
 TINY_POLICY = {"name": "frozen_features", "encoder": {"name": "mini_clip", "checkpoint": None},
                "hidden_dim": 16, "out_dim": 16}
-
-
-def write_text(path: str, text: str) -> dict:
-    Path(path).write_text(text)
-    return {"outputs": [path], "text": text}
-
-
-def fail(message: str) -> dict:
-    raise ValueError(message)
 
 
 def _job(tmp_path, name, fn, args, deps=(), record=None):
