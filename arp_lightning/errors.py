@@ -194,3 +194,12 @@ def read_checkpoint(path: str | Path, field: str) -> dict[str, Any]:
         reason = ("it holds objects a weights-only load refuses"
                   if "Weights only load failed" in str(exc) else "truncated or corrupt")
         raise ConfigError(f"{field}: {path} is not a readable checkpoint ({reason})") from exc
+
+
+def check_checkpoint_field(spec: Any, field: str) -> None:
+    """The ``checkpoint`` file of an encoder spec (mini-CLIP's), if it names one that
+    exists, as a readable checkpoint, or one line naming ``<field>.checkpoint``; a missing
+    one is left to the encoder, which says so."""
+    path = spec.get("checkpoint") if isinstance(spec, dict) else None
+    if path is not None and Path(path).is_file():
+        read_checkpoint(path, f"{field}.checkpoint")

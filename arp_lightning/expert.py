@@ -25,8 +25,12 @@ class Expert(ABC):
     """A policy that acts from the exact state of a single env, not from its pixels.
 
     ``reset(env)`` is called after each ``env.reset``; ``act(env)`` after it and after each
-    ``env.step`` returns the next action. ``env.unwrapped`` gives the game's state.
+    ``env.step`` returns the next action. ``env.unwrapped`` gives the game's state, so an
+    expert names the env classes whose state it reads in ``drives`` (empty: any env);
+    :func:`check_drives` refuses another env in one line before anything is played.
     """
+
+    drives: tuple[type, ...] = ()
 
     def reset(self, env: gymnasium.Env) -> None:  # noqa: B027 (an optional hook)
         """Prepare for a new episode (the default keeps no state)."""
@@ -34,6 +38,41 @@ class Expert(ABC):
     @abstractmethod
     def act(self, env: gymnasium.Env) -> Any:
         """The next action for the env's current state."""
+
+
+def env_class(env_id: str, field: str = "env") -> type:
+    """The class of ``env_id``'s unwrapped env, read from its registration (an env is made
+    only where the entry point is not a class); an unknown id is one line naming ``field``."""
+    from gymnasium.envs.registration import load_env_creator
+
+    from arp_lightning.registry import ENVS
+
+    if env_id not in ENVS:
+        raise ValueError(f"{field}: unknown env '{env_id}'; registered envs: "
+                         f"{', '.join(ENVS.names())}")
+    creator = load_env_creator(gymnasium.spec(env_id).entry_point)
+    if isinstance(creator, type):
+        return creator
+    env = gymnasium.make(env_id)
+    game = type(env.unwrapped)
+    env.close()
+    return game
+
+
+def check_drives(expert: Expert, env_id: str, field: str = "expert") -> None:
+    """One line naming ``field`` unless ``expert`` can drive the env ``env_id``, with the
+    registered experts that can."""
+    from arp_lightning.registry import EXPERTS
+
+    game = env_class(env_id)
+    if not expert.drives or issubclass(game, expert.drives):
+        return
+    fits = [name for name in EXPERTS.names()
+            if issubclass(game, getattr(EXPERTS.get(name), "drives", ()) or object)]
+    drives = " or ".join(cls.__name__ for cls in expert.drives)
+    hint = f"; experts for it: {', '.join(fits)}" if fits else ""
+    raise ValueError(f"{field}: {type(expert).__name__} drives {drives} envs, not {env_id} "
+                     f"(a {game.__name__}){hint}")
 
 
 @dataclass(frozen=True)

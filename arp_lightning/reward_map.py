@@ -34,7 +34,8 @@ from torchmetrics.functional.classification import binary_auroc
 from arp_lightning.cli import stage
 from arp_lightning.data.label import DEFAULT_ENCODER, DEFAULT_REWARD
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
-from arp_lightning.expert import run_episode
+from arp_lightning.errors import check_checkpoint_field
+from arp_lightning.expert import check_drives, env_class, run_episode
 from arp_lightning.placement import AgentPlacements, adjacent, path_distances
 from arp_lightning.registry import EXPERTS
 from arp_lightning.reward_curves import episode_spearman
@@ -216,10 +217,22 @@ def reward_map(
 
     if levels < 1:
         raise ValueError(f"reward-map: levels must be at least 1, got {levels}")
-    enc = build_encoder(encoder or DEFAULT_ENCODER)
-    rew = build_reward(reward or DEFAULT_REWARD)
     policy = EXPERTS.build(expert) if expert is not None else None
     wrong_policy = EXPERTS.build(distractor_expert) if distractor_expert is not None else None
+    rew = build_reward(reward or DEFAULT_REWARD)
+    for env_id in envs:  # every env checked before anything is computed or written
+        placements = hasattr(env_class(env_id, "envs"), "agent_placements")
+        if not placements and policy is None:
+            raise ValueError(f"envs: {env_id} has no agent placements; give `expert` to "
+                             "measure rewards along expert episodes")
+        users = {"expert": policy if not placements or rew.target == "image" else None,
+                 "distractor_expert": wrong_policy if not placements else None}
+        for field, user in users.items():  # the experts that will play this env
+            if user is not None:
+                check_drives(user, env_id, field)
+    encoder_spec = encoder or DEFAULT_ENCODER
+    check_checkpoint_field(encoder_spec, "encoder")
+    enc = build_encoder(encoder_spec)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, Any]] = {}
@@ -238,9 +251,6 @@ def reward_map(
 
             if hasattr(env.unwrapped, "agent_placements"):
                 result, shown = placement_map(env, model_for, seeds)
-            elif policy is None:
-                raise EncoderError(f"reward-map: {env_id} has no agent placements; give "
-                                   "`expert` to measure rewards along expert episodes")
             else:
                 result, shown = expert_progress(env, model_for, seeds, policy, wrong_policy)
             env.close()

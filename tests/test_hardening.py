@@ -30,7 +30,7 @@ from arp_lightning.cli import main, run
 from arp_lightning.data import collect as collect_module
 from arp_lightning.data import label as label_module
 from arp_lightning.data import sidefiles as sidefiles_module
-from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.data.store import TrajectoryStore, side_file, write_step_group
 from arp_lightning.encoder import RewardModel
 from arp_lightning.errors import ConfigError
 from arp_lightning.lightning_cli import LOGGER_VERSION_KEY
@@ -455,6 +455,15 @@ FIT = ["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
        f"--model.init_args.obs_encoder={TINY_CNN}", "--trainer.max_epochs=1"]
 LABEL = ["label", "--stores", "[data/train.h5]"]
 COLLECT = ["collect", "--env", "arp/MazeI-train-v0", "--expert", "maze_bfs", "--out_dir", "out"]
+PICKUP = ["collect", "--env", "arp/PickUpCup-train-v0", "--expert", "pickup_cup_script",
+          "--out_dir", "out", "--splits", "{train: {episodes: 1}}"]
+REWARD_MAP = ["reward-map", "--levels", "1", "--out_dir", "maps"]
+VARIANTS = {  # Pick Up Cup variant files with one mistake each
+    "teal.yaml": "target: {colours: [teal], region: [0, 1]}",
+    "reversed.yaml": "target: {colours: [red], region: [0.6, 0.4]}",
+    "shared.yaml": "target: {colours: [red], region: [0, 0.8]}\n"
+                   "distractor: {colours: [red, blue], region: [0, 1]}",
+}
 MISTAKES = {  # name: (arguments, what the one-line message must say)
     "fit: misspelled option": (
         [*FIT, "--model.init_args.widht=3"],
@@ -527,15 +536,93 @@ MISTAKES = {  # name: (arguments, what the one-line message must say)
         ["evaluate", "--ckpt", "x.ckpt", "--episodes", "many"],
         r"episodes: expected an integer, got 'many'"),
     "unknown command": (["fitt"], r"unknown command 'fitt'"),
+    "fit: label side file of another store": (
+        [*FIT, "--data.init_args.label=stale"],
+        r"data/train\.labels/stale\.h5: made for another store \(other\.h5 of fingerprint "
+        r"\w+; train\.h5 has \w+\); rerun `arp label` to replace it"),
+    "fit: features side file of another store": (
+        [*FIT, "--data.init_args.features=stale"],
+        r"data/train\.features/stale\.h5: made for another store"),
+    "fit: damaged label side file": (
+        [*FIT, "--data.init_args.label=broken"],
+        r"data/train\.labels/broken\.h5: not a readable HDF5 side file"),
+    "label: name that is no file name": (
+        [*LABEL, "--name", "a/b"], r"name: 'a/b' is not a plain name .*<store>\.labels/"),
+    "label: features name that is no file name": (
+        [*LABEL, "--features", "../up"], r"features: '\.\./up' is not a plain name"),
+    "label: broken encoder checkpoint": (
+        [*LABEL, "--encoder", "{name: mini_clip, checkpoint: corrupt.ckpt}"],
+        r"encoder\.checkpoint: corrupt\.ckpt is not a readable checkpoint"),
+    "collect: expert of another game": (
+        [*PICKUP, "--expert", "maze_bfs"],
+        r"expert: MazeBFSExpert drives MazeEnv envs, not arp/PickUpCup-train-v0 "
+        r"\(a PickUpCupEnv\); experts for it: pickup_cup_script"),
+    "collect: a split on an env the expert cannot drive": (
+        [*COLLECT, "--splits", "{train: {episodes: 1, env: arp/CoinRun-test-v0}}"],
+        r"expert: MazeBFSExpert drives MazeEnv envs, not arp/CoinRun-test-v0 \(a CoinRunEnv\); "
+        r"experts for it: coinrun_planner"),
+    "collect: unknown env of a split": (
+        [*COLLECT, "--splits", "{train: {episodes: 1, env: arp/Nope-v0}}"],
+        r"splits\.train\.env: unknown env 'arp/Nope-v0'; registered envs: arp/"),
+    "collect: Pick Up Cup colour that does not exist": (
+        [*PICKUP, "--env_kwargs", "{variant: teal.yaml}"],
+        r"teal\.yaml: target\.colours: unknown colour 'teal'; expected one of red, blue"),
+    "collect: Pick Up Cup region whose bounds overlap": (
+        [*PICKUP, "--env_kwargs", "{variant: reversed.yaml}"],
+        r"reversed\.yaml: target\.region must be \[low, high\] fractions with "
+        r"0 <= low < high <= 1, got \[0\.6, 0\.4\]"),
+    "collect: Pick Up Cup cups of one colour": (
+        [*PICKUP, "--env_kwargs", "{variant: shared.yaml}"],
+        r"shared\.yaml: distractor\.colours must differ from the target's, both have red"),
+    "collect: missing Pick Up Cup variant file": (
+        [*PICKUP, "--env_kwargs", "{variant: none.yaml}"],
+        r"none\.yaml: pickup_cup variant file not found"),
+    "reward-map: unknown env": (
+        [*REWARD_MAP, "--envs", "[arp/Nope-v0]"],
+        r"envs: unknown env 'arp/Nope-v0'; registered envs: arp/"),
+    "reward-map: no placements and no expert": (
+        [*REWARD_MAP, "--envs", "[arp/MazeI-train-v0, arp/CoinRun-train-v0]"],
+        r"envs: arp/CoinRun-train-v0 has no agent placements; give `expert`"),
+    "reward-map: expert of another game": (
+        [*REWARD_MAP, "--envs", "[arp/PickUpCup-train-v0]", "--expert", "maze_bfs"],
+        r"expert: MazeBFSExpert drives MazeEnv envs, not arp/PickUpCup-train-v0"),
+    "reward-map: distractor expert of another game": (
+        [*REWARD_MAP, "--envs", "[arp/PickUpCup-train-v0]", "--expert", "pickup_cup_script",
+         "--distractor_expert", "coinrun_planner"],
+        r"distractor_expert: CoinRunPlannerExpert drives CoinRunEnv envs, not "
+        r"arp/PickUpCup-train-v0 \(a PickUpCupEnv\); experts for it: pickup_cup_script"),
+    "reward-map: broken encoder checkpoint": (
+        [*REWARD_MAP, "--envs", "[arp/MazeI-train-v0]", "--encoder",
+         "{name: mini_clip, checkpoint: corrupt.ckpt}"],
+        r"encoder\.checkpoint: corrupt\.ckpt is not a readable checkpoint \(truncated or "
+        r"corrupt\)"),
+    "reward-map: unknown expert": (
+        [*REWARD_MAP, "--envs", "[arp/CoinRun-train-v0]", "--expert", "coinrun_planer"],
+        r"unknown expert 'coinrun_planer'"),
+    "reward-map: no levels": (
+        [*REWARD_MAP, "--envs", "[arp/MazeI-train-v0]", "--levels", "0"],
+        r"levels must be at least 1, got 0"),
 }
 
 
 @pytest.fixture
 def workspace(tmp_path, monkeypatch):
-    """A folder with a labelled store, a corrupt store and checkpoint, a config with a
-    misspelled key and a broken YAML file; the commands run from it."""
+    """A folder with a labelled store (and side files made for another store, one damaged),
+    a corrupt store and checkpoint, a config with a misspelled key, a broken YAML file and
+    broken Pick Up Cup variants; the commands run from it."""
     monkeypatch.chdir(tmp_path)
-    write_tiny_store(tmp_path / "data" / "train.h5")
+    store = write_tiny_store(tmp_path / "data" / "train.h5")
+    other = write_tiny_store(tmp_path / "other.h5", seed=1, label="stale")  # other actions
+    write_step_group(other, "features", "stale", np.zeros((16, 4), np.float32), {})
+    for group in ("labels", "features"):
+        side_file(store, group, "stale").parent.mkdir(exist_ok=True)
+        side_file(other, group, "stale").rename(side_file(store, group, "stale"))
+    side_file(store, "labels", "broken").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(100))
+    shutil.rmtree(tmp_path / "other.labels")
+    shutil.rmtree(tmp_path / "other.features")
+    other.unlink()
+    for name, body in VARIANTS.items():
+        (tmp_path / name).write_text(f"instruction: lift it.\n{body}\n")
     (tmp_path / "data" / "corrupt.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(200))
     (tmp_path / "corrupt.ckpt").write_bytes(os.urandom(2000))
     (tmp_path / "typo.yaml").write_text("data:\n  init_args:\n    batch_sise: 4\n")

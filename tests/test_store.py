@@ -319,8 +319,8 @@ def test_a_side_file_of_another_store_is_refused_in_one_line(tmp_path):
     side_file(other, "labels", "arp").rename(side_file(path, "labels", "arp"))
     store = TrajectoryStore(path)
     with pytest.raises(StoreError, match=r"train\.labels/arp\.h5: made for another store "
-                                         r"\(store fingerprint \w+, train\.h5 now has \w+\); "
-                                         r"rerun `arp label`") as info:
+                                         r"\(train\.h5 of fingerprint \w+; train\.h5 has "
+                                         r"\w+\); rerun `arp label`") as info:
         store.read("labels/arp/reward")
     assert "\n" not in str(info.value)
     assert store.current_attrs("labels", "arp") == {}  # what `arp label` replaces
@@ -353,7 +353,7 @@ def _edit_side(path, edit):
 def test_names_that_are_not_plain_file_names_are_refused(tmp_path):
     write_store(tmp_path / "s.h5")
     for name in ("a/b", ".hidden", " x", ""):
-        with pytest.raises(StoreError, match="expected a plain name"):
+        with pytest.raises(StoreError, match="is not a plain name"):
             write_step_group(tmp_path / "s.h5", "labels", name, {"r": np.zeros(15)}, {})
     with pytest.raises(StoreError, match=r"group 'label': expected one of \['labels', "):
         write_step_group(tmp_path / "s.h5", "label", "x", {"r": np.zeros(15)}, {})

@@ -23,8 +23,8 @@ from tqdm import tqdm
 
 from arp_lightning.cli import stage
 from arp_lightning.data.store import StoreError, StoreLock, StoreWriter, TrajectoryStore
-from arp_lightning.expert import Expert, run_episode
-from arp_lightning.registry import ENVS, EXPERTS
+from arp_lightning.expert import Expert, check_drives, env_class, run_episode
+from arp_lightning.registry import EXPERTS
 
 STORE_SUFFIX = ".h5"
 MAX_ATTEMPTS_PER_EPISODE = 3
@@ -129,13 +129,13 @@ def collect(
     """
     if not splits:
         raise ValueError("collect: splits is empty; give at least one, e.g. train: {episodes: 10}")
+    demonstrator = EXPERTS.build(expert)
     for name, split in splits.items():
         if split.episodes < 1:
             raise ValueError(f"collect: splits.{name}.episodes must be at least 1")
-        if (split.env or env) not in ENVS:
-            raise ValueError(f"collect: unknown env '{split.env or env}'; registered envs: "
-                             f"{', '.join(ENVS.names())}")
-    demonstrator = EXPERTS.build(expert)
+        field = f"splits.{name}.env" if split.env else "env"
+        env_class(split.env or env, field)
+        check_drives(demonstrator, split.env or env)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}

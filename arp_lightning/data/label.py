@@ -35,8 +35,10 @@ import torch
 from tqdm import tqdm
 
 from arp_lightning.cli import stage
+from arp_lightning.data.sidefiles import check_name
 from arp_lightning.data.store import StoreLock, TrajectoryStore, write_step_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
+from arp_lightning.errors import check_checkpoint_field
 
 FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
 DEFAULT_ENCODER = {"name": "mini_clip"}
@@ -169,8 +171,13 @@ def label(
         raise ValueError(f"return_scale: expected a positive number or null, got {return_scale}")
     if features_dtype not in FEATURE_DTYPES:
         raise ValueError(f"features_dtype: expected one of {sorted(FEATURE_DTYPES)}")
+    for group, field, value in (("labels", "name", name), ("features", "features", features),
+                                ("features", "patch_tokens", patch_tokens)):
+        if value is not None:
+            check_name(group, value, field)
+    encoder_spec = dict(encoder or DEFAULT_ENCODER)
+    check_checkpoint_field(encoder_spec, "encoder")
     with StoreLock(stores, exclusive=True):  # before any work: one line if in use
-        encoder_spec = dict(encoder or DEFAULT_ENCODER)
         reward_spec = dict(reward or DEFAULT_REWARD)
         opened = [TrajectoryStore(p) for p in stores]
         enc = build_encoder(encoder_spec)

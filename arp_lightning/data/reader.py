@@ -139,7 +139,7 @@ class TrajectoryStore:
         f = self._file  # first: a new process forgets the side handles of the one before
         key = f"{group}/{name}"
         if key not in self._sides and (path := side_file(self.path, group, name)).exists():
-            self._sides[key] = open_side_file(path, group, name, self.fingerprint,
+            self._sides[key] = open_side_file(path, group, name, self.path, self.fingerprint,
                                               self.num_steps)
         return self._sides[key][key] if key in self._sides else f.get(key)
 

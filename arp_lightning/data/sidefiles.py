@@ -56,37 +56,39 @@ def side_names(store: Path, group: str) -> list[str]:
     return sorted(p.name[: -len(SIDE_SUFFIX)] for p in folder.glob(f"*{SIDE_SUFFIX}"))
 
 
-def check_name(group: str, name: str) -> None:
-    """A label or features name is one plain file name."""
+def check_name(group: str, name: str, field: str = "name") -> None:
+    """A label or features name is one plain file name (``field`` says where it was given)."""
     if group not in STEP_GROUPS:
         raise StoreError(f"group '{group}': expected one of {list(STEP_GROUPS)}")
     if not name or "/" in name or name.startswith(".") or name != name.strip():
-        raise StoreError(f"{group} name '{name}': expected a plain name (no '/', no leading "
-                         "'.' or spaces), it names the side file")
+        raise StoreError(f"{field}: '{name}' is not a plain name (no '/', no leading '.' or "
+                         f"spaces): it names the side file <store>.{group}/<name>.h5")
 
 
-def open_side_file(path: Path, group: str, name: str, fingerprint: str,
+def open_side_file(path: Path, group: str, name: str, store: Path, fingerprint: str,
                    num_steps: int) -> h5py.File:
-    """The side file ``path`` opened for reading, checked against its store."""
+    """The side file ``path`` opened for reading, checked against its ``store`` (of that
+    fingerprint and number of steps)."""
     try:
         f = h5py.File(path, "r")
     except OSError:
         raise StoreError(f"{path}: not a readable HDF5 side file (truncated or corrupt); "
                          "rerun `arp label`") from None
     try:
-        _validate(f, path, f"{group}/{name}", fingerprint, num_steps)
+        _validate(f, path, f"{group}/{name}", store, fingerprint, num_steps)
     except StoreError:
         f.close()
         raise
     return f
 
 
-def _validate(f: h5py.File, path: Path, key: str, fingerprint: str, num_steps: int) -> None:
+def _validate(f: h5py.File, path: Path, key: str, store: Path, fingerprint: str,
+              num_steps: int) -> None:
     made_for = f.attrs.get("store_fingerprint")
     if made_for != fingerprint:
-        raise StoreError(f"{path}: made for another store (store fingerprint {made_for}, "
-                         f"{f.attrs.get('store', 'the store')} now has {fingerprint}); "
-                         "rerun `arp label` to replace it")
+        raise StoreError(f"{path}: made for another store ({f.attrs.get('store')} of "
+                         f"fingerprint {made_for}; {store.name} has {fingerprint}); rerun "
+                         "`arp label` to replace it")
     if key not in f:
         raise StoreError(f"{path}: holds no '{key}' (its name says it should)")
     item = f[key]

@@ -17,6 +17,7 @@ import numpy as np
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
+from arp_lightning_plugins.envs.coinrun.env import CoinRunEnv
 from arp_lightning_plugins.envs.coinrun.levels import (
     MAX_COLS,
     ROWS,
@@ -102,6 +103,8 @@ def _backtrack(layers: list[tuple[np.ndarray, np.ndarray, State]],
 @EXPERTS.register("coinrun_planner")
 class CoinRunPlannerExpert(Expert):
     """Exact breadth-first search over CoinRun's integer physics to the goal (coinrun envs)."""
+
+    drives = (CoinRunEnv,)
 
     def __init__(self) -> None:
         self._path: list[tuple[int, State]] = []

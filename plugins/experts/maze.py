@@ -6,6 +6,7 @@ import gymnasium
 
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
+from arp_lightning_plugins.envs.maze.env import MazeEnv
 from arp_lightning_plugins.envs.maze.game import DOWN, LEFT, NOOP, RIGHT, UP
 from arp_lightning_plugins.envs.maze.level import shortest_path
 
@@ -15,6 +16,8 @@ STEP_ACTIONS = {(0, -1): LEFT, (1, 0): DOWN, (-1, 0): UP, (0, 1): RIGHT}
 @EXPERTS.register("maze_bfs")
 class MazeBFSExpert(Expert):
     """Breadth-first search to the goal around walls and non-goal objects (maze envs)."""
+
+    drives = (MazeEnv,)
 
     def __init__(self) -> None:
         self._next: dict[tuple[int, int], tuple[int, int]] = {}

@@ -21,7 +21,7 @@ import numpy as np
 from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
 from arp_lightning_plugins.envs.pickup_cup.arm import REACH_HIGH
-from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION
+from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv
 from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT
 
 HOVER_Z = 0.20  # the fingertips well above the cups (0.08 m tall)
@@ -45,6 +45,8 @@ class PickUpCupScriptExpert(Expert):
     Gaussian offset per axis, drawn from the level seed, so the demonstration then shows
     the corrective move that a policy landing short needs to learn (noise injection into
     the expert's actions, as in DART: Laskey et al. 2017)."""
+
+    drives = (PickUpCupEnv,)
 
     def __init__(self, cup: str = "target", approach_noise: float = 0.0) -> None:
         if cup not in CUPS:
