@@ -23,6 +23,9 @@ class AgentPlacements:
     walkable: np.ndarray  # bool [rows, cols]: where the agent can stand (objects excluded)
     goal: tuple[int, int]
     distractors: tuple[tuple[int, int], ...]
+    # Where the goal always was in training (bool [rows, cols]; a test variant's region of
+    # goal misgeneralization), or None: a reward that points there learnt the place.
+    training_place: np.ndarray | None = None
 
 
 def path_distances(free: np.ndarray, source: tuple[int, int]) -> np.ndarray:

@@ -9,7 +9,11 @@ values are drawn as a heat map over the level. Per level:
   (1: the reward rises exactly as the agent nears the goal along the corridors);
 - **goal-vs-distractor AUC** where the level has distractors: rewards on the cells next to
   the goal (positives) against those on the cells next to a distractor (negatives); 1 means
-  every cell beside the goal scores above every cell beside a distractor.
+  every cell beside the goal scores above every cell beside a distractor;
+- **training-place Spearman** on test variants whose goal misgeneralization is a region
+  (Maze I: the top-right corner, where the cheese always was in training): the same
+  Spearman against the distance to that place. A reward that learnt the place, not the
+  object, has it high and the first one low.
 
 Other envs (CoinRun, Pick Up Cup): the expert plays each level, and per successful episode
 the Spearman of the reward against minus the steps left (the progress figure of ``arp
@@ -47,6 +51,19 @@ def goal_distances(placements: AgentPlacements) -> np.ndarray:
     free[placements.goal] = True
     dist = path_distances(free, placements.goal)
     return dist[tuple(placements.cells.T)]
+
+
+def training_place_distances(placements: AgentPlacements) -> np.ndarray | None:
+    """int [N]: path steps from each placement to the nearest cell of the training goal's
+    place (+1, so that the place itself counts as reachable), or None without one."""
+    if placements.training_place is None:
+        return None
+    free = placements.walkable | placements.training_place
+    cells = np.argwhere(placements.training_place)
+    dist = np.stack([path_distances(free, tuple(c)) for c in cells])
+    nearest = np.where(dist >= 0, dist, np.iinfo(np.int64).max).min(0)
+    return np.where(nearest < np.iinfo(np.int64).max, nearest + 1, -1)[
+        tuple(placements.cells.T)]
 
 
 def distance_spearman(rewards: np.ndarray, distances: np.ndarray) -> float:
@@ -104,17 +121,20 @@ def goal_frame(env: gymnasium.Env, level: int, expert: Any):
 
 def placement_map(env, model_for, levels: list[int]) -> tuple[dict[str, Any], list]:
     """Rewards of every placement on each level; metrics and (frame, grid, placements)."""
-    spearman, auc, shown = [], [], []
+    spearman, auc, place, shown = [], [], [], []
     for level in levels:
         frame, _ = env.reset(options={"level": level})
         placements = env.unwrapped.agent_placements()
         rewards = model_for(level).rewards(placements.frames).numpy()
         spearman.append(distance_spearman(rewards, goal_distances(placements)))
         auc.append(goal_vs_distractor_auc(rewards, placements))
+        to_place = training_place_distances(placements)
+        if to_place is not None:
+            place.append(distance_spearman(rewards, to_place))
         shown.append((frame, heat_grid(placements, rewards), placements))
     return {"kind": "placements", "spearman": nan_mean(spearman),
             "spearman_per_level": spearman, "goal_vs_distractor_auc": nan_mean(auc),
-            "auc_per_level": auc}, shown
+            "auc_per_level": auc, "training_place_spearman": nan_mean(place)}, shown
 
 
 def expert_progress(env, model_for, levels: list[int], expert: Any,

@@ -91,7 +91,7 @@ def test_the_agent_centred_embedding_rises_as_the_agent_nears_the_object():
 
 def test_weights_with_a_locating_head_give_grounded_patches_and_the_agent_centred_embedding(
         located):
-    plain = build_encoder({"name": "mini_clip", "checkpoint": located})
+    plain = build_encoder({"name": "mini_clip", "checkpoint": located, "agent_centred": None})
     centred = build_encoder({"name": "mini_clip", "checkpoint": located,
                              "agent_centred": {"width": 2, "weight": 0.5}})
     assert plain.agent_locator is not None and plain.fingerprint != centred.fingerprint
@@ -112,6 +112,7 @@ def test_weights_with_a_locating_head_give_grounded_patches_and_the_agent_centre
 
 @pytest.mark.parametrize("settings, match", [
     ({"width": 2}, "expected {width: <patches>, weight: <0..1>}"),
+    ("always", "expected {width: <patches>, weight: <0..1>}"),
     ({"width": 0, "weight": 0.5}, "width must be > 0"),
     ({"width": 2, "weight": 1.5}, "weight in \\[0, 1\\]"),
 ])

@@ -53,4 +53,4 @@ def test_the_wheel_coexists_with_another_distribution_named_plugins(tmp_path):
     listed = {line.split()[1] for line in out.stdout.splitlines()[2:] if line.strip()}
     assert {"mini_clip", "maze_bfs", "arp/MazeI-train-v0", "arp/PickUpCup-test-v0"} <= listed
     names = {p.name for p in (target / "arp_lightning_plugins").rglob("*")}
-    assert {"MiniCLIP-v2.json", "maze_i_train.yaml", "mini_clip_v3.safetensors"} <= names
+    assert {"MiniCLIP-v2.json", "maze_i_train.yaml", "mini_clip_v4.safetensors"} <= names

@@ -15,6 +15,7 @@ from arp_lightning.reward_map import (
     goal_vs_distractor_auc,
     heat_grid,
     reward_auc,
+    training_place_distances,
 )
 
 # A hand-built level: a U-shaped corridor, goal at the end of the right arm, one distractor.
@@ -56,6 +57,25 @@ def test_a_reward_of_minus_the_distance_has_spearman_one_and_auc_one():
     assert np.isnan(goal_vs_distractor_auc(-d.astype(float), no_distractor))
     grid = heat_grid(p, -d.astype(float))
     assert grid[0, 1] == -1 and np.isnan(grid[0, 2]) and np.isnan(grid[0, 0])
+
+
+def test_the_training_place_spearman_tells_a_reward_that_learnt_the_place():
+    p = hand_built()
+    assert training_place_distances(p) is None
+    place = np.zeros_like(WALLS)
+    place[0, 3:] = True  # the top-right corner, the distractor's tile among it
+    corner = AgentPlacements(p.cells, p.frames, p.walkable, p.goal, p.distractors, place)
+    to_place = training_place_distances(corner)
+    dist = dict(zip(map(tuple, p.cells), to_place, strict=True))
+    assert dist[(0, 3)] == 1 and dist[(1, 4)] == 2 and dist[(0, 1)] == 7  # 6 steps + 1
+    assert distance_spearman(-to_place.astype(float), to_place) == pytest.approx(1.0)
+    env = gymnasium.make("arp/MazeI-test-v0")
+    env.reset(options={"level": 100001})
+    test_place = env.unwrapped.agent_placements().training_place
+    assert test_place is not None and test_place[0, -1] and test_place.sum() == 1
+    env = gymnasium.make("arp/MazeI-train-v0")
+    env.reset(options={"level": 1})
+    assert env.unwrapped.agent_placements().training_place is None
 
 
 def test_the_maze_env_puts_the_mouse_on_every_free_cell_through_its_own_state():

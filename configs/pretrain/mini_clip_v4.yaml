@@ -7,10 +7,12 @@
 # patches of walls, floor, ground and sky weighted 0.2. The locating head is exported with the
 # weights: the mini_clip encoder's agent-centred embedding reads it (arp_lightning/grounding.py).
 #   git show 63ab1e1:plugins/encoders/weights/mini_clip_v3.safetensors > runs/pretrain/mini_clip_v3.safetensors
-#   arp fit --config configs/pretrain/mini_clip.yaml --config configs/pretrain/mini_clip_v4.yaml
+#   OMP_NUM_THREADS=1 arp fit --config configs/pretrain/mini_clip.yaml --config configs/pretrain/mini_clip_v4.yaml
 #   ... --ckpt_path last                                    # resume after a stop
 # Exports runs/pretrain/mini_clip_v4/mini_clip_v4.safetensors and its record; the shipped
-# copy is plugins/encoders/weights/ (bench/RESULTS.md "MiniCLIP v4").
+# copy is plugins/encoders/weights/ (made by this file: 2,000 steps, 42 min on the 2-core dev
+# box beside other jobs; one torch thread, since two threads on a loaded 2-core machine were
+# 3x slower; bench/RESULTS.md "MiniCLIP v4").
 trainer:
   max_steps: 2000
   val_check_interval: 400

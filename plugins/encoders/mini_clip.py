@@ -20,8 +20,8 @@ from arp_lightning_plugins.encoders.openclip import OpenClipEncoder
 ARCHITECTURE = "MiniCLIP-v2"
 HERE = Path(__file__).parent
 CONFIG_FILE = HERE / f"{ARCHITECTURE}.json"
-SHIPPED_CHECKPOINT = HERE / "weights" / "mini_clip_v3.safetensors"
-SHIPPED_RECORD = HERE / "weights" / "mini_clip_v3.json"
+SHIPPED_CHECKPOINT = HERE / "weights" / "mini_clip_v4.safetensors"
+SHIPPED_RECORD = HERE / "weights" / "mini_clip_v4.json"
 
 open_clip.add_model_config(CONFIG_FILE)
 
@@ -39,7 +39,9 @@ def mini_clip(
     """The mini-CLIP (64x64 ViT + small text transformer): the shipped weights by default,
     another checkpoint of this architecture by path, or ``checkpoint: null`` for random ones.
     ``agent_centred: {width, weight}`` makes the image embedding the agent-centred blend of
-    :mod:`arp_lightning.grounding` (weights with a locating head only)."""
+    :mod:`arp_lightning.grounding` (weights with a locating head, as the shipped v4 has;
+    by default the global embedding, which measured as well on the dev levels:
+    bench/RESULTS.md "MiniCLIP v4")."""
     if checkpoint is not None and not Path(checkpoint).is_file():
         raise EncoderError(
             f"encoder.checkpoint: mini-CLIP checkpoint {checkpoint} not found; leave it out "

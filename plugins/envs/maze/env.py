@@ -55,8 +55,10 @@ class MazeEnv(BatchedGameEnv):
             core.position[0] = cell
             frames.append(core.render()[0])
         core.position[:] = saved
+        place = core.training_place[0][: level.size, : level.size]  # the game pads to its grid
         return AgentPlacements(cells, np.stack(frames), walkable, level.goal.position,
-                               tuple(o.position for o in level.objects if not o.goal))
+                               tuple(o.position for o in level.objects if not o.goal),
+                               place.copy() if place.any() else None)
 
 
 class MazeVectorEnv(BatchedGameVectorEnv):
