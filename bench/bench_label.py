@@ -1,6 +1,7 @@
 """Labelling throughput: ``arp label``'s reward path against its encoder and a naive loop.
 
     .venv/bin/python bench/bench_label.py --mini-frames 2048 --vit-frames 64
+    .venv/bin/python bench/bench_label.py --mini-frames 0 --vit-frames 0 --stage-frames 4096
 
 For each encoder (the mini-CLIP and ViT-B-16, random weights: speed does not depend on them)
 three timings over the same asset-drawn frames, in frames per second:
@@ -11,6 +12,11 @@ three timings over the same asset-drawn frames, in frames per second:
   batch size (the ceiling; target label >= 0.8x forward);
 - naive: one frame at a time through PIL and open_clip's preprocessing transform, as the
   public code labels (target label >= 10x naive).
+
+With ``--stage-frames``, also the whole stage: :func:`arp_lightning.data.label.label` on a
+store of that many frames with the mini-CLIP features cached (rewards, returns, features
+and writing them: side files since issue 24, in-place writes before). Run it with
+``PYTHONPATH`` on an export of an older commit to compare the two (bench/RESULTS.md).
 
 Each timing is the best of ``--repeats`` rounds (the machine may be shared).
 """
@@ -29,6 +35,7 @@ from gymnasium import spaces
 from PIL import Image
 from tqdm import tqdm
 
+import arp_lightning
 from arp_lightning.data.corpus import captioned_scene
 from arp_lightning.data.label import compute_rewards
 from arp_lightning.data.store import StoreWriter, TrajectoryStore
@@ -98,14 +105,31 @@ def bench_encoder(spec: dict, frames: int, repeats: int, tmp: Path) -> dict[str,
     return fps
 
 
+def bench_stage(frames: int, repeats: int, tmp: Path) -> float:
+    """Frames per second of ``arp label`` with features on a store of ``frames`` frames."""
+    from arp_lightning.data.label import label
+
+    path = tmp / "stage.h5"
+    write_store(path, frames)
+    spec = {"name": "mini_clip", "checkpoint": None, "batch_size": 256}
+
+    def run() -> None:
+        label([str(path)], encoder=spec, features="mini_clip", force=True)
+
+    run()  # warm-up
+    return frames / best_of(repeats, run)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mini-frames", type=int, default=2048)
     parser.add_argument("--vit-frames", type=int, default=64)
     parser.add_argument("--vit-batch-size", type=int, default=32)
+    parser.add_argument("--stage-frames", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    print(f"torch threads: {torch.get_num_threads()}")
+    print(f"torch threads: {torch.get_num_threads()}; arp_lightning from "
+          f"{Path(arp_lightning.__file__).parent}")
     specs = [
         ({"name": "mini_clip", "checkpoint": None, "batch_size": 256}, args.mini_frames),
         ({"name": "open_clip", "model": "ViT-B-16", "pretrained": None,
@@ -122,6 +146,10 @@ def main() -> None:
                   f"naive {fps['naive']:.1f}; label/forward {fps['label'] / fps['forward']:.2f}x "
                   f"(target >= 0.8), label/naive {fps['label'] / fps['naive']:.1f}x "
                   f"(target >= 10)", flush=True)
+        if args.stage_frames > 0:
+            fps = bench_stage(args.stage_frames, args.repeats, Path(tmp))
+            print(f"arp label with features, {args.stage_frames} frames: {fps:.1f} frames/s",
+                  flush=True)
 
 
 if __name__ == "__main__":
