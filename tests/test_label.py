@@ -1,5 +1,8 @@
+import hashlib
 import json
+from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import torch
@@ -168,3 +171,31 @@ def test_label_from_the_cli_with_a_config(stores, tmp_path):
     main(["label", "--config", str(config), "--gamma", "0.99"])
     assert TrajectoryStore(stores[0]).label_attrs("cli")["gamma"] == pytest.approx(0.99)
     assert torch.is_tensor(torch.from_numpy(TrajectoryStore(stores[0]).read("labels/cli/return")))
+
+
+def test_labels_are_the_same_bits_whatever_the_frames_read_at_a_time(stores):
+    """The encoder's batches start at the same absolute frames (multiples of its batch size,
+    16 here) however many frames label reads at a time, so the values are bit-identical
+    (batches of 7 give other float roundings than one of 15)."""
+    encoder = {**ENCODER, "batch_size": 16}
+    label([stores[0]], encoder=encoder, features="clip", batch_size=256)
+    store = TrajectoryStore(stores[0])
+    first = store.read("labels/arp/reward"), store.read("features/clip")
+    for batch_size in (7, 3):
+        label([stores[0]], encoder=encoder, features="clip", batch_size=batch_size, force=True)
+        np.testing.assert_array_equal(store.read("labels/arp/reward"), first[0])
+        np.testing.assert_array_equal(store.read("features/clip"), first[1])
+
+
+def test_label_on_an_older_store_with_labels_inside_writes_side_files(stores):
+    path = Path(stores[0])
+    with h5py.File(path, "r+") as f:  # as arp-lightning wrote labels before side files
+        f.create_dataset("labels/arp/reward", data=np.zeros(15, np.float32))
+        f.create_dataset("labels/arp/return", data=np.zeros(15, np.float32))
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    label([stores[0]], encoder=ENCODER, features="clip")
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == before
+    assert sorted(p.name for p in path.parent.glob("train.*/*.h5")) == ["arp.h5", "clip.h5"]
+    store = TrajectoryStore(path)
+    assert store.read("labels/arp/reward").std() > 0  # the side file's, not the zeros inside
+    assert store.label_attrs("arp")["encoder_fingerprint"]
