@@ -334,6 +334,8 @@ def test_a_side_file_of_another_store_is_refused_in_one_line(tmp_path):
      "'labels/arp/reward' has 3 steps, the store has 15"),
     (lambda p: _edit_side(p, lambda f: f.move("labels/arp", "labels/x")),
      "holds no 'labels/arp'"),
+    (lambda p: _edit_side(p, lambda f: f.attrs.__setitem__("side_file_version", 2)),
+     "side file version 2, this arp-lightning reads 1"),
 ])
 def test_a_damaged_side_file_is_one_line_naming_it(tmp_path, damage, message):
     path = tmp_path / "s.h5"

@@ -84,6 +84,10 @@ def open_side_file(path: Path, group: str, name: str, store: Path, fingerprint: 
 
 def _validate(f: h5py.File, path: Path, key: str, store: Path, fingerprint: str,
               num_steps: int) -> None:
+    version = f.attrs.get("side_file_version")
+    if version != SIDE_FILE_VERSION:
+        raise StoreError(f"{path}: side file version {version}, this arp-lightning reads "
+                         f"{SIDE_FILE_VERSION}")
     made_for = f.attrs.get("store_fingerprint")
     if made_for != fingerprint:
         raise StoreError(f"{path}: made for another store ({f.attrs.get('store')} of "
