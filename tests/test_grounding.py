@@ -18,7 +18,7 @@ from arp_lightning.grounding import (
 from arp_lightning.losses import patch_grounding_loss
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
 from arp_lightning.models.clip_pretrain import export_open_clip_weights, patch_top_k
-from arp_lightning_plugins.encoders.mini_clip import mini_clip
+from arp_lightning_plugins.encoders.mini_clip import AGENT_CENTRED, mini_clip
 from tests.store_fixtures import write_store
 
 
@@ -110,8 +110,16 @@ def test_weights_with_a_locating_head_give_grounded_patches_and_the_agent_centre
     assert not torch.allclose(a, b)
 
 
+def test_auto_is_the_agent_centred_default_where_the_weights_can_locate_the_agent(located):
+    auto = build_encoder({"name": "mini_clip", "checkpoint": located})
+    assert auto.agent_centred == {k: float(v) for k, v in AGENT_CENTRED.items()}
+    assert build_encoder({"name": "mini_clip", "checkpoint": None}).agent_centred is None
+    assert build_encoder({"name": "mini_clip"}).agent_centred == auto.agent_centred  # v4
+
+
 @pytest.mark.parametrize("settings, match", [
     ({"width": 2}, "expected {width: <patches>, weight: <0..1>}"),
+    ("always", "expected {width: <patches>, weight: <0..1>}"),
     ("always", "expected {width: <patches>, weight: <0..1>}"),
     ({"width": 0, "weight": 0.5}, "width must be > 0"),
     ({"width": 2, "weight": 1.5}, "weight in \\[0, 1\\]"),

@@ -16,7 +16,8 @@ from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning_plugins.encoders.mini_clip import SHIPPED_CHECKPOINT, SHIPPED_RECORD
 
 # bench/bench_reward_map.py: the reward of arp/MazeI-test-v0 level 100000's first frame
-GOLDEN_REWARD = 75.5396
+# (the default: v4's agent-centred embedding, plugins/encoders/mini_clip.py AGENT_CENTRED)
+GOLDEN_REWARD = 25.8423
 
 
 def test_the_shipped_weights_are_small_and_load_without_pickle():
@@ -29,8 +30,10 @@ def test_the_shipped_weights_are_small_and_load_without_pickle():
 
 def test_the_default_encoder_is_the_shipped_one_with_its_recorded_fingerprint():
     record = json.loads(SHIPPED_RECORD.read_text())
-    encoder = build_encoder({"name": "mini_clip"})
+    # the record's fingerprint is of the weights with the global embedding, as exported
+    encoder = build_encoder({"name": "mini_clip", "agent_centred": None})
     assert encoder.fingerprint == record["fingerprint"]
+    assert build_encoder({"name": "mini_clip"}).agent_centred is not None  # the default
     assert record["weights"] == SHIPPED_CHECKPOINT.name
     assert record["bytes"] == SHIPPED_CHECKPOINT.stat().st_size
     assert record["config"]["encoder"]["name"] == "mini_clip" and record["steps"] > 1000
