@@ -17,6 +17,7 @@ title: Results
 notes: ''
 out_dir: runs/quickstart        # TensorBoard runs, evaluations, report.md
 data_dir: data/quickstart       # trajectory stores
+ledger_dir: null                # the results ledger and report.md; null: out_dir
 scale: null
 episodes: {train: 400, val: 20, test: 20}    # the paper: 1000 Maze demonstrations
 mini_clip_checkpoint: null      # null: the shipped mini-CLIP (plugins/encoders/weights/)
@@ -24,6 +25,8 @@ seeds: [0, 1]
 finetune_epochs: 2              # the paper: 20 at full scale
 max_epochs: 3                   # the paper: 50; 1000 demos x 15 epochs reach 0.90 on the train
                                 # env, 1000 x 5 reach 0.8, but not within 11 minutes (bench/RESULTS.md)
+max_steps: null                 # or a budget of optimizer steps per fit
+checkpoint_every: 500           # with max_steps: steps between the checkpoints a stopped fit goes on from
 num_workers: 0                  # on 2 cores loading in the training process is fastest
 eval_episodes: 30               # the paper: 100 per env
 eval_batch_size: 30
