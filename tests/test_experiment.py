@@ -228,10 +228,9 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
     machine" (runs, stores and caches deleted) from the ledger alone, a corrupt record
     refused (a stale one: tests/test_jobs.py)."""
     from arp_lightning.errors import read_checkpoint
-    from arp_lightning.models.clip_pretrain import export_open_clip_weights
-    from arp_lightning_plugins.encoders.mini_clip import mini_clip
+    from tests.tiny_clip import located_weights
 
-    checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
+    checkpoint = located_weights(tmp_path / "mini_clip.safetensors")
     overlay = tmp_path / "lr.yaml"
     overlay.write_text("model:\n  init_args:\n    lr: 0.0007\n")
     tiny = {"model.init_args.width": 16, "model.init_args.obs_encoder": TINY_POLICY,

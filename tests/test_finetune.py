@@ -143,6 +143,7 @@ def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_p
         "--model.init_args.instruction", INSTRUCTION,
         "--model.init_args.adapter_hidden", "16", "--model.init_args.idm_hidden", "8",
         "--model.init_args.lr", "0.01",
+        "--model.init_args.centred_widths", "[]",  # random weights have no locating head
         "--data.init_args.train_store", str(train), "--data.init_args.val_store", str(val),
         "--data.init_args.batch_size", "4",
     ])

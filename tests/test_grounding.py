@@ -17,18 +17,16 @@ from arp_lightning.grounding import (
 )
 from arp_lightning.losses import patch_grounding_loss
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
-from arp_lightning.models.clip_pretrain import export_open_clip_weights, patch_top_k
-from arp_lightning_plugins.encoders.mini_clip import AGENT_CENTRED, mini_clip
+from arp_lightning.models.clip_pretrain import patch_top_k
+from arp_lightning_plugins.encoders.mini_clip import AGENT_CENTRED
 from tests.store_fixtures import write_store
+from tests.tiny_clip import located_weights
 
 
 @pytest.fixture(scope="module")
 def located(tmp_path_factory):
     """Random mini-CLIP weights with a random agent-locating head, exported as v4 is."""
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("located") / "located.safetensors"
-    export_open_clip_weights(mini_clip(None).model, path, locator=torch.nn.Linear(128, 1))
-    return str(path)
+    return str(located_weights(tmp_path_factory.mktemp("located") / "located.safetensors"))
 
 
 def test_the_grounding_loss_is_the_weighted_cross_entropy_of_each_patchs_text():

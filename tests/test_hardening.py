@@ -412,6 +412,7 @@ def test_killed_finetuning_resumes_in_the_same_run(tmp_path):
         f"--trainer.logger.init_args.save_dir={tmp_path / 'runs'}",
         f"--model.init_args.encoder={ENCODER}", "--model.init_args.instruction=collect the coin",
         "--model.init_args.adapter_hidden=16", "--model.init_args.idm_hidden=8",
+        "--model.init_args.centred_widths=[]",  # random weights have no locating head
         f"--data.init_args.train_store={tmp_path / 'train.h5'}",
         f"--data.init_args.val_store={tmp_path / 'val.h5'}", "--data.init_args.batch_size=4",
     ]

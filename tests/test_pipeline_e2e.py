@@ -86,10 +86,9 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
         tmp_path, capsys):
     import pytest
 
-    from arp_lightning.models.clip_pretrain import export_open_clip_weights
-    from arp_lightning_plugins.encoders.mini_clip import mini_clip
+    from tests.tiny_clip import located_weights
 
-    checkpoint = export_open_clip_weights(mini_clip(None).model, tmp_path / "mini_clip.pt")
+    checkpoint = located_weights(tmp_path / "mini_clip.safetensors")
     methods = {"ARP-DT": str(ROOT / "configs/maze_i/arp_dt.yaml"),
                "ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
                "InstructRL": str(ROOT / "configs/maze_i/instructrl.yaml")}
@@ -122,7 +121,10 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", {**settings, "methods": methods})])
     first = capsys.readouterr().out
     assert not stale.exists()  # a run without a finished marker starts afresh
-    assert "fit ARP-DT seed 0 on maze_i: up to date, skipped" in first
+    # the kept fit is not redone: up to date, or not needed where its evaluation (started
+    # before the failure was seen) is already in the ledger
+    assert "fit ARP-DT seed 0 on maze_i: " in first
+    assert "fit ARP-DT seed 0 on maze_i done in" not in first
     assert "collect maze_i/train: up to date, skipped" in first
     assert "fit ARP-DT+ seed 0 on maze_i done in " in first
     assert "Epoch 0" not in first  # Lightning's bars went to the job logs
@@ -136,9 +138,9 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
 
     main(["quickstart", "--config", str(tmp_path / "qs.yaml")])
     second = capsys.readouterr().out
-    for method in methods:
-        assert f"fit {method} seed 0 on maze_i: up to date, skipped" in second
-        assert f"evaluate {method} seed 0 on Maze I: up to date, skipped" in second
+    for method in methods:  # every result is in the ledger: their fits are not needed
+        assert f"fit {method} seed 0 on maze_i: not needed" in second
+        assert f"evaluate {method} seed 0 on Maze I: recorded in the ledger, skipped" in second
     assert " done in " not in second.replace("arp quickstart: done in", "")  # no job ran again
     assert (tmp_path / "runs/report.md").read_text() == report
 
