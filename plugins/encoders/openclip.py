@@ -96,8 +96,7 @@ def read_locator(pretrained: str | None) -> dict[str, torch.Tensor]:
                 if k.startswith(LOCATOR_PREFIX)}
 
 
-def create_with_locator(model: str, pretrained: str, locator: dict[str, torch.Tensor],
-                        seed: int) -> torch.nn.Module:
+def create_with_locator(model: str, pretrained: str, seed: int) -> torch.nn.Module:
     """The open_clip model of a checkpoint that also holds a locating head (which open_clip's
     strict loader would refuse)."""
     net = create_open_clip_model(model, None, seed=seed)
@@ -158,7 +157,7 @@ class OpenClipEncoder(Encoder):
         self.seed = seed
         locator = read_locator(pretrained)
         if locator:
-            self.model = create_with_locator(model, pretrained, locator, seed)
+            self.model = create_with_locator(model, pretrained, seed)
             self.agent_locator = torch.nn.Linear(locator["weight"].shape[1], 1)
             self.agent_locator.load_state_dict(locator)
         else:
