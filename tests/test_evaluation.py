@@ -9,6 +9,7 @@ import torch
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import Encoder, EncoderError, RewardModel, build_reward
 from arp_lightning.evaluation import scores
+from arp_lightning.evaluation.frame_memo import FrameMemo
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
     RolloutContext,
@@ -109,6 +110,28 @@ def test_batched_rollout_equals_one_env_at_a_time():
         assert np.allclose(a.returns[1:], expected, atol=1e-4)
 
 
+def test_frame_memo_computes_each_distinct_frame_once():
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (3, 4, 4, 3), np.uint8))
+
+    def features(batch):
+        flat = batch.flatten(1).float()
+        return {"sum": flat.sum(1), "first": flat[:, :2]}
+
+    computed = []
+    memo = FrameMemo(lambda batch: computed.append(len(batch)) or features(batch), max_frames=3)
+    for batch, new in (([0, 1, 0], 2), ([2, 1], 1), ([0, 2], 0)):
+        out = memo(frames[batch])
+        assert computed.pop() == new if new else not computed  # only unseen frames, once
+        assert torch.equal(out["sum"], features(frames[batch])["sum"])
+        assert torch.equal(out["first"], features(frames[batch])["first"])
+    tensor_memo = FrameMemo(lambda batch: batch.flatten(1).float().mean(1), max_frames=1)
+    assert torch.equal(tensor_memo(frames[[1, 1]]), frames[[1, 1]].flatten(1).float().mean(1))
+    tensor_memo(frames[[2]])
+    assert len(tensor_memo.rows) == 1  # the first-seen frame dropped past max_frames
+    with pytest.raises(ValueError, match="max_frames"):
+        FrameMemo(features, max_frames=0)
+
+
 def test_callbacks_log_scores_videos_and_cycle_consistency(tmp_path):
     import lightning.pytorch as pl
     from lightning.pytorch.loggers import TensorBoardLogger
@@ -203,7 +226,10 @@ def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
     monkeypatch.setattr(AdaptedEncoder, "forward_pixels_with_bases",
                         Encoder.forward_pixels_with_bases)
     two_pass = rollout(policy, ENV, levels, **kwargs)
-    assert policy_pixels.call_count == max(r.length for r in two_pass)
+    # one vision pass per step at most, and each distinct frame through it once (FrameMemo)
+    assert 0 < policy_pixels.call_count <= max(r.length for r in two_pass)
+    encoded = sum(len(call.args[0]) for call in policy_pixels.call_args_list)
+    assert encoded == len({f.tobytes() for r in two_pass for f in r.frames[:r.length]})
     for a, b in zip(shared, two_pass, strict=True):
         assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
         assert a.rewards == b.rewards and a.returns == b.returns

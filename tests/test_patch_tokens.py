@@ -116,7 +116,10 @@ def test_the_rollout_reads_the_policy_tokens_from_the_reward_pass(monkeypatch):
     # the two-pass path: the policy encodes its frames itself
     monkeypatch.setattr("arp_lightning.evaluation.rollout._shared_input_key", lambda p: None)
     separate = rollout(policy, "arp/MazeI-test-v0", levels, **kwargs)
-    assert own_pass.call_count == max(r.length for r in separate)
+    # at most one pass per step, each distinct frame through it once (FrameMemo)
+    assert 0 < own_pass.call_count <= max(r.length for r in separate)
+    encoded = sum(len(call.args[0]) for call in own_pass.call_args_list)
+    assert encoded == len({f.tobytes() for r in separate for f in r.frames[:r.length]})
     for a, b in zip(shared, separate, strict=True):
         assert (a.level, a.success, a.length) == (b.level, b.success, b.length)
         assert a.rewards == b.rewards and a.returns == b.returns

@@ -5,7 +5,8 @@ paper for Procgen), and after acting on o_t subtracts the reward measured online
 frame: R_{t+1} = R_t - r_t, with r_t normalized exactly as the labels were (the label's
 ``reward_offset`` and ``return_scale``). Rewards come from the same
 :class:`~arp_lightning.encoder.RewardModel` path as ``arp label``, one batched call per
-step for all running envs; the policy is called once per step for all of them too.
+step for all running envs (and once per distinct frame: :mod:`.frame_memo`); the policy is
+called once per step for all of them too.
 When the policy's frozen encoder is the reward encoder or the base it is built on (ARP-DT+'s
 adapters over the policy's CLIP), that one reward pass also gives the policy's inputs (the
 image embeddings, or the patch tokens of the same pass).
@@ -26,6 +27,7 @@ from arp_lightning.data.datamodule import stack_frames
 from arp_lightning.data.label import return_decrement
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
+from arp_lightning.evaluation.frame_memo import FrameMemo
 
 
 @dataclass
@@ -197,17 +199,21 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
         shared_key = _shared_input_key(policy)
         wants_patches = reward_model is not None and shared_key == patch_key(
             reward_model.encoder.patch_encoder.fingerprint)
+        embed = (FrameMemo(lambda f: reward_model.embed_with_bases(f, wants_patches))
+                 if reward_model is not None else lambda f: {})
+        frame_inputs = (FrameMemo(policy.obs_encoder.frame_inputs)
+                        if getattr(policy.obs_encoder, "encoder", None) is not None
+                        else policy.obs_encoder.frame_inputs)  # a frozen encoder's pass
         current = torch.full((b,), float(initial_return), device=device)
         done = np.zeros(b, bool)
         t = 0
         while not done.all():
             active = torch.from_numpy(~done).to(device)
             frames = torch.from_numpy(np.asarray(obs)).to(device)[active]
-            embeddings = (reward_model.embed_with_bases(frames, wants_patches)
-                          if reward_model is not None else {})
+            embeddings = embed(frames)
             inputs = embeddings.get(shared_key)
             if inputs is None:
-                inputs = policy.obs_encoder.frame_inputs(frames)
+                inputs = frame_inputs(frames)
             stacked = context.push_frame(_scatter(inputs, active))[active]
             goal = goal_embedding[active] if goal_embedding is not None else None
             embedding = policy.embed_observations(stacked[:, None], goal)[:, 0]
