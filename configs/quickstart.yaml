@@ -12,6 +12,7 @@ methods:
   ARP-DT+: configs/maze_i/arp_dt_plus.yaml      # trains on the fine-tuned encoder's label
   InstructRL: configs/maze_i/instructrl.yaml
 only_methods: null              # or a list: run only these of the methods
+only_tasks: null                # or a list: run only these of the tasks
 labels: null                    # the built-in arp (frozen mini-CLIP) and arp_plus (fine-tuned)
 orderings: null
 title: Results

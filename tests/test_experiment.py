@@ -89,6 +89,26 @@ def test_only_methods_plans_those_methods_with_the_whole_files_jobs(capsys):
     assert not any(name in line for line in core for name in ("fit BC", "GC-DT", "goal_image"))
 
 
+def test_only_tasks_plans_those_tasks_with_the_whole_files_jobs(capsys):
+    paper_main = ROOT / "configs/experiments/paper_main.yaml"
+    learn = ROOT / "configs/experiments/scales/learn.yaml"
+    plans = {}
+    for only in (None, ["Maze III"]):
+        main(["experiment", "--config", str(paper_main), "--config", str(learn),
+              "--dry_run", "true", "--out_dir", "/nonexistent/runs", "--data_dir",
+              "/nonexistent/data", "--ledger_dir", "/nonexistent/ledger",
+              "--only_methods", '["ARP-DT"]', *(["--only_tasks", json.dumps(only)] if only else [])])
+        plans[bool(only)] = {line for line in capsys.readouterr().out.splitlines()
+                             if line.startswith("  to run")}
+    maze_iii, whole = plans[True], plans[False]
+    assert maze_iii < whole  # the same jobs as in the whole file's plan
+    # Maze III scores the Maze II agents: their data, labels and fits, and nothing of the rest
+    assert any("fit ARP-DT seed 2 on maze_ii " in line for line in maze_iii)
+    assert any("collect" in line and "maze_ii" in line for line in maze_iii)
+    assert not any(other in line for line in maze_iii
+                   for other in ("coinrun", "maze_i ", "maze_i/", "Maze I ", "Maze II "))
+
+
 def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys):
     bluegem = {"data": str(ROOT / "configs/coinrun/data.yaml"), "return_weight": 0.01,
                "finetune": str(ROOT / "configs/coinrun/finetune.yaml")}
@@ -143,6 +163,9 @@ ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
     ({"only_methods": ["ARP-DX"]},
      r"only_methods\[0\]: 'ARP-DX' is not a method of this experiment \(methods: ARP-DT, "
      r"ARP-DT\+, InstructRL\); did you mean 'ARP-DT'\?"),
+    ({"only_tasks": ["Maze 1"]},
+     r"only_tasks\[0\]: 'Maze 1' is not a task of this experiment \(tasks: Maze I\); did you "
+     r"mean 'Maze I'\?"),
 ])
 def test_bad_experiment_settings_are_one_line(tmp_path, settings, message):
     (tmp_path / "broken.yaml").write_text("model:\n  init: [1\n")

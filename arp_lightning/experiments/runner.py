@@ -35,6 +35,7 @@ def experiment(
     tasks: dict[str, dict[str, Any]] | None = None,
     methods: dict[str, str | dict[str, Any]] | None = None,
     only_methods: list[str] | None = None,
+    only_tasks: list[str] | None = None,
     labels: dict[str, dict[str, Any]] | None = None,
     orderings: list[dict[str, Any]] | None = None,
     title: str = "Results",
@@ -77,6 +78,8 @@ def experiment(
             source}}}`` (default: ARP-DT, ARP-DT+, InstructRL).
         only_methods: run only these of ``methods`` (e.g. the three core ones first); their
             records are the whole file's, so running all of it later redoes none of them.
+        only_tasks: run only these of ``tasks`` (a session's share of a long suite), with the
+            whole file's jobs and records like ``only_methods``.
         labels: label name -> ``{finetune: {dotted.key: value}}`` (CLIP-Adapters fine-tuned
             with the task's config and these overrides) and/or ``arp label`` options
             (reward, instruction, ...); ``arp`` (frozen) and ``arp_plus`` (fine-tuned) exist.
@@ -150,6 +153,7 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
         parse_methods,
         parse_tasks,
         select_methods,
+        select_tasks,
     )
     from arp_lightning.launchers import parse_launcher
 
@@ -169,7 +173,8 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
     methods = parse_methods(a["methods"] or DEFAULT_METHODS, tasks, a["fit_overrides"])
     check_orderings(a["orderings"], [m.name for task in tasks for m in methods[task.name]],
                     [t.name for t in tasks])
-    methods = select_methods(methods, a["only_methods"])
+    tasks = select_tasks(tasks, a["only_tasks"])
+    methods = select_methods({t.name: methods[t.name] for t in tasks}, a["only_methods"])
     every_method = [m for task in tasks for m in methods[task.name]]
     labels = parse_labels(a["labels"], every_method, tasks)
     launcher = parse_launcher(a["launcher"], out / "submitit")

@@ -234,6 +234,17 @@ def select_methods(methods: dict[str, list[Method]], names: list[str] | None
             for task, task_methods in methods.items()}
 
 
+def select_tasks(tasks: list[Task], names: list[str] | None) -> list[Task]:
+    """Only the tasks ``names`` (``only_tasks``; None: all), in the file's order, with the
+    whole file's jobs and records (a task run alone makes its dataset and agents as the
+    whole file does, so a later run of all of it redoes none of them)."""
+    if names is None:
+        return tasks
+    for i, name in enumerate(names):
+        _check_name(name, [t.name for t in tasks], f"only_tasks[{i}]", "task")
+    return [t for t in tasks if t.name in names]
+
+
 def _method(name: str, spec: dict[str, Any], task: Task, fit_overrides: dict[str, Any]
             ) -> Method:
     if name in task.methods:
