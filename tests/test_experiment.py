@@ -97,7 +97,8 @@ def test_only_tasks_plans_those_tasks_with_the_whole_files_jobs(capsys):
         main(["experiment", "--config", str(paper_main), "--config", str(learn),
               "--dry_run", "true", "--out_dir", "/nonexistent/runs", "--data_dir",
               "/nonexistent/data", "--ledger_dir", "/nonexistent/ledger",
-              "--only_methods", '["ARP-DT"]', *(["--only_tasks", json.dumps(only)] if only else [])])
+              "--only_methods", '["ARP-DT"]',
+              *(["--only_tasks", json.dumps(only)] if only else [])])
         plans[bool(only)] = {line for line in capsys.readouterr().out.splitlines()
                              if line.startswith("  to run")}
     maze_iii, whole = plans[True], plans[False]

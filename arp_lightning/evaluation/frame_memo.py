@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Callable
-from typing import Union
 
 import torch
 
-Outputs = Union[torch.Tensor, dict[str, torch.Tensor]]
+Outputs = torch.Tensor | dict[str, torch.Tensor]
 
 
 def frame_key(frame: torch.Tensor) -> bytes:
