@@ -41,3 +41,95 @@ def test_a_quantile_outside_zero_to_one_is_one_line(tmp_path):
     with pytest.raises(ConfigError, match=r"tasks.Pick Up Cup.quantile: expected a number in "
                                           r"\[0, 1\], got 50"):
         parse_tasks({"Pick Up Cup": task}, tmp_path, None)
+
+
+def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monkeypatch):
+    plan = planned(monkeypatch, "pickup_cup")
+    phases = dict(plan.phases)
+    labelling = next(jobs for name, jobs in phases.items() if name.startswith("label"))
+    (pretrain,) = [job for job in labelling if job.name.startswith("pretrain")]
+    assert pretrain.name == "pretrain pickup_cup_recovery representation"
+    args = pretrain.args([])[0]
+    assert args[:3] == ["fit", "--config", "configs/pickup_cup/mvmae.yaml"]
+    assert "--data.init_args.train=/nonexistent/data/cpu/pickup_cup_recovery/train.h5" in args
+    assert not any(a.startswith("--trainer.max_steps") for a in args)  # its own budget
+    final = "/nonexistent/runs/cpu/pickup_cup_recovery/pretrain/checkpoints/final.ckpt"
+    fits = {job for run in plan.runs for job in run.evaluate.deps}
+    assert len(fits) == 12  # 3 methods x 4 seeds, one autoencoder for all
+    for fit in fits:
+        assert pretrain in fit.deps
+        static = fit.settings[1]
+        assert f"--model.init_args.mvmae_checkpoint={final}" in static
+        assert "configs/pickup_cup/mvmae_encoder.yaml" in static
+
+
+@pytest.mark.parametrize("pretrain, message", [
+    ("mvmae.yaml", r"tasks.Pick Up Cup.pretrain: expected \{config: <arp fit config>, into: "),
+    ({"config": "configs/pickup_cup/mvmae.yaml", "into": "mvmae_checkpoint"},
+     r"tasks.Pick Up Cup.pretrain.into: expected a key of the fits' model, model.init_args"),
+    ({"config": "configs/pickup_cup/nowhere.yaml", "into": "model.init_args.x"},
+     r"tasks.Pick Up Cup.pretrain.config: configs/pickup_cup/nowhere.yaml not found"),
+    ({"configs": "configs/pickup_cup/mvmae.yaml", "into": "model.init_args.x"},
+     r"tasks.Pick Up Cup.pretrain: unknown field 'configs'; expected one of config, into; did"),
+])
+def test_a_bad_pretrain_entry_is_one_line(tmp_path, monkeypatch, pretrain, message):
+    monkeypatch.chdir(ROOT)
+    task = {"data": "configs/pickup_cup/data_recovery.yaml", "pretrain": pretrain}
+    with pytest.raises((ConfigError, FileNotFoundError), match=message):
+        parse_tasks({"Pick Up Cup": task}, tmp_path, None)
+
+
+def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, capsys):
+    """Recovery demos with both cameras, the autoencoder pretrained through its own config,
+    the world model fit on its checkpoint and evaluated, then all of it cached."""
+    import yaml
+
+    from arp_lightning.errors import read_checkpoint
+    from tests.tiny_clip import located_weights
+
+    tiny_mae = tmp_path / "tiny_mvmae.yaml"
+    tiny_mae.write_text(yaml.safe_dump({
+        "trainer": {"max_steps": 2, "val_check_interval": 2, "log_every_n_steps": 1,
+                    "enable_progress_bar": False},
+        "model": {"init_args": {"dim": 16, "depth": 1, "heads": 2, "decoder_dim": 8,
+                                "decoder_depth": 1, "decoder_heads": 2, "figures": 1}},
+        "data": {"init_args": {"batch_size": 4}}}))
+    tiny_rssm = tmp_path / "tiny_rssm.yaml"
+    tiny_rssm.write_text(yaml.safe_dump({
+        "trainer": {"enable_progress_bar": False, "callbacks": []},
+        "model": {"init_args": {"deter": 16, "groups": 4, "classes": 4, "hidden": 16,
+                                "return_embed": 4}},
+        "data": {"init_args": {"batch_size": 4}}}))
+    experiment = {
+        "title": "Tiny Pick Up Cup",
+        "tasks": {"Pick Up Cup": {
+            "data": str(ROOT / "configs/pickup_cup/data_recovery.yaml"),
+            "envs": {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"},
+            "quantile": 0.5,
+            "pretrain": {"config": [str(ROOT / "configs/pickup_cup/mvmae.yaml"), str(tiny_mae)],
+                         "into": "model.init_args.mvmae_checkpoint"}}},
+        "methods": {"RSSM": {"config": [str(ROOT / "configs/pickup_cup/rssm.yaml"),
+                                        str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
+                                        str(tiny_rssm)]}},
+        "out_dir": str(tmp_path / "runs"), "data_dir": str(tmp_path / "data"),
+        "episodes": {"train": 3, "val": 2, "test": 1}, "seeds": [0], "max_steps": 2,
+        "mini_clip_checkpoint": str(located_weights(tmp_path / "mini_clip.safetensors")),
+        "eval_episodes": 1, "eval_batch_size": 1, "eval_env_kwargs": {"max_episode_steps": 2},
+        "cache_dir": str(tmp_path / "cache"), "accelerator": "cpu",
+    }
+    config = tmp_path / "experiment.yaml"
+    config.write_text(yaml.safe_dump(experiment))
+    main(["experiment", "--config", str(config)])
+    first = capsys.readouterr().out
+    assert "pretrain pickup_cup_recovery representation done in" in first
+    runs = tmp_path / "runs/pickup_cup_recovery"
+    final = runs / "pretrain/checkpoints/final.ckpt"
+    assert read_checkpoint(final, "ckpt")["global_step"] == 2
+    fitted = read_checkpoint(runs / "rssm/seed_0/checkpoints/final.ckpt", "ckpt")
+    assert fitted["hyper_parameters"]["mvmae_checkpoint"] == str(final)
+    scores = (runs / "rssm/seed_0/pick_up_cup/evaluation.json").read_text()
+    assert '"test/success_rate"' in scores
+    main(["experiment", "--config", str(config)])
+    second = capsys.readouterr().out
+    assert "pretrain pickup_cup_recovery representation: " in second  # not needed: recorded
+    assert " done in " not in second.split("results")[0]  # no job redone

@@ -1,10 +1,11 @@
-"""An experiment as jobs, phase by phase: collect, label, fine-tune + relabel, fit + evaluate
-(+ cycle-consistency and reward maps). Each job's key covers its settings and the results
-it depends on, so changing a config file, a scale or an upstream output reruns exactly the
-jobs it affects.
+"""An experiment as jobs, phase by phase: collect, label (+ pretrain a representation),
+fine-tune + relabel, fit + evaluate (+ cycle-consistency and reward maps). Each job's key
+covers its settings and the results it depends on, so changing a config file, a scale or an
+upstream output reruns exactly the jobs it affects.
 
 Layout: stores in ``<data>/<dataset>/<split>.h5``; per dataset ``<out>/<dataset>/`` holds the
-label reports, the fine-tuned adapters (``finetune_<label>/``) and one TensorBoard run per
+label reports, the fine-tuned adapters (``finetune_<label>/``), a pretrained representation
+(``pretrain/``, where the task has one) and one TensorBoard run per
 method and seed (``<method>/seed_<n>/``), inside which every task scored with that agent
 has its folder (``<task>/evaluation.json``, ``cycle_consistency.json``, TensorBoard events).
 Reward maps go to ``<out>/reward_maps/<task>/<label>/``. Evaluations, cycle-consistency
@@ -121,7 +122,7 @@ def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list
     evaluation and cycle-consistency; per task and label a reward map."""
     plan, jobs = Plan(), _Jobs()
     encoder = with_mini_clip({"name": "mini_clip"}, s.mini_clip_checkpoint)
-    collects, label_jobs, finetunes = {}, {}, {}
+    collects, label_jobs, finetunes, last_label = {}, {}, {}, {}
     phase = {k: [] for k in ("collect", "label", "finetune", "fit")}
     datasets = list({t.dataset.name: t.dataset for t in tasks}.values())
     for dataset in datasets:
@@ -137,6 +138,14 @@ def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list
                     dataset, lb, s, collects[dataset.name], [previous] if previous else [],
                     encoder, options))
                 label_jobs[dataset.name, lb.name] = previous
+        last_label[dataset.name] = previous
+    pretrains = {}
+    for task in tasks:
+        if task.pretrain is not None:  # once per dataset; tasks sharing it must agree
+            after = [last_label[task.dataset.name]] if last_label[task.dataset.name] else []
+            pretrains[task.dataset.name] = _keep(phase["label"], jobs.add(
+                _pretrain_job(task, s, collects[task.dataset.name], after),
+                f"tasks.{task.name}"))
     for task in tasks:
         dataset = task.dataset
         for lb in labels:
@@ -160,6 +169,8 @@ def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list
             labelled = [label_jobs[task.dataset.name, method.label]]
             if method.data.get("features") and method.label != BASE_LABEL:
                 labelled.append(label_jobs[task.dataset.name, BASE_LABEL])  # writes the caches
+            if task.pretrain is not None:
+                labelled.append(pretrains[task.dataset.name])
             for seed in s.seeds:
                 run_dir = s.out / _dir(task.dataset) / method.slug / f"seed_{seed}"
                 fit_job = _keep(phase["fit"], jobs.add(_fit_job(
@@ -174,8 +185,10 @@ def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list
                 tuning = finetunes.get((task.dataset.name, lb.name))
                 job = _keep(phase["fit"], _reward_map_job(task, lb, s, encoder, tuning))
                 plan.reward_maps.setdefault(task.name, {})[lb.name] = job
-    plan.phases = [("collect expert demonstrations", phase["collect"]),
-                   ("label rewards and returns (and cache policy features)", phase["label"])]
+    labelling = "label rewards and returns (and cache policy features)"
+    if pretrains:
+        labelling += "; pretrain representations"
+    plan.phases = [("collect expert demonstrations", phase["collect"]), (labelling, phase["label"])]
     if phase["finetune"]:
         plan.phases.append(("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)",
                             phase["finetune"]))
@@ -261,9 +274,9 @@ def _relabel_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], 
 def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,
                   instruction: str | None) -> list[str]:
     """``arp fit`` arguments: the method's config with the task's data, instruction and lambda
-    (paper appendix A: 0.01 CoinRun, 0.001 Maze), then the method's overrides (the
-    experiment's, the task's and its own); the policy's encoders point at the experiment's
-    mini-CLIP."""
+    (paper appendix A: 0.01 CoinRun, 0.001 Maze) and its pretrained representation's
+    checkpoint, then the method's overrides (the experiment's, the task's and its own); the
+    policy's encoders point at the experiment's mini-CLIP."""
     overrides: dict[str, Any] = {}
     if "instruction" in method.model and instruction is not None:
         overrides["model.init_args.instruction"] = instruction
@@ -271,6 +284,8 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
                        and (method.model.get("return_weight") or 0) > 0)
     if task.return_weight is not None and has_return_head:
         overrides["model.init_args.return_weight"] = task.return_weight
+    if task.pretrain is not None:
+        overrides[task.pretrain.into] = str(pretrained_checkpoint(task, s))
     overrides.update(method.overrides)
     for key in ("obs_encoder", "text_encoder"):
         spec = overrides.get(f"model.init_args.{key}", method.model.get(key))
@@ -303,6 +318,52 @@ def budget_arguments(max_epochs: int, max_steps: int | None, checkpoint_every: i
     budget = ([f"--trainer.max_steps={max_steps}", "--trainer.max_epochs=-1"] if max_steps
               else [f"--trainer.max_epochs={max_epochs}"])
     return [*budget, f"--trainer.callbacks={json.dumps([checkpoint])}"]
+
+
+def _pretrain_dir(task: Task, s: Settings) -> Path:
+    return s.out / _dir(task.dataset) / "pretrain"
+
+
+def pretrained_checkpoint(task: Task, s: Settings) -> Path:
+    """Where the task's pretrained representation ends up (:func:`steps.fit`'s final.ckpt)."""
+    return _pretrain_dir(task, s) / "checkpoints" / "final.ckpt"
+
+
+def pretrain_arguments(task: Task, s: Settings) -> list[str]:
+    """``arp fit`` arguments of the task's representation: its config(s), their own budget
+    (a scale's ``max_steps`` is the policies'), seed 0, on the dataset's train / val stores
+    (``data.init_args.train`` / ``val``), step checkpoints to go on from."""
+    run = _pretrain_dir(task, s)
+    checkpoint = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+                  "init_args": {"dirpath": str(run / "checkpoints"), "save_last": True,
+                                "every_n_train_steps": s.checkpoint_every}}
+    return [
+        "fit", *[arg for config in task.pretrain.configs for arg in ("--config", config)],
+        "--seed_everything=0",
+        f"--trainer.callbacks={json.dumps([checkpoint])}",
+        f"--trainer.accelerator={s.accelerator}",
+        f"--trainer.default_root_dir={run}",
+        f"--trainer.logger.init_args.save_dir={run.parent}",
+        f"--trainer.logger.init_args.name={run.name}",
+        "--trainer.logger.init_args.version=tensorboard",
+        f"--data.init_args.train={task.dataset.store('train')}",
+        f"--data.init_args.val={task.dataset.store('val')}",
+    ]
+
+
+def _pretrain_job(task: Task, s: Settings, collects: list[Job], after: list[Job]) -> Job:
+    """The dataset's representation, pretrained once for all its fits (every method and
+    seed of the tasks on it), ``after`` the labels that write its stores; a stopped attempt
+    goes on from its last step checkpoint."""
+    run = _pretrain_dir(task, s)
+    args = pretrain_arguments(task, s)
+    return Job(
+        name=f"pretrain {_dir(task.dataset)} representation", marker=run / "fit.marker.json",
+        log=run / "fit.log", fresh=run, resume=True,
+        settings=[[file_digest(c) for c in task.pretrain.configs], args,
+                  steps.VERSIONS["pretrain"]],
+        fn=steps.fit, deps=collects, after=after,
+        args=lambda _: (args, str(run / "checkpoints")))
 
 
 def _fit_job(task: Task, method: Method, seed: int, run_dir: Path, s: Settings,

@@ -71,8 +71,11 @@ def experiment(
         tasks: task name -> ``{data: <arp collect config>, finetune: <fine-tuning config>,
             envs: {train: id, test: id}, return_weight: lambda, quantile: <the target
             return's at deployment, default 0.9>, dataset: name, methods: {<method>: <its
-            arp fit config(s) for this task>}, overrides: {dotted.key: value}}``; tasks with
-            the same data share a dataset and its agents (default: Maze I).
+            arp fit config(s) for this task>}, overrides: {dotted.key: value}, pretrain:
+            {config: <arp fit config(s)>, into: model.init_args.<key>}}``; tasks with the
+            same data share a dataset and its agents (default: Maze I). ``pretrain``: a
+            representation trained once per dataset on its train / val stores (MV-MWM's
+            autoencoder on Pick Up Cup), whose final checkpoint each fit gets at ``into``.
         methods: method name -> its ``arp fit`` config (or a list: a config, then overlays),
             or ``{config, label, overrides, paper: {<task>: {train, test, <cycle pair>,
             source}}}`` (default: ARP-DT, ARP-DT+, InstructRL).

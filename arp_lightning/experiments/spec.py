@@ -24,8 +24,9 @@ from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error,
 
 DEFAULT_LABELS: dict[str, dict[str, Any]] = {"arp": {}, "arp_plus": {"finetune": {}}}
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
-TASK_FIELDS = ("data", "dataset", "envs", "finetune", "return_weight", "quantile", "methods",
-               "overrides")
+TASK_FIELDS = ("data", "dataset", "envs", "finetune", "pretrain", "return_weight", "quantile",
+               "methods", "overrides")
+PRETRAIN_FIELDS = ("config", "into")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
 # What a policy's frozen-encoder inputs are (its ``encoder_output``) -> the ``arp label``
 # option that caches them under the name the DataModule's ``features`` gives.
@@ -71,6 +72,17 @@ class Dataset:
 
 
 @dataclass(frozen=True)
+class Pretrain:
+    """A representation pretrained once per dataset before its policies are fit (MV-MWM's
+    multi-view masked autoencoder under the world models, appendix D): the ``arp fit``
+    config(s) that train it on the dataset's train / val stores, and the dotted key of each
+    of the task's fits that receives its final checkpoint."""
+
+    configs: tuple[str, ...]
+    into: str
+
+
+@dataclass(frozen=True)
 class Task:
     """``quantile``: the target return's quantile at deployment (None: the evaluation's
     default, the paper's 0.9; 0.5 on RLBench, appendix D)."""
@@ -83,6 +95,7 @@ class Task:
     overrides: dict[str, Any]
     methods: dict[str, tuple[str, ...]] = field(default_factory=dict)  # its own configs
     quantile: float | None = None
+    pretrain: Pretrain | None = None
 
     @property
     def slug(self) -> str:
@@ -167,8 +180,29 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
                                          and 0.0 <= quantile <= 1.0):
             raise ConfigError(f"{where}.quantile: expected a number in [0, 1], got {quantile!r}")
         out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
-                        dict(entry.get("overrides") or {}), methods, quantile))
+                        dict(entry.get("overrides") or {}), methods, quantile,
+                        _pretrain(entry.get("pretrain"), f"{where}.pretrain")))
     return out
+
+
+def _pretrain(entry: Any, where: str) -> Pretrain | None:
+    """``{config: <arp fit config(s)>, into: model.init_args.<key>}``, or None."""
+    if entry is None:
+        return None
+    expected = "{config: <arp fit config>, into: model.init_args.<key>}"
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected {expected}, got {entry!r}")
+    check_fields(entry, PRETRAIN_FIELDS, where)
+    if "config" not in entry or "into" not in entry:
+        raise ConfigError(f"{where}: expected {expected}, got {entry!r}")
+    configs = _configs(entry["config"], f"{where}.config")
+    for path in configs:
+        _read_yaml(path, f"{where}.config")
+    into = entry["into"]
+    if not isinstance(into, str) or not into.startswith("model.init_args."):
+        raise ConfigError(f"{where}.into: expected a key of the fits' model, "
+                          f"model.init_args.<key>, got {into!r}")
+    return Pretrain(configs, into)
 
 
 def _configs(given: Any, where: str) -> tuple[str, ...]:

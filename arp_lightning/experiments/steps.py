@@ -16,8 +16,8 @@ from arp_lightning.pipeline import file_digest
 # Each stage's version: raise one when a change of the code changes what the stage makes, so
 # the jobs it affects are redone (it is part of every job's settings, and so of the results
 # ledger's fingerprints).
-VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "fit": 1, "evaluate": 1, "cycle": 1,
-            "reward_map": 1}
+VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "pretrain": 1, "fit": 1, "evaluate": 1,
+            "cycle": 1, "reward_map": 1}
 
 
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,

@@ -1,7 +1,16 @@
-# The manipulation task (section 4.2, Figure 5): ARP-RSSM and ARP-RSSM+ against the RSSM
-# baseline (MV-MWM-like: the same world model without R_t in the posterior) on Pick Up Cup,
-# train region (the cup in 80% of the table) and test region (the other 20%), 4 seeds as in
-# the paper (Figure 5).
+# The manipulation task (section 4.2, Figure 5; appendix D): ARP-RSSM and ARP-RSSM+ against
+# the RSSM baseline (MV-MWM-like: the same world model without R_t in the posterior) on Pick
+# Up Cup, train region (the cup in 80% of the table) and test region (the other 20%), 4 seeds
+# as in the paper (Figure 5), as the paper ran it:
+# - the demonstrations mix clean ones with recoveries from a missed grasp, an approach that
+#   stopped short or overshot, and record the wrist camera beside the front one; episodes
+#   allow 50 keypoint moves, room to retry (configs/pickup_cup/data_recovery.yaml);
+# - every world model reads the front frames through MV-MWM's multi-view masked autoencoder,
+#   pretrained once per dataset on both cameras (the task's `pretrain`: the job
+#   "pretrain pickup_cup representation", configs/pickup_cup/mvmae.yaml, whose final
+#   checkpoint goes to each fit's model.init_args.mvmae_checkpoint) and frozen
+#   (configs/pickup_cup/mvmae_encoder.yaml over each method's config);
+# - colour jitter on the world models' frames (the method configs), the 50% return quantile.
 #   arp experiment --config configs/experiments/pickup_cup.yaml --config configs/experiments/scales/cpu.yaml
 # The RSSM reads pixels itself, so the labels cache no features; the return loss keeps the
 # paper's weight 1 (no task lambda). The target return at deployment is the 50% quantile
@@ -19,21 +28,24 @@ seeds: [0, 1, 2, 3]         # the paper's four (Figure 5)
 accelerator: auto
 tasks:
   Pick Up Cup:
-    data: configs/pickup_cup/data.yaml
+    data: configs/pickup_cup/data_recovery.yaml
     finetune: configs/pickup_cup/finetune.yaml
+    pretrain:               # MV-MWM's representation, once for every fit on this dataset
+      config: configs/pickup_cup/mvmae.yaml
+      into: model.init_args.mvmae_checkpoint
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
     overrides:              # the world models' own learning rate at every scale (a scale's
       model.init_args.lr: 0.0003   # fit_overrides are the Decision Transformers' recipe)
 methods:
   RSSM:
-    config: configs/pickup_cup/rssm.yaml
+    config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM:
-    config: configs/pickup_cup/arp_rssm.yaml
+    config: [configs/pickup_cup/arp_rssm.yaml, configs/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM+:
-    config: configs/pickup_cup/arp_rssm_plus.yaml
+    config: [configs/pickup_cup/arp_rssm_plus.yaml, configs/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: 50.9, source: Figure 5}}
 orderings:
   - order: RSSM < ARP-RSSM+
