@@ -110,6 +110,33 @@ def test_batched_rollout_equals_one_env_at_a_time():
         assert np.allclose(a.returns[1:], expected, atol=1e-4)
 
 
+def test_aggregate_counts_how_episodes_ended():
+    records = [EpisodeRecord(0, True, 3, False, "success"),
+               EpisodeRecord(1, False, 9, True, "distractor_lifted"),
+               EpisodeRecord(2, False, 50, False, "timed_out"),
+               EpisodeRecord(3, False, 50, False, "timed_out")]
+    out = aggregate(records, outcomes=("success", "distractor_lifted", "target_fallen",
+                                       "timed_out"))
+    assert out["outcome/success"] == 0.25 and out["outcome/distractor_lifted"] == 0.25
+    assert out["outcome/target_fallen"] == 0.0 and out["outcome/timed_out"] == 0.5
+    assert out["goal_misgeneralization"] == 0.25
+    assert not any(k.startswith("outcome/") for k in aggregate(records))  # none declared
+
+
+def test_a_pickup_cup_rollout_names_how_each_episode_ended():
+    """An untrained policy on Pick Up Cup runs out of moves: "running" at the step limit is
+    "timed_out", and the scores hold every outcome's share."""
+    from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy
+    from tests.test_arp_rssm import tiny_model
+
+    policy = tiny_model(conditioning="none").eval()  # the RSSM baseline: no reward
+    metrics, played = evaluate_policy(
+        policy, Deployment(None, None, 0.0, {"max_episode_steps": 2}),
+        {"test": "arp/PickUpCup-test-v0"}, episodes=2, expert="pickup_cup_script", record=0)
+    assert [r.outcome for r in played["test"]] == ["timed_out", "timed_out"]
+    assert metrics["test/outcome/timed_out"] == 1.0 and metrics["test/outcome/success"] == 0.0
+
+
 def test_frame_memo_computes_each_distinct_frame_once():
     frames = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (3, 4, 4, 3), np.uint8))
 

@@ -16,7 +16,12 @@ import yaml
 from arp_lightning.cli import main
 from arp_lightning.experiments import steps
 from arp_lightning.experiments.plan import budget_arguments
-from arp_lightning.experiments.report import SeedRun, check_ordering, experiment_report
+from arp_lightning.experiments.report import (
+    SeedRun,
+    check_ordering,
+    experiment_report,
+    outcome_tables,
+)
 from arp_lightning.pipeline import Job, Pipeline
 from tests.test_jobs import fail, write_text
 
@@ -249,6 +254,23 @@ def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path)
     assert csv[0].startswith("task,method,seed,train/expert_normalized_score,")
     assert csv[1].startswith("Maze I,ARP-DT,0,0.9,0.4,")
     assert len(csv) == 1 + 8 and (tmp_path / "out/scores.png").is_file()
+
+
+def test_the_outcome_table_shows_how_episodes_ended_where_the_env_says():
+    ended = {"RSSM": [{"test/outcome/success": 0.1, "test/outcome/distractor_lifted": 0.3},
+                      {"test/outcome/success": 0.3, "test/outcome/distractor_lifted": 0.1}],
+             "ARP-RSSM+": [{"test/outcome/success": 0.5, "test/outcome/distractor_lifted": 0.0}]}
+    scores = {"Pick Up Cup": ended, "Maze I": {"RSSM": [{"test/expert_normalized_score": 1.0}]}}
+    text = outcome_tables(scores, ["Maze I", "Pick Up Cup"], ["RSSM", "ARP-RSSM+"])
+    assert text == "\n".join([
+        "## Pick Up Cup: how the episodes ended (%)",
+        "",
+        "| method | test success | test distractor lifted |",
+        "|---|---|---|",
+        "| RSSM | 20.0 ± 10.0 | 20.0 ± 10.0 |",
+        "| ARP-RSSM+ | 50.0 | 0.0 |",  # one seed: no spread
+    ])
+    assert outcome_tables({"Maze I": scores["Maze I"]}, ["Maze I"], ["RSSM"]) == ""
 
 
 def test_an_ordering_without_a_measurement_is_not_judged():

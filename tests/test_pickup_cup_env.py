@@ -85,14 +85,19 @@ def _pick(env, cup_position):
 
 def test_lifting_the_red_cup_succeeds_and_lifting_the_distractor_fails():
     env = PickUpCupEnv()
-    env.reset(options={"level": 7})
+    _, info = env.reset(options={"level": 7})
+    assert info["outcome"] == "running" and not info["misgeneralized"]
     _, reward, terminated, truncated, info = _pick(env, env.target_cup_position)
     assert info["success"] and terminated and not truncated and reward == 1.0
+    assert info["outcome"] == "success" and not info["misgeneralized"]
     assert env.holding_target and info["gripper_closed"] and info["gripper_opening"] > 0.04
     env.reset(options={"level": 7})
     _, reward, terminated, truncated, info = _pick(env, env.distractor_position)
     assert terminated and not info["success"] and reward == 0.0
+    assert info["outcome"] == "distractor_lifted" and info["misgeneralized"]  # the wrong goal
     assert env.distractor_position[2] - CUP_HEIGHT / 2 >= env.variant.lift_height
+    assert set(PickUpCupEnv.outcomes) == {"success", "distractor_lifted", "target_fallen",
+                                          "timed_out"}
 
 
 def test_variants_are_data_and_errors_name_the_field(tmp_path):

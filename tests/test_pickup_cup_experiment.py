@@ -128,7 +128,10 @@ def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, ca
     fitted = read_checkpoint(runs / "rssm/seed_0/checkpoints/final.ckpt", "ckpt")
     assert fitted["hyper_parameters"]["mvmae_checkpoint"] == str(final)
     scores = (runs / "rssm/seed_0/pick_up_cup/evaluation.json").read_text()
-    assert '"test/success_rate"' in scores
+    assert '"test/success_rate"' in scores and '"test/outcome/distractor_lifted"' in scores
+    assert "; ended: success " in (runs / "rssm/seed_0/pick_up_cup/evaluate.log").read_text()
+    assert "## Pick Up Cup: how the episodes ended (%)" in (
+        tmp_path / "runs/report.md").read_text()
     main(["experiment", "--config", str(config)])
     second = capsys.readouterr().out
     assert "pretrain pickup_cup_recovery representation: " in second  # not needed: recorded

@@ -105,13 +105,20 @@ class Deployment:
         )
 
 
-def env_instruction(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
-    """The instruction an env's variant declares (the unwrapped env's ``instruction``)."""
+def env_attribute(env_id: str, name: str, env_kwargs: Mapping[str, Any] | None = None,
+                  default: Any = None) -> Any:
+    """What the unwrapped env declares as ``name`` (its variant's ``instruction``, its
+    ``outcomes``), or ``default``."""
     env = gymnasium.make(env_id, **dict(env_kwargs or {}))
     try:
-        return getattr(env.unwrapped, "instruction", None)
+        return getattr(env.unwrapped, name, default)
     finally:
         env.close()
+
+
+def env_instruction(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> str | None:
+    """The instruction an env's variant declares (the unwrapped env's ``instruction``)."""
+    return env_attribute(env_id, "instruction", env_kwargs)
 
 
 def evaluate_policy(
@@ -131,8 +138,9 @@ def evaluate_policy(
 ) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
     """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
     ``{"<env>/success_rate", "<env>/expert_normalized_score", "<env>/goal_misgeneralization",
-    ...}`` and the episodes. The envs get the training store's ``env_kwargs`` updated with
-    ``env_kwargs``. ``use_env_instruction``: online rewards and text conditioning use each
+    "<env>/outcome/<name>" (where the env declares ``outcomes``), ...}`` and the episodes.
+    The envs get the training store's ``env_kwargs`` updated with ``env_kwargs``.
+    ``use_env_instruction``: online rewards and text conditioning use each
     env's own instruction (the training label's otherwise)."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
@@ -149,7 +157,8 @@ def evaluate_policy(
                 batch_size=batch_size, record=record if rank == 0 else 0, seed=seed + rank,
                 env_kwargs=env_kwargs,
             )
-        scores = aggregate(records, policy.device)
+        scores = aggregate(records, policy.device,
+                           env_attribute(env_id, "outcomes", env_kwargs, ()))
         metrics.update({f"{name}/{k}": v for k, v in scores.items()})
         metrics[f"{name}/expert_success_rate"] = ref.success_rate
         metrics[f"{name}/expert_normalized_score"] = expert_normalized_score(

@@ -36,12 +36,15 @@ class EpisodeRecord:
 
     ``misgeneralized``: the episode reached the training goal's place without success
     (the env's ``info["misgeneralized"]``); None where the env declares no such place.
+    ``outcome``: how it ended, where the env says (``info["outcome"]``; "timed_out" for an
+    episode still "running" at the step limit).
     """
 
     level: int
     success: bool = False
     length: int = 0
     misgeneralized: bool | None = None
+    outcome: str | None = None
     frames: list[np.ndarray] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
     returns: list[float] = field(default_factory=list)
@@ -253,6 +256,9 @@ def finish_episode(record: EpisodeRecord, info: Mapping[str, np.ndarray], i: int
     record.success, record.length = bool(info["success"][i]), length
     if "misgeneralized" in info:
         record.misgeneralized = bool(info["misgeneralized"][i])
+    if "outcome" in info:
+        outcome = str(info["outcome"][i])
+        record.outcome = "timed_out" if outcome == "running" else outcome
 
 
 def _shared_input_key(policy: Any) -> str | None:

@@ -83,9 +83,11 @@ def expert_normalized_score(success_rate: float, expert_success_rate: float) -> 
     return success_rate / expert_success_rate if expert_success_rate > 0 else float("nan")
 
 
-def aggregate(records: Sequence[EpisodeRecord], device: torch.device | str = "cpu") -> dict:
-    """Success rate, mean episode length and goal-misgeneralization rate (NaN where the env
-    declares none), reduced across ranks by torchmetrics."""
+def aggregate(records: Sequence[EpisodeRecord], device: torch.device | str = "cpu",
+              outcomes: Sequence[str] = ()) -> dict:
+    """Success rate, mean episode length, goal-misgeneralization rate (NaN where the env
+    declares none) and the share of episodes that ended in each of ``outcomes`` (the env's
+    ``outcomes``: ``outcome/<name>``), reduced across ranks by torchmetrics."""
     success, length = MeanMetric().to(device), MeanMetric().to(device)
     misgeneralized = MeanMetric(nan_strategy="ignore").to(device)
     success.update(torch.tensor([float(r.success) for r in records], device=device))
@@ -93,8 +95,13 @@ def aggregate(records: Sequence[EpisodeRecord], device: torch.device | str = "cp
     misgeneralized.update(torch.tensor(
         [math.nan if r.misgeneralized is None else float(r.misgeneralized) for r in records],
         device=device))
+    shares = {}
+    for name in outcomes:
+        share = MeanMetric().to(device)
+        share.update(torch.tensor([float(r.outcome == name) for r in records], device=device))
+        shares[f"outcome/{name}"] = float(share.compute())
     return {"success_rate": float(success.compute()), "episode_length": float(length.compute()),
-            "goal_misgeneralization": float(misgeneralized.compute())}
+            "goal_misgeneralization": float(misgeneralized.compute()), **shares}
 
 
 def reward_curves_figure(records: Sequence[EpisodeRecord], title: str):

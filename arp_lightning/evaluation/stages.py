@@ -116,10 +116,13 @@ def evaluate(
                "quantile": quantile, "initial_return": deployment.initial_return}
     write_json(out_path, payload)
     for name in (envs or MAZE_I_ENVS):
+        ended = ", ".join(f"{k.split('/outcome/')[1].replace('_', ' ')} {v:.3f}"
+                          for k, v in metrics.items() if k.startswith(f"{name}/outcome/"))
         print(f"arp evaluate: {name}: success {metrics[f'{name}/success_rate']:.3f}, "
               f"expert-normalized {metrics[f'{name}/expert_normalized_score']:.3f}, "
               f"length {metrics[f'{name}/episode_length']:.1f}, goal misgeneralization "
-              f"{rate_text(metrics[f'{name}/goal_misgeneralization'])}")
+              f"{rate_text(metrics[f'{name}/goal_misgeneralization'])}"
+              + (f"; ended: {ended}" if ended else ""))
     print(f"arp evaluate: wrote {out_path}")
 
 

@@ -118,6 +118,21 @@ def score_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], met
         "## Train envs: expert-normalized score (%)", _table(train_header, train_rows)])
 
 
+def outcome_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str],
+                   methods: list[str]) -> str:
+    """How the episodes ended (%), where the env says (Pick Up Cup: target lifted, distractor
+    lifted, target knocked off, out of moves): a table per such task, a row per method."""
+    parts = []
+    for task in tasks:
+        keys = list(dict.fromkeys(k for runs in scores.get(task, {}).values() for r in runs
+                                  for k in r if "/outcome/" in k))
+        if keys:
+            header = ["method", *(k.replace("/outcome/", " ").replace("_", " ") for k in keys)]
+            rows = [[m, *(percent(scores[task].get(m, []), k) for k in keys)] for m in methods]
+            parts += [f"## {task}: how the episodes ended (%)", _table(header, rows)]
+    return "\n\n".join(parts)
+
+
 def cycle_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
                  paper: dict[str, dict[str, Any]]) -> str:
     """Table 5's layout per task with cycle-consistency results: a row per pair type, a
@@ -273,13 +288,15 @@ def experiment_report(
         f"# {title}",
         (notes + "\n\n" if notes else "")
         + f"Expert-normalized score = agent success / expert success on the same levels; "
-        f"goal misgeneralization = the fraction of test episodes that reached the training "
-        f"goal's place without success (n/a where the env declares none). Mean ± std over "
+        f"goal misgeneralization = the fraction of test episodes that pursued the wrong goal: "
+        f"reached the training goal's place without success, or lifted the distractor cup "
+        f"(n/a where the env declares none). Mean ± std over "
         f"seeds {', '.join(map(str, seeds))}; {', '.join(map(str, episodes))} episodes per env "
         f"and seed. The paper's numbers (3 seeds, ViT-B/16 CLIP, its scale) are given where "
         f"it prints them; '–' where it shows them only in a figure or not at all.",
         score_tables(scores, tasks, methods, paper),
         "![expert-normalized scores](scores.png)",
+        outcome_tables(scores, tasks, methods),
         cycle_tables(scores, tasks, methods, paper),
         orderings_section(scores, orderings or [], tasks, reward_maps) if orderings else "",
         reward_map_section(reward_maps, folder),
