@@ -49,6 +49,7 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
     labelling = next(jobs for name, jobs in phases.items() if name.startswith("label"))
     (pretrain,) = [job for job in labelling if job.name.startswith("pretrain")]
     assert pretrain.name == "pretrain pickup_cup_recovery representation"
+    assert "fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-RSSM+)" in phases
     args = pretrain.args([])[0]
     assert args[:3] == ["fit", "--config", "configs/pickup_cup/mvmae.yaml"]
     assert "--data.init_args.train=/nonexistent/data/cpu/pickup_cup_recovery/train.h5" in args

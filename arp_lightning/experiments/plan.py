@@ -189,10 +189,13 @@ def build_plan(tasks: list[Task], methods: dict[str, list[Method]], labels: list
     if pretrains:
         labelling += "; pretrain representations"
     plan.phases = [("collect expert demonstrations", phase["collect"]), (labelling, phase["label"])]
-    if phase["finetune"]:
-        plan.phases.append(("fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-DT+)",
-                            phase["finetune"]))
     names = dict.fromkeys(m.name for task in tasks for m in methods[task.name])
+    if phase["finetune"]:
+        tuned = {lb.name for lb in labels if lb.finetune is not None}
+        users = dict.fromkeys(m.name for task in tasks for m in methods[task.name]
+                              if m.label in tuned)  # ARP-DT+, ARP-RSSM+, the ablations
+        plan.phases.append((f"fine-tune CLIP-Adapters with VIP + IDM and relabel "
+                            f"({', '.join(users)})", phase["finetune"]))
     plan.phases.append((f"fit and evaluate {', '.join(names)} on "
                         f"{', '.join(t.name for t in tasks)} (seeds "
                         f"{', '.join(map(str, s.seeds))}; {s.jobs} at a time)", phase["fit"]))
