@@ -407,6 +407,10 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
     assert (ledger / "report.md").read_text() == report
     assert (ledger / "results.csv").read_text() == csv
     assert not (tmp_path / "data").exists()
+    # one task's share of the file: its report still covers every run the ledger has
+    main(["experiment", "--config", str(config), "--only_tasks", '["Maze I"]'])
+    capsys.readouterr()
+    assert (ledger / "report.md").read_text() == report
 
     corrupt = ledger / "jobs/maze_i/reward_map/arp.json"
     corrupt.write_text("{")

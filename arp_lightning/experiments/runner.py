@@ -176,6 +176,9 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
     methods = parse_methods(a["methods"] or DEFAULT_METHODS, tasks, a["fit_overrides"])
     check_orderings(a["orderings"], [m.name for task in tasks for m in methods[task.name]],
                     [t.name for t in tasks])
+    # the whole file, which the report covers wherever the ledger has its results
+    whole = (tasks, methods, parse_labels(a["labels"], [m for t in tasks for m in methods[t.name]],
+                                          tasks))
     tasks = select_tasks(tasks, a["only_tasks"])
     methods = select_methods({t.name: methods[t.name] for t in tasks}, a["only_methods"])
     every_method = [m for task in tasks for m in methods[task.name]]
@@ -185,15 +188,16 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
     for folder in lock.paths:  # two experiments never write one folder at once
         folder.parent.mkdir(parents=True, exist_ok=True)
     with lock:
-        _run(a, tasks, methods, labels, launcher, out, ledger, prefix)
+        _run(a, tasks, methods, labels, whole, launcher, out, ledger, prefix)
     if not a["dry_run"]:
         print(f"{prefix}: done in {time.time() - started:.0f} s; report {ledger / 'report.md'}, "
               f"TensorBoard: tensorboard --logdir {out}")
 
 
-def _run(a: dict[str, Any], tasks: list, methods: dict[str, list], labels: list, launcher: Any,
-         out: Path, ledger: Path, prefix: str) -> None:
-    """Plan the experiment's jobs and list them (``dry_run``), or run them and report."""
+def _run(a: dict[str, Any], tasks: list, methods: dict[str, list], labels: list, whole: tuple,
+         launcher: Any, out: Path, ledger: Path, prefix: str) -> None:
+    """Plan the experiment's jobs and list them (``dry_run``), or run them and report on the
+    ``whole`` file (its tasks, methods and labels): every run the ledger has."""
     from arp_lightning.encoder import build_encoder
     from arp_lightning.experiments.ledger import Ledger
     from arp_lightning.experiments.plan import Settings, build_plan, with_mini_clip
@@ -224,11 +228,12 @@ def _run(a: dict[str, Any], tasks: list, methods: dict[str, list], labels: list,
     finally:
         pipeline.close()
     print(f"{prefix} [{total}/{total}] results")
-    print(write_report(plan, ledger, a))
+    print(write_report(build_plan(*whole, s), ledger, a))
 
 
 def write_report(plan: Any, folder: Path, a: dict[str, Any]) -> str:
-    """The report of a finished plan into ``folder``, made from the ledger's records alone;
+    """The report of a plan into ``folder``, made from the ledger's records alone (runs and
+    reward maps without one, e.g. tasks another ``only_tasks`` share will run, are left out);
     returns the per-task tables."""
     from arp_lightning.experiments.report import RewardMap, SeedRun, experiment_report
     from arp_lightning.pipeline import lineage
@@ -239,14 +244,19 @@ def write_report(plan: Any, folder: Path, a: dict[str, Any]) -> str:
     runs: dict[str, dict[str, list[SeedRun]]] = {}
     paper = {}
     for run in plan.runs:
-        cycle = recorded(run.cycle)["table"] if run.cycle is not None else None
+        evaluation = recorded(run.evaluate)
+        if evaluation is None:
+            continue
+        cycle = recorded(run.cycle) if run.cycle is not None else None
         runs.setdefault(run.task.name, {}).setdefault(run.method.name, []).append(
-            SeedRun(run.seed, recorded(run.evaluate)["scores"], cycle))
+            SeedRun(run.seed, evaluation["scores"], cycle["table"] if cycle else None))
         paper[run.method.name] = run.method.paper
     reward_maps: dict[str, dict[str, RewardMap]] = {}
     for task, maps in plan.reward_maps.items():
         for label, job in maps.items():
             result = recorded(job)
+            if result is None:
+                continue
             reward_maps.setdefault(task, {})[label] = RewardMap(result["figures"],
                                                                 job.record.images(result))
     return experiment_report(folder, runs, paper, a["orderings"], reward_maps, a["title"],
