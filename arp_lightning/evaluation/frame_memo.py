@@ -32,18 +32,15 @@ class FrameMemo:
             raise ValueError(f"max_frames must be at least 1, got {max_frames}")
         self.compute, self.max_frames = compute, max_frames
         self.rows: dict[bytes, dict[str | None, torch.Tensor]] = {}
-        self.calls = self.computed = 0
 
     def __call__(self, frames: torch.Tensor) -> Outputs:
         keys = [frame_key(f) for f in frames]
         new = {k: i for i, k in enumerate(keys) if k not in self.rows}
-        self.calls += len(keys)
         if new:
             outputs = self.compute(frames[list(new.values())])
             named = outputs if isinstance(outputs, dict) else {None: outputs}
             for row, key in enumerate(new):
                 self.rows[key] = {name: value[row].clone() for name, value in named.items()}
-            self.computed += len(new)
         batch = [self.rows[k] for k in keys]
         out = {name: torch.stack([r[name] for r in batch]) for name in batch[0]}
         while len(self.rows) > self.max_frames:

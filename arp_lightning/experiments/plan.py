@@ -315,12 +315,18 @@ def budget_arguments(max_epochs: int, max_steps: int | None, checkpoint_every: i
     """The trainer's budget, ``max_epochs`` or a step budget, and its checkpoints in
     ``checkpoints``: ``last.ckpt`` after every epoch, or every ``checkpoint_every`` steps
     with a step budget, for a stopped fit to go on from (:func:`steps.fit`)."""
-    every = {"every_n_train_steps": checkpoint_every} if max_steps else {}
-    checkpoint = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-                  "init_args": {"dirpath": str(checkpoints), "save_last": True, **every}}
     budget = ([f"--trainer.max_steps={max_steps}", "--trainer.max_epochs=-1"] if max_steps
               else [f"--trainer.max_epochs={max_epochs}"])
-    return [*budget, f"--trainer.callbacks={json.dumps([checkpoint])}"]
+    return [*budget, resume_checkpoints(checkpoints, checkpoint_every if max_steps else None)]
+
+
+def resume_checkpoints(checkpoints: Path, every_n_train_steps: int | None) -> str:
+    """The ``--trainer.callbacks`` argument of a fit that can go on where it stopped: its
+    ``last.ckpt`` in ``checkpoints``, every epoch or every ``every_n_train_steps`` steps."""
+    every = {"every_n_train_steps": every_n_train_steps} if every_n_train_steps else {}
+    checkpoint = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
+                  "init_args": {"dirpath": str(checkpoints), "save_last": True, **every}}
+    return f"--trainer.callbacks={json.dumps([checkpoint])}"
 
 
 def _pretrain_dir(task: Task, s: Settings) -> Path:
@@ -337,13 +343,10 @@ def pretrain_arguments(task: Task, s: Settings) -> list[str]:
     (a scale's ``max_steps`` is the policies'), seed 0, on the dataset's train / val stores
     (``data.init_args.train`` / ``val``), step checkpoints to go on from."""
     run = _pretrain_dir(task, s)
-    checkpoint = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
-                  "init_args": {"dirpath": str(run / "checkpoints"), "save_last": True,
-                                "every_n_train_steps": s.checkpoint_every}}
     return [
         "fit", *[arg for config in task.pretrain.configs for arg in ("--config", config)],
         "--seed_everything=0",
-        f"--trainer.callbacks={json.dumps([checkpoint])}",
+        resume_checkpoints(run / "checkpoints", s.checkpoint_every),
         f"--trainer.accelerator={s.accelerator}",
         f"--trainer.default_root_dir={run}",
         f"--trainer.logger.init_args.save_dir={run.parent}",
