@@ -14,6 +14,7 @@ import torch
 import yaml
 
 from arp_lightning.cli import main
+from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
 from arp_lightning.experiments.plan import budget_arguments
 from arp_lightning.experiments.report import (
@@ -513,3 +514,39 @@ def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_o
         assert not torch.equal(policy.instruction_embedding, trained)
         assert torch.allclose(policy.instruction_embedding, encoder.encode_text([bluegem])[0])
     assert torch.equal(policy.instruction_embedding, trained)
+
+
+def test_augmented_cached_tokens_make_the_base_label_cache_their_copies():
+    from arp_lightning.experiments.spec import Method, label_caches
+
+    jitter = {"brightness": 0.3, "contrast": 0.3, "saturation": 0.3, "hue": 0.05, "degrees": 5}
+    patches = {"obs_encoder": {"name": "frozen_patch_tokens"}}
+
+    def method(name, model, **data):
+        return Method(name, (), "arp", model, data, {})
+
+    plain = method("BC", patches, features="mini_clip_patches")
+    jittered = method("ARP-DT", patches, features="mini_clip_patches", augment=jitter)
+    assert label_caches([plain]) == {"patch_tokens": "mini_clip_patches"}
+    assert label_caches([plain, jittered]) == {"patch_tokens": "mini_clip_patches",
+                                               "augment_patch_tokens": jitter}
+    other = method("InstructRL", patches, features="mini_clip_patches",
+                   augment={**jitter, "degrees": 0})
+    with pytest.raises(ConfigError, match="methods.InstructRL: data.init_args.augment differs "
+                                          "from another method's"):
+        label_caches([jittered, other])
+    pooled = method("GC-DT", {"obs_encoder": {"name": "frozen_features"}}, features="mini_clip",
+                    augment=jitter)
+    with pytest.raises(ConfigError, match="methods.GC-DT: data.init_args.augment on cached "
+                                          "'embedding' features"):
+        label_caches([pooled])
+
+
+@pytest.mark.parametrize("method", ["arp_dt", "arp_dt_plus", "instructrl"])
+def test_coinruns_methods_read_the_augmented_copies_its_label_config_caches(method):
+    from arp_lightning.experiments.spec import _init_args
+
+    label = yaml.safe_load((ROOT / "configs/coinrun/label.yaml").read_text())
+    _, data = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),), "methods.x")
+    assert data["features"] == label["patch_tokens"]
+    assert data["augment"] == label["augment_patch_tokens"]

@@ -9,7 +9,7 @@ import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.data.label import label
-from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.data.store import StoreError, TrajectoryStore
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward, patch_key
 from arp_lightning.evaluation.rollout import rollout
 from arp_lightning.models.adapter_finetuner import AdaptedEncoder
@@ -137,3 +137,62 @@ def test_label_refuses_one_name_for_two_caches(tmp_path):
     store = write_tiny_store(tmp_path / "train.h5", size=64)
     with pytest.raises(ValueError, match="patch_tokens: 'x' is also the features name"):
         label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, features="x", patch_tokens="x")
+
+
+JITTER = {"brightness": 0.3, "contrast": 0.3, "saturation": 0.3, "hue": 0.05, "degrees": 5.0}
+
+
+def test_label_caches_augmented_copies_that_training_windows_draw_from(tmp_path):
+    from arp_lightning.data.datamodule import Augmentation
+    from arp_lightning.data.label import augmentation_generator
+
+    store = write_tiny_store(tmp_path / "train.h5", size=64)
+    val = write_tiny_store(tmp_path / "val.h5", size=64, seed=1)
+    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP,
+          patch_tokens="mini_clip_patches", augment_patch_tokens=JITTER, augment_copies=3)
+    opened = TrajectoryStore(store)
+    copies = opened.read("features/mini_clip_patches_augmented")
+    plain = opened.read("features/mini_clip_patches")
+    assert copies.shape == (opened.num_steps, 3, 8, 8, 128) and copies.dtype == np.float16
+    assert TrajectoryStore(val).features_attrs("mini_clip_patches_augmented") is None
+    # copy k of episode e: the encoder's tokens of e's frames under one draw of the jitter
+    episode, copy = 1, 2
+    steps = opened.episode_slice(episode)
+    augmented = Augmentation(**JITTER)(torch.from_numpy(opened.read("frames", episode)),
+                                       augmentation_generator(episode, copy, 3))
+    expected = build_encoder(RANDOM_MINI_CLIP).encode_patch_tokens(augmented)
+    assert torch.allclose(torch.from_numpy(copies[steps, copy]).float(), expected, atol=1e-2)
+    assert not np.allclose(copies[steps, copy], plain[steps], atol=1e-2)
+    # training windows read one copy per window; validation windows the plain tokens
+    torch.manual_seed(0)
+    windows = TrajectoryWindows(store, "arp", "mini_clip_patches",
+                                augment=Augmentation(**JITTER))
+    batch = windows.__getitems__(list(range(opened.num_steps)))["features"][:, -1, 0]
+    last = torch.from_numpy(copies).float()
+    picked = [next(k for k in range(3) if torch.equal(batch[i], last[i, k]))
+              for i in range(opened.num_steps)]
+    assert set(picked) == {0, 1, 2}  # each window draws its copy
+    plain_batch = TrajectoryWindows(val, "arp", "mini_clip_patches").__getitems__([5])
+    assert plain_batch["features"].shape[-3:] == (8, 8, 128)
+    # up to date: not drawn again; another augmentation than the cache's: one clear line
+    before = opened.features_attrs("mini_clip_patches_augmented")
+    opened.close()
+    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP,
+          patch_tokens="mini_clip_patches", augment_patch_tokens=JITTER, augment_copies=3)
+    assert TrajectoryStore(store).features_attrs("mini_clip_patches_augmented") == before
+    with pytest.raises(StoreError, match=r"train.h5: features 'mini_clip_patches_augmented' "
+                                         r"were drawn with augment .*not data.augment's"):
+        TrajectoryWindows(store, "arp", "mini_clip_patches",
+                          augment=Augmentation(**{**JITTER, "degrees": 0.0}))
+    with pytest.raises(StoreError, match=r"val.h5: no cached features "
+                                         r"'mini_clip_patches_augmented'.*augment_patch_tokens"):
+        TrajectoryWindows(val, "arp", "mini_clip_patches", augment=Augmentation(**JITTER))
+
+
+def test_augmented_copies_need_their_patch_tokens(tmp_path):
+    store = write_tiny_store(tmp_path / "train.h5", size=64)
+    with pytest.raises(ValueError, match="augment_patch_tokens: give patch_tokens too"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, augment_patch_tokens=JITTER)
+    with pytest.raises(ValueError, match="augment_patch_tokens: .*unexpected keyword"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, patch_tokens="p",
+              augment_patch_tokens={"blur": 1.0})

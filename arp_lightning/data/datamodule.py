@@ -7,12 +7,14 @@ timestep, and a mask that is False on positions before the episode started (thos
 zeros, never repeated frames). K may exceed an episode's length (the RSSM's sequence
 windows): a window then holds the whole episode so far, right-aligned. Windows are read
 from the HDF5 store per sample, so DataLoader workers stream the data instead of loading
-it into memory.
+it into memory. Training windows of cached features with an ``augment`` read one of the
+augmented copies ``arp label`` cached (``augment_patch_tokens``), one draw per window.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -49,6 +51,11 @@ class Augmentation:
         return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1)
 
 
+def augmented_features_name(features: str) -> str:
+    """Where ``arp label`` caches the augmented copies of the ``features`` cache."""
+    return f"{features}_augmented"
+
+
 def stack_frames(per_frame: torch.Tensor, valid: torch.Tensor, frame_stack: int) -> torch.Tensor:
     """Stack the last ``frame_stack`` per-frame inputs for each of the last K positions.
 
@@ -79,22 +86,28 @@ class TrajectoryWindows(Dataset):
             raise ValueError(
                 f"context_length and frame_stack must be >= 1, got {context_length}, {frame_stack}"
             )
-        if augment is not None and features is not None:
-            raise ValueError(
-                "augment works on pixels; it cannot be combined with cached features "
-                f"('{features}'): set data.augment to null or data.features to null"
-            )
         self.store = TrajectoryStore(path)
         self.label, self.features = label, features
         self.context_length, self.frame_stack = context_length, frame_stack
-        self.goal, self.augment = goal, augment
-        self.input_key = f"features/{features}" if features else "frames"
+        self.goal = goal
+        # pixels are augmented here; cached features come augmented from `arp label`
+        self.augment = augment if features is None else None
+        cached = (augmented_features_name(features) if features and augment else features)
+        self.input_key = f"features/{cached}" if features else "frames"
         if label is not None:
             self.store.label_attrs(label)
-        if features is not None and self.store.features_attrs(features) is None:
+        if features is not None and (attrs := self.store.features_attrs(cached)) is None:
             raise StoreError(
-                f"{self.store.path}: no cached features '{features}' (run `arp label` with "
-                "features enabled, or set data.features to null to compute them)"
+                f"{self.store.path}: no cached features '{cached}' (run `arp label` with "
+                + ("augment_patch_tokens equal to data.augment" if augment else
+                   "features enabled") + ", or set data.features to null to compute them)"
+            )
+        self.copies = int(attrs["copies"]) if features and augment else None
+        if self.copies is not None and json.loads(attrs["augment"]) != asdict(augment):
+            raise StoreError(
+                f"{self.store.path}: features '{cached}' were drawn with augment "
+                f"{attrs['augment']}, not data.augment's {json.dumps(asdict(augment))}; run "
+                "`arp label` with augment_patch_tokens equal to data.augment"
             )
         # per-step scalars are small (bytes per step); only frames / features are streamed
         self.actions = self.store.read("actions")
@@ -125,6 +138,9 @@ class TrajectoryWindows(Dataset):
         ]
         if self.augment is not None:
             windows = [self.augment(w) for w in windows]
+        if self.copies is not None:  # workers' RNGs are seeded by seed_everything
+            copy = torch.randint(self.copies, (len(windows),))
+            windows = [w[:, c] for w, c in zip(windows, copy.tolist(), strict=True)]
         per_frame = windows[0].new_zeros((len(index), span, *windows[0].shape[1:]))
         for row, (w, pad) in enumerate(zip(windows, pads, strict=True)):
             per_frame[row, pad:] = w
@@ -221,7 +237,8 @@ class TrajectoryDataModule(StoreDataModule):
 
     ``label`` names the return label (``labels/<label>/return``; None for BC, which uses
     no returns); ``features`` names a ``features/<name>`` cache to read instead of frames;
-    ``augment`` is applied to the training windows only.
+    ``augment`` is applied to the training windows only: to their frames, or, with
+    ``features``, by reading one of the augmented copies ``arp label`` cached.
     """
 
     def __init__(

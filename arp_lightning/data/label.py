@@ -17,6 +17,11 @@ stored rewards without running the encoder. The stores are locked for the whole 
 any work: a second ``arp label``, or one beside a fit reading the stores, stops at once
 naming the other command.
 
+With ``augment_patch_tokens`` the training store also gets the patch tokens of
+``augment_copies`` augmented copies of its frames (CoinRun's colour jitter and rotation,
+appendix A), so a policy trains on the paper's augmentation without running the frozen
+encoder at every step (:func:`augmented_patch_tokens`).
+
 The values do not depend on what an earlier, killed run did: the encoder sees the frames
 in batches aligned to absolute frame indices (``[k B, (k + 1) B)`` for its batch size B),
 through the same pass whichever caches are still to write, so a rerun gives the same bits.
@@ -27,6 +32,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +41,7 @@ import torch
 from tqdm import tqdm
 
 from arp_lightning.cli import stage
+from arp_lightning.data.datamodule import Augmentation, augmented_features_name
 from arp_lightning.data.sidefiles import check_name
 from arp_lightning.data.store import StoreLock, TrajectoryStore, write_step_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
@@ -113,10 +120,68 @@ def compute_rewards(
             np.concatenate(tokens) if patches else None)
 
 
+def augmentation_generator(episode: int, copy: int, copies: int) -> torch.Generator:
+    """The generator of copy ``copy`` of one episode's augmentation: its draws depend on
+    nothing but the two indices, so a rerun, or a chunk that cuts the episode, draws the same."""
+    return torch.Generator().manual_seed(episode * copies + copy)
+
+
+def augmented_patch_tokens(
+    store: TrajectoryStore, encoder, augment: Augmentation, copies: int, batch_size: int,
+    progress: tqdm,
+) -> np.ndarray:
+    """Patch tokens [N, copies, h, w, C] (float16) of ``copies`` augmented copies of every
+    frame of ``store`` (paper appendix A: CoinRun's policies see colour-jittered, slightly
+    rotated frames through the frozen encoder).
+
+    Copy k of episode e is one draw of the augmentation applied to all of e's frames, as an
+    online draw per window is (a window lies inside one episode); a training window then
+    reads one of the copies (:class:`~arp_lightning.data.datamodule.TrajectoryWindows`).
+    At the ``learn`` scale's 1.5 epochs an online run draws about 1.5 times per window, so
+    4 copies keep as much variety for a fraction of the encoder passes.
+    """
+    tokens_of = encoder.patch_encoder
+    key = patch_key(tokens_of.fingerprint)
+    chunk = aligned_batch(batch_size, tokens_of.batch_size)
+    out: np.ndarray | None = None
+    for copy in range(copies):
+        for start, frames in store.iter_frames(chunk):
+            episodes = store.episode_of_step[start : start + len(frames)]
+            cuts = np.flatnonzero(np.diff(episodes)) + 1
+            augmented = torch.cat([
+                augment(torch.from_numpy(part), augmentation_generator(int(e[0]), copy, copies))
+                for part, e in zip(np.split(frames, cuts), np.split(episodes, cuts),
+                                   strict=True)])
+            tokens = tokens_of.encode_images_with_bases(augmented, True)[key]
+            if out is None:
+                out = np.empty((store.num_steps, copies, *tokens.shape[1:]), np.float16)
+            out[start : start + len(frames), copy] = tokens.cpu().numpy()
+            progress.update(len(frames))
+    return out
+
+
 def aligned_batch(batch_size: int, encoder_batch: int) -> int:
     """The frames to read at a time: ``batch_size`` rounded down to a multiple of the
     encoder's batch (at least one)."""
     return encoder_batch * max(1, batch_size // encoder_batch)
+
+
+def write_augmented_patch_tokens(
+    store: TrajectoryStore, encoder, augment: Augmentation, copies: int, batch_size: int,
+    force: bool, name: str, base_attrs: dict[str, Any],
+) -> None:
+    """:func:`augmented_patch_tokens` as ``features/<name>``, unless its fingerprint (the
+    patch tokens', the augmentation's and the number of copies) already matches."""
+    drawn = {"augment": asdict(augment), "copies": copies}
+    attrs = {**base_attrs, **drawn, "kind": "augmented patches",
+             "fingerprint": _digest(base_attrs["fingerprint"], drawn)}
+    if not force and (store.current_attrs("features", name).get("fingerprint")
+                      == attrs["fingerprint"]):
+        return
+    with tqdm(total=copies * store.num_steps, desc="arp label: augmented copies",
+              unit="frame") as progress:
+        tokens = augmented_patch_tokens(store, encoder, augment, copies, batch_size, progress)
+    write_step_group(store.path, "features", name, tokens, attrs)
 
 
 @stage("label")
@@ -132,6 +197,8 @@ def label(
     features: str | None = None,
     features_dtype: str = "float32",
     patch_tokens: str | None = None,
+    augment_patch_tokens: dict[str, float] | None = None,
+    augment_copies: int = 4,
     batch_size: int = 256,
     force: bool = False,
     report_dir: str | None = None,
@@ -155,6 +222,12 @@ def label(
         patch_tokens: also cache the vision tower's last-block patch tokens [h, w, C] per
             step (float16) as ``features/<patch_tokens>``: the spatial view of the frame
             that the ``frozen_patch_tokens`` policy reads.
+        augment_patch_tokens: the training store also gets the patch tokens of
+            ``augment_copies`` augmented copies of its frames as
+            ``features/<patch_tokens>_augmented`` [N, copies, h, w, C]; the arguments of
+            :class:`~arp_lightning.data.datamodule.Augmentation`, which must equal the
+            DataModule's ``augment`` that reads them.
+        augment_copies: how many augmented copies of each training frame.
         batch_size: frames read from a store at a time, rounded down to a multiple of the
             encoder's own batch size (which alone decides the values).
         force: recompute even when the fingerprints match.
@@ -175,6 +248,16 @@ def label(
                                 ("features", "patch_tokens", patch_tokens)):
         if value is not None:
             check_name(group, value, field)
+    if augment_patch_tokens is not None:
+        if patch_tokens is None:
+            raise ValueError("augment_patch_tokens: give patch_tokens too (the augmented copies "
+                             "are stored beside them, as <patch_tokens>_augmented)")
+        if augment_copies < 1:
+            raise ValueError(f"augment_copies: expected >= 1, got {augment_copies}")
+        try:
+            augment = Augmentation(**augment_patch_tokens)
+        except TypeError as err:
+            raise ValueError(f"augment_patch_tokens: {err}") from None
     encoder_spec = dict(encoder or DEFAULT_ENCODER)
     check_checkpoint_field(encoder_spec, "encoder")
     with StoreLock(stores, exclusive=True):  # before any work: one line if in use
@@ -231,6 +314,10 @@ def label(
                     write_step_group(store.path, "features", caches[kind], values[kind],
                                      cache_attrs(kind, store))
         train = opened[0]
+        if augment_patch_tokens is not None:
+            write_augmented_patch_tokens(train, enc, augment, augment_copies, batch_size, force,
+                                         augmented_features_name(patch_tokens),
+                                         cache_attrs("patches", train))
         offset = float(rewards[0].min()) if subtract_min else 0.0
         scale = return_scale or auto_return_scale(
             returns_to_go(min_normalized(rewards[0], offset), train.offsets, gamma)

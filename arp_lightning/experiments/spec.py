@@ -354,13 +354,14 @@ def parse_labels(labels: dict[str, dict[str, Any]] | None, methods: list[Method]
     return out
 
 
-def label_caches(methods: list[Method]) -> dict[str, str]:
+def label_caches(methods: list[Method]) -> dict[str, Any]:
     """The ``arp label`` cache options (``features: mini_clip``, ``patch_tokens: ...``) that
     the methods' DataModules read (``data.init_args.features``), each written by the option
-    for what the method's policy reads (its ``encoder_output``); the base label writes them."""
+    for what the method's policy reads (its ``encoder_output``), and with a DataModule's
+    ``augment`` its ``augment_patch_tokens``; the base label writes them."""
     from arp_lightning.registry import POLICIES
 
-    caches: dict[str, str] = {}
+    caches: dict[str, Any] = {}
     for method in methods:
         name = method.data.get("features")
         if name is None:
@@ -377,4 +378,15 @@ def label_caches(methods: list[Method]) -> dict[str, str]:
             raise ConfigError(f"methods.{method.name}: data.init_args.features is '{name}' but "
                               f"another method reads '{caches[option]}' from the same kind of "
                               "cache; the methods of one experiment share one")
+        augment = method.data.get("augment")
+        if augment:  # the paper's CoinRun augmentation, as copies of the cached patch tokens
+            if option != "patch_tokens":
+                raise ConfigError(f"methods.{method.name}: data.init_args.augment on cached "
+                                  f"'{output}' features; `arp label` caches augmented copies "
+                                  "of patch tokens only (set data.init_args.features to null "
+                                  "to augment the frames)")
+            if caches.setdefault("augment_patch_tokens", augment) != augment:
+                raise ConfigError(f"methods.{method.name}: data.init_args.augment differs from "
+                                  "another method's on the same cached patch tokens; the "
+                                  "methods of one experiment share one augmentation")
     return caches

@@ -4,7 +4,6 @@
 #   arp collect --config configs/coinrun/data.yaml
 #   arp label --config configs/coinrun/label.yaml     (caches the patch tokens too)
 #   arp fit --config configs/coinrun/arp_dt.yaml
-#   arp fit --config configs/coinrun/arp_dt.yaml --config configs/coinrun/cpu.yaml   (CPU)
 seed_everything: 0
 trainer: trainer.yaml
 model:
@@ -33,9 +32,10 @@ data:
     val: data/coinrun/val.h5
     label: arp
     # the paper's CoinRun augmentation (appendix A): colour jitter and a small rotation, one
-    # draw per window, on the frames the frozen encoder then reads; on a CPU, train on the
-    # label's token cache instead (no augmentation), as configs/coinrun/cpu.yaml does
-    features: null
+    # draw per window, of the frames the frozen encoder reads; read here from the 4 augmented
+    # copies of the tokens `arp label` caches (configs/coinrun/label.yaml), so no encoder pass
+    # per step (--config configs/coinrun/online_augment.yaml draws afresh at every step)
+    features: mini_clip_patches
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 5.0}
     context_length: 4
     frame_stack: 1

@@ -31,9 +31,10 @@ data:
     val: data/coinrun/val.h5
     label: arp
     # the paper's CoinRun augmentation (appendix A): colour jitter and a small rotation, one
-    # draw per window, on the frames the frozen encoder then reads; on a CPU, train on the
-    # label's token cache instead (no augmentation), as configs/coinrun/cpu.yaml does
-    features: null
+    # draw per window, of the frames the frozen encoder reads; read here from the 4 augmented
+    # copies of the tokens `arp label` caches (configs/coinrun/label.yaml), so no encoder pass
+    # per step (--config configs/coinrun/online_augment.yaml draws afresh at every step)
+    features: mini_clip_patches
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 5.0}
     context_length: 4
     frame_stack: 1
