@@ -81,7 +81,8 @@ def test_clear_errors(store):
         TrajectoryWindows(store, "nope")
     with pytest.raises(StoreError, match="no cached features 'clip'"):
         TrajectoryWindows(store, "arp", features="clip")
-    with pytest.raises(ValueError, match="augment works on pixels"):
+    with pytest.raises(StoreError, match="no cached features 'clip_augmented' "
+                                         r"\(run `arp label` with augment_patch_tokens"):
         TrajectoryWindows(store, "arp", features="clip", augment=Augmentation())
 
 
