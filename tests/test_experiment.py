@@ -21,6 +21,8 @@ from arp_lightning.experiments.report import (
     SeedRun,
     check_ordering,
     experiment_report,
+    gaps_within_spread,
+    orderings_section,
     outcome_tables,
 )
 from arp_lightning.pipeline import Job, Pipeline
@@ -272,6 +274,23 @@ def test_the_outcome_table_shows_how_episodes_ended_where_the_env_says():
         "| ARP-RSSM+ | 50.0 | 0.0 |",  # one seed: no spread
     ])
     assert outcome_tables({"Maze I": scores["Maze I"]}, ["Maze I"], ["RSSM"]) == ""
+
+
+def test_an_ordering_inside_the_seed_spread_is_called_a_tie():
+    scores = {"Maze III": {
+        "ARP-DT": [{"test/expert_normalized_score": v} for v in (0.25, 0.27, 0.28)],
+        "InstructRL": [{"test/expert_normalized_score": v} for v in (0.22, 0.26, 0.29)],
+        "BC": [{"test/expert_normalized_score": v} for v in (0.10, 0.10, 0.11)]}}
+    ordering = {"order": "ARP-DT > InstructRL > BC"}
+    assert check_ordering(scores, ordering, "Maze III")[0] == "holds"
+    assert gaps_within_spread(scores, ordering, "Maze III") == [
+        "ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against std 0.029"]
+    text = orderings_section(scores, [ordering], ["Maze III"], {})
+    assert text.splitlines()[-1] == ("    - within one seed std (a tie at these seeds): "
+                                     "ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against "
+                                     "std 0.029")
+    one_seed = {"Maze III": {m: runs[:1] for m, runs in scores["Maze III"].items()}}
+    assert gaps_within_spread(one_seed, ordering, "Maze III") == []
 
 
 def test_an_ordering_without_a_measurement_is_not_judged():

@@ -174,14 +174,35 @@ def check_ordering(scores: dict[str, dict[str, list[dict]]], ordering: dict[str,
     return ("holds" if holds else "does not hold"), numbers
 
 
+def gaps_within_spread(scores: dict[str, dict[str, list[dict]]], ordering: dict[str, Any],
+                       task: str) -> list[str]:
+    """The ordering's steps whose two means lie closer than the larger of their seed stds
+    (``ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against std 0.029``): at these seeds such
+    a step, holding or not, is a tie."""
+    names, relations = parse_order(ordering["order"])
+    metric = ordering.get("metric", DEFAULT_METRIC)
+    values = [_values(scores.get(task, {}).get(name, []), metric) for name in names]
+    close = []
+    for i, rel in enumerate(relations):
+        (a, b), (x, y) = names[i : i + 2], values[i : i + 2]
+        if len(x) < 2 or len(y) < 2:
+            continue  # one seed has no spread to compare with
+        gap, spread = abs(np.mean(x) - np.mean(y)), max(np.std(x), np.std(y))
+        if gap < spread:
+            close.append(f"{a} {_fmt(np.mean(x))} {rel} {b} {_fmt(np.mean(y))}, gap "
+                         f"{_fmt(gap)} against std {_fmt(spread)}")
+    return close
+
+
 def _fmt(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
 def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[dict[str, Any]],
                       tasks: list[str], reward_maps: dict[str, dict[str, RewardMap]]) -> str:
-    """Each stated ordering per task, with the numbers; where it does not hold, the test
-    goal-misgeneralization rates and the reward maps' figures that may explain it."""
+    """Each stated ordering per task, with the numbers and the steps that are ties at these
+    seeds; where it does not hold, the test goal-misgeneralization rates and the reward
+    maps' figures that may explain it."""
     lines = ["## The paper's orderings, measured (means over seeds)"]
     for ordering in orderings:
         names, _ = parse_order(ordering["order"])
@@ -190,6 +211,9 @@ def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[
         for task in ordering.get("tasks") or tasks:
             verdict, numbers = check_ordering(scores, ordering, task)
             lines.append(f"  - {task}: {numbers}: **{verdict}**")
+            if close := gaps_within_spread(scores, ordering, task):
+                lines.append(f"    - within one seed std (a tie at these seeds): "
+                             f"{'; '.join(close)}")
             if verdict == "does not hold":
                 by_method = scores.get(task, {})
                 rates = ", ".join(f"{n} {_fmt(_mean(by_method.get(n, []), MISGENERALIZATION))}"
