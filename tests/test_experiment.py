@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import lightning.pytorch as pl
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -289,6 +290,13 @@ def test_an_ordering_inside_the_seed_spread_is_called_a_tie():
     assert text.splitlines()[-1] == ("    - within one seed std (a tie at these seeds): "
                                      "ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against "
                                      "std 0.029")
+    # equal means are equal, whatever float32 made of the seeds' fractions
+    tied = {"CoinRun": {"ARP-DT": [{"test/expert_normalized_score": np.float32(v)}
+                                   for v in (0.68, 0.58, 0.66)],
+                        "InstructRL": [{"test/expert_normalized_score": np.float32(v)}
+                                       for v in (0.69, 0.59, 0.64)]}}
+    assert check_ordering(tied, {"order": "ARP-DT > InstructRL"}, "CoinRun")[0] == "does not hold"
+    assert check_ordering(tied, {"order": "ARP-DT >= InstructRL"}, "CoinRun")[0] == "holds"
     one_seed = {"Maze III": {m: runs[:1] for m, runs in scores["Maze III"].items()}}
     assert gaps_within_spread(one_seed, ordering, "Maze III") == []
 

@@ -169,8 +169,10 @@ def check_ordering(scores: dict[str, dict[str, list[dict]]], ordering: dict[str,
                                                                strict=True)])
     if any(m is None for m in means):
         return "n/a (not measured)", numbers
+    # scores are fractions of episodes: compare the means, not their float32 rounding noise
+    rounded = [round(m, 6) for m in means]
     holds = all(bool(RELATIONS[rel](a, b))
-                for rel, a, b in zip(relations, means[:-1], means[1:], strict=True))
+                for rel, a, b in zip(relations, rounded[:-1], rounded[1:], strict=True))
     return ("holds" if holds else "does not hold"), numbers
 
 
