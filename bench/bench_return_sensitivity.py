@@ -3,11 +3,11 @@
 ARP's test-time guidance reaches the Decision Transformer through R_t alone (paper section
 3.2: the return-to-go is re-measured with the multimodal reward at every step). If the
 action distribution hardly moves when R_t does, ARP-DT plays as the text-conditioned
-baseline whatever the reward says. For every ARP-DT / ARP-DT+ checkpoint of an experiment's
-run folder, on its dataset's validation windows (held-out levels of the training
-distribution; never the test envs), this measures the mean total-variation distance between
-the policy's action distributions at the last step of each window under the true
-returns-to-go and under
+baseline whatever the reward says. For each run folder given (``checkpoints/final.ckpt``,
+else ``last.ckpt``, of a return-conditioned policy), on its DataModule's validation windows
+(held-out levels of the training distribution; never the test envs), this measures the mean
+total-variation distance between the policy's action distributions at the last step of each
+window under the true returns-to-go and under
 
 - ``permuted``: another window's returns (the rows shuffled),
 - ``shifted``: the returns plus one standard deviation of the windows' returns,
@@ -16,7 +16,7 @@ and how often the most likely action changes. For scale, ``frame``: the same win
 another window's observations and the true returns (how much the frame moves it).
 
   OMP_NUM_THREADS=1 .venv/bin/python bench/bench_return_sensitivity.py \\
-      --runs runs/experiments/paper_main/learn --windows 2048
+      runs/experiments/paper_main/learn/*/arp_dt*/seed_* --windows 2048
 """
 
 from __future__ import annotations
@@ -27,12 +27,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 
 from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
-
-METHODS = ("arp_dt", "arp_dt_plus")
 
 
 def action_probs(policy: ARPDecisionTransformer, batch: dict[str, torch.Tensor],
@@ -51,8 +48,9 @@ def compare(base: torch.Tensor, other: torch.Tensor) -> dict[str, float]:
             "argmax_changed": float((base.argmax(-1) != other.argmax(-1)).float().mean())}
 
 
-def sensitivity(checkpoint: Path, config: dict, windows: int) -> dict[str, dict[str, float]]:
-    data = config["data"]["init_args"]
+def sensitivity(checkpoint: Path, windows: int) -> dict[str, dict[str, float]]:
+    data = torch.load(checkpoint, map_location="cpu", weights_only=False)[
+        "datamodule_hyper_parameters"]
     policy = ARPDecisionTransformer.load_from_checkpoint(checkpoint, map_location="cpu").eval()
     dataset = TrajectoryWindows(data["val"], data["label"], data.get("features"),
                                 data.get("context_length", 4), data.get("frame_stack", 1))
@@ -73,20 +71,21 @@ def sensitivity(checkpoint: Path, config: dict, windows: int) -> dict[str, dict[
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=Path, required=True)
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders")
     parser.add_argument("--windows", type=int, default=2048)
     parser.add_argument("--out", type=Path, default=None, help="JSON lines of every row")
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = []
-    for run in sorted(args.runs.glob("*/*/seed_*")):
-        dataset, method, seed = run.parent.parent.name, run.parent.name, run.name
-        checkpoint = run / "checkpoints" / "final.ckpt"
-        if method not in METHODS or not checkpoint.is_file():
-            continue
-        config = yaml.safe_load((run / "config.yaml").read_text())
-        result = sensitivity(checkpoint, config, args.windows)
-        rows.append({"dataset": dataset, "method": method, "seed": seed, **result})
+    for run in args.runs:
+        checkpoint = next((c for c in (run / "checkpoints" / "final.ckpt",
+                                       run / "checkpoints" / "last.ckpt") if c.is_file()), None)
+        if checkpoint is None:
+            raise SystemExit(f"{run}: no checkpoints/final.ckpt or last.ckpt")
+        # <dataset>/<method>/seed_<n> in an experiment; the folder's own name elsewhere
+        parts = run.parts[-3:] if run.name.startswith("seed_") else ("", run.name, "")
+        rows.append({"dataset": parts[0], "method": parts[1], "seed": parts[2],
+                     **sensitivity(checkpoint, args.windows)})
         print(json.dumps(rows[-1]), flush=True)
     if args.out:
         args.out.write_text("".join(json.dumps(r) + "\n" for r in rows))

@@ -51,3 +51,29 @@ def test_success_rate_of_other_policies():
     assert success_rate(StandStill(), env, num_episodes=5) == 0.0
     with pytest.raises(ValueError, match="num_episodes"):
         success_rate(StandStill(), env, num_episodes=0)
+
+
+def test_epsilon_greedy_plays_its_expert_and_random_moves_that_replay_per_level():
+    from arp_lightning_plugins.experts.epsilon_greedy import EpsilonGreedyExpert
+
+    env = gymnasium.make("arp/MazeI-train-v0")
+
+    def actions(expert, level):
+        return run_episode(expert, env, options={"level": level}, record_frames=False)
+
+    noisy = {"name": "epsilon_greedy", "expert": "maze_bfs", "epsilon": 0.3}
+    for level in range(5):
+        clean = actions(EXPERTS.build("maze_bfs"), level)
+        # epsilon 0 is the expert itself
+        assert np.array_equal(actions(EXPERTS.build({**noisy, "epsilon": 0.0}), level).actions,
+                              clean.actions)
+        first, again = actions(EXPERTS.build(noisy), level), actions(EXPERTS.build(noisy), level)
+        assert np.array_equal(first.actions, again.actions)  # a level's demo replays
+        assert first.success and len(first.actions) > len(clean.actions)  # it plans on
+    # epsilon 1: every action uniform over the 15, whatever the expert says
+    uniform = EpsilonGreedyExpert("maze_bfs", epsilon=1.0)
+    drawn = np.concatenate([actions(uniform, level).actions for level in range(3)])
+    assert set(drawn.tolist()) == set(range(15))
+    assert EXPERTS.build(noisy).drives == MazeBFSExpert.drives
+    with pytest.raises(ValueError, match=r"epsilon_greedy: epsilon must be in \[0, 1\], got 1.5"):
+        EpsilonGreedyExpert("maze_bfs", epsilon=1.5)

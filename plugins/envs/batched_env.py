@@ -165,7 +165,12 @@ class BatchedGameEnv(_GameRunner, gymnasium.Env):
         super().reset(seed=seed)
         self._load(0, self.np_random, (options or {}).get("level"))
         self._frame = self._core.render()[0]
-        return self._frame, {"level_seed": int(self._core.level_seed[0])}
+        return self._frame, {"level_seed": self.level_seed}
+
+    @property
+    def level_seed(self) -> int:
+        """The level being played (what ``reset`` reported in ``info["level_seed"]``)."""
+        return int(self._core.level_seed[0])
 
     def step(self, action):
         reward, terminated, truncated, success = self._core.step(
