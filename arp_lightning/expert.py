@@ -69,8 +69,9 @@ def check_drives(expert: Expert, env_id: str, field: str = "expert") -> None:
     game = env_class(env_id)
     if not expert.drives or issubclass(game, expert.drives):
         return
+    # experts made for this game; wrappers (their class drives any env) are not suggestions
     fits = [name for name in EXPERTS.names()
-            if issubclass(game, getattr(EXPERTS.get(name), "drives", ()) or object)]
+            if (drives := getattr(EXPERTS.get(name), "drives", ())) and issubclass(game, drives)]
     drives = " or ".join(cls.__name__ for cls in expert.drives)
     hint = f"; experts for it: {', '.join(fits)}" if fits else ""
     raise ValueError(f"{field}: {type(expert).__name__} drives {drives} envs, not {env_id} "
