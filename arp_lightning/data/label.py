@@ -144,14 +144,14 @@ def augmented_patch_tokens(
     key = patch_key(tokens_of.fingerprint)
     chunk = aligned_batch(batch_size, tokens_of.batch_size)
     out: np.ndarray | None = None
-    for copy in range(copies):
-        for start, frames in store.iter_frames(chunk):
-            episodes = store.episode_of_step[start : start + len(frames)]
-            cuts = np.flatnonzero(np.diff(episodes)) + 1
+    for start, frames in store.iter_frames(chunk):  # each chunk read once, for every copy
+        episodes = store.episode_of_step[start : start + len(frames)]
+        cuts = np.flatnonzero(np.diff(episodes)) + 1
+        parts = list(zip(np.split(frames, cuts), np.split(episodes, cuts), strict=True))
+        for copy in range(copies):
             augmented = torch.cat([
                 augment(torch.from_numpy(part), augmentation_generator(int(e[0]), copy, copies))
-                for part, e in zip(np.split(frames, cuts), np.split(episodes, cuts),
-                                   strict=True)])
+                for part, e in parts])
             tokens = tokens_of.encode_images_with_bases(augmented, True)[key]
             if out is None:
                 out = np.empty((store.num_steps, copies, *tokens.shape[1:]), np.float16)

@@ -189,9 +189,10 @@ def gaps_within_spread(scores: dict[str, dict[str, list[dict]]], ordering: dict[
         (a, b), (x, y) = names[i : i + 2], values[i : i + 2]
         if len(x) < 2 or len(y) < 2:
             continue  # one seed has no spread to compare with
-        gap, spread = abs(np.mean(x) - np.mean(y)), max(np.std(x), np.std(y))
+        mean_a, mean_b = np.mean(x), np.mean(y)
+        gap, spread = abs(mean_a - mean_b), max(np.std(x), np.std(y))
         if gap < spread:
-            close.append(f"{a} {_fmt(np.mean(x))} {rel} {b} {_fmt(np.mean(y))}, gap "
+            close.append(f"{a} {_fmt(mean_a)} {rel} {b} {_fmt(mean_b)}, gap "
                          f"{_fmt(gap)} against std {_fmt(spread)}")
     return close
 
