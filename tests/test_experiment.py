@@ -577,3 +577,7 @@ def test_coinruns_methods_read_the_augmented_copies_its_label_config_caches(meth
     _, data = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),), "methods.x")
     assert data["features"] == label["patch_tokens"]
     assert data["augment"] == label["augment_patch_tokens"]
+    # the GPU overlay augments the frames themselves instead, with the same augmentation
+    _, online = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),
+                            str(ROOT / "configs/coinrun/online_augment.yaml")), "methods.x")
+    assert online["features"] is None and online["augment"] == data["augment"]
