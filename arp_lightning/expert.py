@@ -30,9 +30,21 @@ class Expert(ABC):
     ``env.step`` returns the next action. ``env.unwrapped`` gives the game's state, so an
     expert names the env classes whose state it reads in ``drives`` (empty: any env);
     :func:`check_drives` refuses another env in one line before anything is played.
+
+    An expert that executes deliberate mistakes (noise injection, as in DART: Laskey et al.
+    2017) says so in ``records_intended_actions`` and, after each ``act``, leaves in
+    ``intended`` the action it meant where it executed another (None: it meant the one it
+    returned). The executed action is what the env played and a world model learns from;
+    the intended one is what a policy should imitate, so collection stores both.
     """
 
     drives: tuple[type, ...] = ()
+    intended: Any = None
+
+    @property
+    def records_intended_actions(self) -> bool:
+        """Whether ``act`` may execute a deliberate mistake (the default: never)."""
+        return False
 
     def reset(self, env: gymnasium.Env) -> None:  # noqa: B027 (an optional hook)
         """Prepare for a new episode (the default keeps no state)."""
@@ -81,7 +93,9 @@ def check_drives(expert: Expert, env_id: str, field: str = "expert") -> None:
 @dataclass(frozen=True)
 class Rollout:
     """One episode: T actions, and T + 1 frames when recorded, with as many of each extra
-    view the env renders (``views``: name -> frames; :mod:`arp_lightning.views`)."""
+    view the env renders (``views``: name -> frames; :mod:`arp_lightning.views`);
+    ``intended_actions``: the T actions the expert meant, where it records them (see
+    :class:`Expert`), else None."""
 
     frames: np.ndarray | None
     actions: np.ndarray
@@ -91,6 +105,7 @@ class Rollout:
     success: bool
     level_seed: int
     views: dict[str, np.ndarray] = field(default_factory=dict)
+    intended_actions: np.ndarray | None = None
 
 
 def run_episode(
@@ -108,9 +123,12 @@ def run_episode(
     names = env_views(env) if record_frames else ()
     frames, actions, rewards = [obs] if record_frames else None, [], []
     views = {name: [frame] for name, frame in view_frames(info, names).items()}
+    intended = [] if isinstance(policy, Expert) and policy.records_intended_actions else None
     terminated = truncated = success = False
     while not (terminated or truncated):
         action = policy.act(env) if isinstance(policy, Expert) else policy(obs)
+        if intended is not None:
+            intended.append(action if policy.intended is None else policy.intended)
         obs, reward, terminated, truncated, step_info = env.step(action)
         actions.append(action)
         rewards.append(reward)
@@ -128,6 +146,7 @@ def run_episode(
         success=success,
         level_seed=int(info.get("level_seed", -1)),
         views={name: np.stack(v) for name, v in views.items()},
+        intended_actions=None if intended is None else np.asarray(intended),
     )
 
 

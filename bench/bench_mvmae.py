@@ -57,9 +57,10 @@ def training_step(model: torch.nn.Module, loss: Callable[[], torch.Tensor]) -> C
 
 
 def rssm_batch(g: torch.Generator, b: int = 16, k: int = 8) -> dict[str, torch.Tensor]:
+    actions = torch.rand(b, k, 4, generator=g)
     return {"frames": torch.randint(0, 256, (b, k, 1, 64, 64, 3), generator=g, dtype=torch.uint8),
-            "returns": torch.rand(b, k, generator=g), "actions": torch.rand(b, k, 4, generator=g),
-            "mask": torch.ones(b, k, dtype=torch.bool)}
+            "returns": torch.rand(b, k, generator=g), "actions": actions,
+            "target_actions": actions, "mask": torch.ones(b, k, dtype=torch.bool)}
 
 
 def main() -> None:

@@ -51,7 +51,7 @@ def window_batch(b=2, k=3, action_type="continuous", seed=0):
                else torch.randint(0, 4, (b, k), generator=g))
     return {"frames": torch.randint(0, 256, (b, k, 1, 64, 64, 3), generator=g, dtype=torch.uint8),
             "returns": torch.rand(b, k, generator=g), "actions": actions,
-            "mask": torch.ones(b, k, dtype=torch.bool)}
+            "target_actions": actions, "mask": torch.ones(b, k, dtype=torch.bool)}
 
 
 # --- the loss terms ---------------------------------------------------------------------
@@ -154,6 +154,20 @@ def test_training_loss_backpropagates_into_every_part(latent):
     assert set(parts) == {"observation_nll", "return_nll", "action_nll", "kl"}
     assert all(p.grad is not None for name, p in model.named_parameters()), [
         name for name, p in model.named_parameters() if p.grad is None]
+
+
+def test_the_policy_imitates_the_target_actions_and_the_dynamics_read_the_executed_ones():
+    """A recovery demonstration's mistake is played (the RSSM's a_t input) but not imitated:
+    the action NLL is against ``target_actions`` (the expert's intended moves)."""
+    model = tiny_model(latent="gaussian").eval()
+    batch = window_batch()
+    meant = {**batch, "target_actions": batch["actions"].flip(-1)}
+    _, same, out = model.loss(batch)
+    _, other, out_meant = model.loss(meant)
+    torch.testing.assert_close(out_meant["features"], out["features"])  # same inputs
+    torch.testing.assert_close(other["action_nll"],
+                               action_nll(out["action"], meant["target_actions"], batch["mask"]))
+    assert not torch.isclose(other["action_nll"], same["action_nll"])
 
 
 def test_gaussian_latents_are_sampled_in_training_and_their_mean_in_eval():

@@ -198,3 +198,45 @@ def test_cli_collect_with_the_wrist_camera_records_its_frames_beside_the_front_o
     wrist = [info["wrist_frame"]] + [env.step(a)[4]["wrist_frame"] for a in ep.actions]
     np.testing.assert_array_equal(np.stack(wrist), store.view_frames("wrist", 0))
     assert not np.array_equal(store.view_frames("wrist", 0)[:-1], ep.frames)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_mistake_keeps_the_move_the_expert_meant_as_its_label(kind):
+    """DART's label: the executed mistake differs from the move the clean expert makes from
+    the same state, and only there; a clean expert records nothing."""
+    clean = EXPERTS.build("pickup_cup_script")
+    assert not clean.records_intended_actions
+    expert = EXPERTS.build({"name": "pickup_cup_script", "perturbed_fraction": 1.0,
+                            "perturbations": [kind]})
+    assert expert.records_intended_actions
+    env = gymnasium.make("arp/PickUpCup-train-v0")
+    episode = run_episode(expert, env, options={"level": 3})
+    assert episode.success and episode.intended_actions.shape == episode.actions.shape
+    differs = np.flatnonzero(np.any(episode.intended_actions != episode.actions, axis=1))
+    assert differs.tolist() == [0 if kind != "missed_grasp" else 1]
+    reference = run_episode(clean, env, options={"level": 3})
+    assert reference.intended_actions is None
+    step = int(differs[0])  # the mistake came from the state the clean expert was in
+    np.testing.assert_array_equal(episode.intended_actions[step], reference.actions[step])
+    noisy = EXPERTS.build({"name": "pickup_cup_script", "approach_noise": 0.05})
+    missed = run_episode(noisy, env, options={"level": 3})
+    np.testing.assert_array_equal(missed.intended_actions[0], reference.actions[0])
+    assert not np.array_equal(missed.actions[0], reference.actions[0])
+
+
+def test_cli_collect_of_recoveries_stores_the_intended_actions_beside_the_executed(tmp_path):
+    expert = "{name: pickup_cup_script, perturbed_fraction: 1.0, perturbations: [short]}"
+    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir",
+          str(tmp_path / "mistakes"), "--splits", "{train: {episodes: 2, seed: 0}}",
+          "--expert", expert])
+    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir",
+          str(tmp_path / "clean"), "--splits", "{train: {episodes: 2, seed: 0}}"])
+    store = TrajectoryStore(tmp_path / "mistakes" / "train.h5")
+    clean = TrajectoryStore(tmp_path / "clean" / "train.h5")
+    assert store.intended_actions_key == "intended_actions" and clean.intended_actions_key is None
+    intended, executed = store.read("intended_actions"), store.read("actions")
+    first = store.offsets[:-1]
+    assert np.all(np.any(intended[first] != executed[first], axis=1))  # every first approach
+    np.testing.assert_array_equal(intended[first], clean.read("actions")[clean.offsets[:-1]])
+    assert store.provenance["intended_actions"] is True
+    assert "intended_actions" not in clean.provenance

@@ -11,6 +11,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
+from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.data.store import (
     SCHEMA_VERSION,
     StoreBusyError,
@@ -79,6 +80,48 @@ def test_stores_with_a_wrist_view_round_trip_beside_the_front_frames(tmp_path):
     assert store.fingerprint != one.fingerprint
     with pytest.raises(StoreError, match=r"no view 'side'; views: \['wrist'\]"):
         store.view_frames("side", 0)
+
+
+def test_intended_actions_round_trip_beside_the_executed_ones(tmp_path):
+    """A store of an expert that executes mistakes keeps what it meant beside what it played;
+    the windows' ``target_actions`` (what a policy imitates) read it, and the same store
+    without it has another fingerprint and targets equal to its actions."""
+    space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    frames = np.zeros((4, *FRAME_SHAPE), np.uint8)
+    executed = np.array([[0.5, 0.5], [0.1, 0.0], [0.0, 0.2]], np.float32)
+    meant = np.array([[0.6, 0.5], [0.0, 0.0], [0.0, 0.2]], np.float32)
+    fingerprints = []
+    for name, intended in (("with.h5", meant), ("without.h5", None)):
+        with StoreWriter(tmp_path / name, env_id="e", instruction="i", action_space=space,
+                         frame_shape=FRAME_SHAPE, intended_actions=intended is not None) as w:
+            w.add_episode(frames, executed, np.zeros(3), True, False, True, 0,
+                          intended_actions=intended)
+        store = TrajectoryStore(tmp_path / name)
+        fingerprints.append(store.fingerprint)
+        windows = TrajectoryWindows(tmp_path / name, None, context_length=2)
+        batch = windows.__getitems__([0, 1, 2])
+        np.testing.assert_array_equal(batch["actions"][:, -1], executed)
+        np.testing.assert_array_equal(batch["target_actions"][:, -1],
+                                      executed if intended is None else meant)
+    assert TrajectoryStore(tmp_path / "with.h5").intended_actions_key == "intended_actions"
+    assert TrajectoryStore(tmp_path / "without.h5").intended_actions_key is None
+    assert fingerprints[0] != fingerprints[1]
+    with StoreWriter(tmp_path / "bad.h5", env_id="e", instruction="i", action_space=space,
+                     frame_shape=FRAME_SHAPE, intended_actions=True) as w:
+        with pytest.raises(StoreError, match="the store records intended_actions, the "
+                                             "episode lacks them"):
+            w.add_episode(frames, executed, np.zeros(3), True, False, True, 0)
+        with pytest.raises(StoreError, match=r"intended_actions \(2, 2\) must have the shape "
+                                             r"of actions \(3, 2\)"):
+            w.add_episode(frames, executed, np.zeros(3), True, False, True, 0,
+                          intended_actions=meant[:2])
+        w.add_episode(frames, executed, np.zeros(3), True, False, True, 0, intended_actions=meant)
+    with h5py.File(tmp_path / "bad.h5", "a") as f:
+        del f["intended_actions"]
+        f["intended_actions"] = meant[:, :1]
+    with pytest.raises(StoreError, match=r"bad.h5: 'intended_actions' is float32 \(3, 1\), "
+                                         r"'actions' float32 \(3, 2\)"):
+        TrajectoryStore(tmp_path / "bad.h5")
 
 
 def test_an_older_single_view_store_reads_as_before_with_no_views(tmp_path):

@@ -15,6 +15,8 @@ from arp_lightning.errors import StoreError
 SCHEMA_VERSION = 1
 PARTIAL_SUFFIX = ".partial"
 STEP_KEYS = ("frames", "actions", "env_rewards", "terminated", "truncated")
+# optional: the action the expert meant where it executed a deliberate mistake (DART's label)
+INTENDED_ACTIONS = "intended_actions"
 EPISODE_KEYS = ("offsets", "length", "success", "level_seed")
 ROOT_ATTRS = ("schema_version", "env_id", "instruction", "action_space", "frame_shape")
 STEP_GROUPS = ("labels", "features")  # per-step items that later stages add

@@ -53,11 +53,14 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], split: Split) -> gymnasium
 
 
 def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, Any],
-               split: Split, instruction: str | None, keep_failures: bool) -> dict[str, Any]:
+               split: Split, instruction: str | None, keep_failures: bool,
+               intended_actions: bool = False) -> dict[str, Any]:
     """What determines a split's store, with its ``fingerprint`` (a digest of the rest)."""
     record = {"stage": "collect", "env": env_id, "env_kwargs": env_kwargs, "expert": expert,
               "split": {**asdict(split), "env": env_id}, "instruction": instruction,
               "keep_failures": keep_failures}
+    if intended_actions:  # stores of other experts keep the fingerprints they had
+        record["intended_actions"] = True
     digest = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
     return {**record, "fingerprint": digest}
 
@@ -78,11 +81,13 @@ def collect_split(
     keep_failures: bool, name: str, record: dict[str, Any],
 ) -> Path:
     """Play ``split.episodes`` expert episodes into the store at ``path``, with the extra
-    camera views the env renders (:mod:`arp_lightning.views`) beside the frames."""
+    camera views the env renders (:mod:`arp_lightning.views`) beside the frames, and the
+    actions the expert meant beside those it executed where it makes deliberate mistakes."""
     frame_shape = env.observation_space.shape
     with StoreWriter(path, env_id=env.spec.id, instruction=instruction,
                      action_space=env.action_space, frame_shape=frame_shape,
-                     provenance=record, views=env_views(env)) as writer:
+                     provenance=record, views=env_views(env),
+                     intended_actions=expert.records_intended_actions) as writer:
         seed: int | None = split.seed
         attempts = 0
         with tqdm(total=split.episodes, desc=f"collect {name}", unit="ep") as progress:
@@ -100,6 +105,7 @@ def collect_split(
                 writer.add_episode(
                     episode.frames, episode.actions, episode.rewards, episode.terminated,
                     episode.truncated, episode.success, episode.level_seed, episode.views,
+                    episode.intended_actions,
                 )
                 progress.update()
     return path
@@ -144,7 +150,8 @@ def collect(
     targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
     kwargs = dict(env_kwargs or {})
     records = {name: provenance(split.env or env, kwargs, expert, split, instruction,
-                                keep_failures) for name, split in splits.items()}
+                                keep_failures, demonstrator.records_intended_actions)
+               for name, split in splits.items()}
     with StoreLock(targets.values(), exclusive=True):
         todo = [name for name in splits if overwrite
                 or not up_to_date(targets[name], records[name]["fingerprint"])]

@@ -113,6 +113,10 @@ class TrajectoryWindows(Dataset):
         self.actions = self.store.read("actions")
         # integer ids of a Discrete space -> long [K]; Box (continuous) actions -> float [K, d]
         self.action_dtype = torch.float32 if self.actions.dtype.kind == "f" else torch.long
+        # what a policy imitates: the expert's intended action where it executed a deliberate
+        # mistake (a recovery demonstration's wrong move, DART's label), else the action
+        key = self.store.intended_actions_key
+        self.target_actions = self.store.read(key) if key else self.actions
         self.returns = self.store.read(f"labels/{label}/return") if label else None
         # GC-InstructRL's goal image (appendix B): each demonstration's final frame o_T
         self.goal_frames = self.store.read("final_frames") if goal else None
@@ -160,6 +164,7 @@ class TrajectoryWindows(Dataset):
         batch = {
             self.input_key.split("/")[0]: frames,
             "actions": last_k(self.actions, self.action_dtype),
+            "target_actions": last_k(self.target_actions, self.action_dtype),
             "returns": (last_k(self.returns, torch.float32) if self.returns is not None
                         else torch.zeros(len(index), k)),
             "timesteps": torch.from_numpy(np.maximum(steps[:, None] + offset, 0)[:, -k:]),

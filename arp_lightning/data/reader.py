@@ -22,6 +22,7 @@ import numpy as np
 
 from arp_lightning.data.codecs import (
     EPISODE_KEYS,
+    INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
     STEP_GROUPS,
     STEP_KEYS,
@@ -83,6 +84,8 @@ class TrajectoryStore:
         self.success: np.ndarray = f["episodes/success"][:]
         self.level_seeds: np.ndarray = f["episodes/level_seed"][:]
         self.views: tuple[str, ...] = stored_views(f)
+        # the expert's labels where it executed deliberate mistakes (None: every action is one)
+        self.intended_actions_key: str | None = INTENDED_ACTIONS if INTENDED_ACTIONS in f else None
 
     @property
     def _file(self) -> h5py.File:
@@ -112,7 +115,8 @@ class TrajectoryStore:
         f, h = self._file, hashlib.sha256()
         h.update(json.dumps([str(f.attrs[a]) if a in f.attrs else None
                              for a in FINGERPRINT_ATTRS]).encode())
-        for key in (*FINGERPRINT_KEYS, *(view_keys(name)[1] for name in self.views)):
+        intended = [self.intended_actions_key] if self.intended_actions_key else []
+        for key in (*FINGERPRINT_KEYS, *intended, *(view_keys(name)[1] for name in self.views)):
             h.update(np.ascontiguousarray(f[key][:]).tobytes())
         return h.hexdigest()[:16]
 

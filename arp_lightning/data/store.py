@@ -9,6 +9,9 @@ Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
     frames            (N, H, W, 3) uint8   o_t, the observation the action a_t was taken on
     final_frames      (E, H, W, 3) uint8   o_T, the observation after an episode's last action
     actions           (N,) int64 | (N, d) float32
+    intended_actions  as actions, optional: what an expert that executes deliberate mistakes
+                      meant (DART's labels, what a policy imitates; the executed actions
+                      are what the env played)
     env_rewards       (N,) float32
     terminated        (N,) bool
     truncated         (N,) bool

@@ -14,6 +14,7 @@ import numpy as np
 
 from arp_lightning.data.codecs import (
     EPISODE_KEYS,
+    INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
     ROOT_ATTRS,
     SCHEMA_VERSION,
@@ -81,6 +82,11 @@ def validate(f: h5py.File, path: Path) -> None:
     for k in STEP_KEYS:
         if len(f[k]) != n:
             raise StoreError(f"{path}: '{k}' has {len(f[k])} steps, episodes say {n}")
+    if INTENDED_ACTIONS in f and (f[INTENDED_ACTIONS].shape != f["actions"].shape
+                                  or f[INTENDED_ACTIONS].dtype != f["actions"].dtype):
+        raise StoreError(f"{path}: '{INTENDED_ACTIONS}' is {f[INTENDED_ACTIONS].dtype} "
+                         f"{f[INTENDED_ACTIONS].shape}, 'actions' {f['actions'].dtype} "
+                         f"{f['actions'].shape}")
     for k in ("final_frames", "episodes/success", "episodes/level_seed"):
         if len(f[k]) != e:
             raise StoreError(f"{path}: '{k}' has {len(f[k])} entries for {e} episodes")

@@ -22,6 +22,7 @@ import numpy as np
 from arp_lightning.data.atomic import check_space, is_full_disk, no_space, publish
 from arp_lightning.data.codecs import (
     FRAME_CHUNK,
+    INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
     SCHEMA_VERSION,
     action_space_to_json,
@@ -43,7 +44,9 @@ class StoreWriter:
     (JSON-able) records what wrote the store (``arp collect``: env, ``env_kwargs``, expert,
     split, ``fingerprint``). ``views`` names extra camera views (the wrist camera, section
     4.2) recorded beside the frames, each with the frames' shape, under
-    ``views/<name>/frames`` and ``views/<name>/final_frames``.
+    ``views/<name>/frames`` and ``views/<name>/final_frames``. With ``intended_actions``
+    each episode also gives the actions its expert meant (``intended_actions``, the shape
+    of ``actions``: the labels of an expert that executes deliberate mistakes).
     """
 
     def __init__(
@@ -58,6 +61,7 @@ class StoreWriter:
         compression_opts: int | None = 4,
         provenance: Mapping[str, Any] | None = None,
         views: Sequence[str] = (),
+        intended_actions: bool = False,
     ) -> None:
         self.path = Path(path)
         self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
@@ -91,13 +95,14 @@ class StoreWriter:
                              chunks=(FRAME_CHUNK, h, w, c), **image)
             f.create_dataset(finals_key, (0, h, w, c), np.uint8, maxshape=(None, h, w, c),
                              chunks=(1, h, w, c), **image)
-        if discrete:
-            f.create_dataset("actions", (0,), np.int64, maxshape=(None,), chunks=(4096,))
-        else:
-            (dim,) = json.loads(self._space_json)["shape"]
-            f.create_dataset(
-                "actions", (0, dim), np.float32, maxshape=(None, dim), chunks=(4096, dim)
-            )
+        self.action_keys = ("actions", INTENDED_ACTIONS) if intended_actions else ("actions",)
+        for key in self.action_keys:
+            if discrete:
+                f.create_dataset(key, (0,), np.int64, maxshape=(None,), chunks=(4096,))
+            else:
+                (dim,) = json.loads(self._space_json)["shape"]
+                f.create_dataset(key, (0, dim), np.float32, maxshape=(None, dim),
+                                 chunks=(4096, dim))
         for key, dtype in (("env_rewards", np.float32), ("terminated", bool), ("truncated", bool)):
             f.create_dataset(key, (0,), dtype, maxshape=(None,), chunks=(4096,))
         ep = f.create_group("episodes")
@@ -118,11 +123,23 @@ class StoreWriter:
         success: bool,
         level_seed: int,
         views: Mapping[str, np.ndarray] | None = None,
+        intended_actions: np.ndarray | None = None,
     ) -> None:
         """Append one episode: ``frames`` holds T + 1 observations for T actions, and
-        ``views`` as many frames of each of the writer's ``views``."""
+        ``views`` as many frames of each of the writer's ``views``; ``intended_actions``
+        (T, as ``actions``) if and only if the writer records them."""
         frames = np.asarray(frames)
         actions = np.asarray(actions)
+        records = INTENDED_ACTIONS in self.action_keys
+        if (intended_actions is not None) != records:
+            raise StoreError(f"{self.path}: the store {'records' if records else 'has no'} "
+                             f"intended_actions, the episode {'lacks' if records else 'gives'} "
+                             "them")
+        if intended_actions is not None:
+            intended_actions = np.asarray(intended_actions)
+            if intended_actions.shape != actions.shape:
+                raise StoreError(f"{self.path}: intended_actions {intended_actions.shape} "
+                                 f"must have the shape of actions {actions.shape}")
         env_rewards = np.asarray(env_rewards, np.float32)
         views = {name: np.asarray(v) for name, v in (views or {}).items()}
         t = len(actions)
@@ -142,20 +159,22 @@ class StoreWriter:
         size = sum(v.nbytes for v in (frames, actions, env_rewards, *views.values()))
         with self._space_for(size + WRITE_MARGIN):
             self._append(frames, actions, env_rewards, terminated, truncated, success,
-                         level_seed, views)
+                         level_seed, views, intended_actions)
 
     def _append(self, frames, actions, env_rewards, terminated, truncated, success,
-                level_seed, views) -> None:
+                level_seed, views, intended_actions) -> None:
         f = self._file
         t = len(actions)
         n0, n1 = self.num_steps, self.num_steps + t
         done_flags = np.zeros(t, bool)
         view_steps = {view_keys(name)[0]: v[:-1] for name, v in views.items()}
         view_finals = {view_keys(name)[1]: v[-1:] for name, v in views.items()}
+        intended = {} if intended_actions is None else {INTENDED_ACTIONS: intended_actions}
         for key, values in (
             ("frames", frames[:-1]),
             *view_steps.items(),
             ("actions", actions),
+            *intended.items(),
             ("env_rewards", env_rewards),
             ("terminated", _last_flag(done_flags, terminated)),
             ("truncated", _last_flag(done_flags, truncated)),

@@ -245,7 +245,7 @@ class ARPDecisionTransformer(pl.LightningModule):
     def loss(self, batch: Mapping[str, torch.Tensor]) -> tuple[torch.Tensor, dict, dict]:
         out = self.forward_batch(batch)
         loss, parts = arp_dt_loss(
-            out["action_logits"], batch["actions"], out["return_pred"],
+            out["action_logits"], batch["target_actions"], out["return_pred"],
             batch["returns"].float() / self.hparams.return_scale, batch["mask"],
             self.hparams.return_weight,
         )
@@ -284,7 +284,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         loss, _, out = self.loss(batch)
         valid = batch["mask"]
         self.val_loss.update(loss, weight=int(valid.sum()))
-        self.val_accuracy.update(out["action_logits"][valid], batch["actions"][valid])
+        self.val_accuracy.update(out["action_logits"][valid], batch["target_actions"][valid])
         self.log("val/loss", self.val_loss, prog_bar=True)
         self.log("val/action_accuracy", self.val_accuracy)
 

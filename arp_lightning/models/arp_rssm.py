@@ -407,7 +407,7 @@ class ARPRSSM(pl.LightningModule):
                    if "return_pred" in out else None)
         h = self.hparams
         loss, parts = arp_rssm_loss(
-            observation, returns, action_nll(out["action"], batch["actions"], mask),
+            observation, returns, action_nll(out["action"], batch["target_actions"], mask),
             kl_balanced(out["posterior_logits"], out["prior_logits"], mask, h.kl_balance,
                         h.free_nats, self.rssm.kind, self.rssm.min_std),
             h.beta, h.return_weight, h.action_weight,

@@ -60,7 +60,8 @@ class PickUpCupScriptExpert(Expert):
     structured mistake of the ``perturbations`` kinds (``missed_grasp``, ``short``,
     ``overshoot``; default all) in place of a keypoint, and the rest of the episode recovers
     from it; ``perturbation`` is the current episode's (None: a clean one) and ``pending``
-    says whether it is still to come."""
+    says whether it is still to come. Either way the move it meant is ``intended`` (the
+    label a policy learns; collection stores it beside the executed move)."""
 
     drives = (PickUpCupEnv,)
 
@@ -86,18 +87,25 @@ class PickUpCupScriptExpert(Expert):
         self.perturbation = draw_perturbation(level, self.perturbed_fraction, self.kinds)
         self.pending = self.perturbation is not None
 
+    @property
+    def records_intended_actions(self) -> bool:
+        return self.approach_noise > 0 or self.perturbed_fraction > 0
+
     def act(self, env: gymnasium.Env) -> np.ndarray:
         game = env.unwrapped
         here = game.gripper_position
         cup, holding, other = self._cups(game)
         phase, goal, close = _keypoint(game, here, cup, holding)
+        meant = _toward(here, goal, CLOSE if close else OPEN)
         if phase == "approach":
             goal = goal + np.array([*self._miss, 0.0])
             self._miss = np.zeros(2)  # only the first approach misses
         if self.pending and self.perturbation.phase == phase:
             goal, close = self.perturbation.apply(here, goal, other)
             self.pending = False
-        return _toward(here, goal, CLOSE if close else OPEN)
+        action = _toward(here, goal, CLOSE if close else OPEN)
+        self.intended = None if np.array_equal(action, meant) else meant
+        return action
 
     def _cups(self, game: PickUpCupEnv) -> tuple[np.ndarray, bool, np.ndarray | None]:
         """The cup to lift, whether it is held, and the other cup's centre (None: none)."""
