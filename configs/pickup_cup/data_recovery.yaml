@@ -5,7 +5,9 @@
 #   closes on nothing), an approach that stopped short or one that overshot (kinds drawn
 #   evenly), and the expert then re-plans from where the gripper is; the other half are the
 #   clean 4-move demos. Unlike data_dart.yaml's approach noise (every episode), the mistakes
-#   include a grasp to retry, and half the demos stay clean;
+#   include a grasp to retry, and half the demos stay clean. The stores keep the move the
+#   expert meant beside the mistake it executed (intended_actions: DART's label, what the
+#   policies imitate; the world models read the executed moves as their a_t);
 # - wrist_camera: the camera on the Panda's hand is recorded beside the front view
 #   (views/wrist/ in the stores), for the multi-view representation; the DataModules, the
 #   labels and the reward read the front view only;
