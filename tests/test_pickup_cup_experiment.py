@@ -36,6 +36,21 @@ def test_pickup_cup_runs_four_seeds_and_deploys_from_the_median_return(monkeypat
     assert all("quantile" not in run.evaluate.settings[0] for run in maze.runs)
 
 
+def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_others(
+        monkeypatch):
+    """The collections of an expert that records its intended moves carry them in their
+    fingerprints (stores collected before lack them); the Procgen-like tasks' keep theirs."""
+    def collects(name):
+        phases = dict(planned(monkeypatch, name).phases)
+        return phases["collect expert demonstrations"]
+
+    for job in collects("pickup_cup"):
+        assert job.settings[-1] == {"intended_actions": True}
+    for job in collects("paper_main"):
+        assert {"intended_actions": True} not in job.settings
+        assert isinstance(job.settings[-1], int)  # the stage's version closes them, as before
+
+
 def test_a_quantile_outside_zero_to_one_is_one_line(tmp_path):
     task = {"data": str(ROOT / "configs/pickup_cup/data.yaml"), "quantile": 50}
     with pytest.raises(ConfigError, match=r"tasks.Pick Up Cup.quantile: expected a number in "

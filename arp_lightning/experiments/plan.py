@@ -32,6 +32,7 @@ from arp_lightning.experiments.spec import (
     label_caches,
 )
 from arp_lightning.pipeline import Job, file_digest
+from arp_lightning.registry import EXPERTS
 
 
 @dataclass(frozen=True)
@@ -218,10 +219,14 @@ def _markers(dataset: Dataset) -> Path:
 
 def _collect_job(dataset: Dataset, split: str) -> Job:
     settings = dict(dataset.splits[split])
+    # as arp collect's provenance: stores of experts that record their intended actions
+    # changed with them; every other store keeps its fingerprint (and its results)
+    intended = [{"intended_actions": True}] if EXPERTS.build(
+        dataset.expert).records_intended_actions else []
     return Job(
         name=f"collect {_dir(dataset)}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
         settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings,
-                  steps.VERSIONS["collect"]],
+                  steps.VERSIONS["collect"], *intended],
         fn=steps.collect_split,
         args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
                         settings))
