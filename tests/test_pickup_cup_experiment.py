@@ -14,12 +14,12 @@ from arp_lightning.experiments.spec import parse_tasks
 ROOT = Path(__file__).parent.parent
 
 
-def planned(monkeypatch, name: str):
-    """The plan of ``configs/experiments/<name>.yaml`` at the cpu scale (a dry run)."""
+def planned(monkeypatch, name: str, scale: str = "cpu"):
+    """The plan of ``configs/experiments/<name>.yaml`` at ``scale`` (a dry run)."""
     plans, build = [], plan_module.build_plan
     monkeypatch.setattr(plan_module, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
     main(["experiment", "--config", str(ROOT / f"configs/experiments/{name}.yaml"), "--config",
-          str(ROOT / "configs/experiments/scales/cpu.yaml"), "--dry_run", "true",
+          str(ROOT / f"configs/experiments/scales/{scale}.yaml"), "--dry_run", "true",
           "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data",
           "--ledger_dir", "/nonexistent/ledger"])
     (plan,) = plans
@@ -49,6 +49,24 @@ def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_ot
     for job in collects("paper_main"):
         assert {"intended_actions": True} not in job.settings
         assert isinstance(job.settings[-1], int)  # the stage's version closes them, as before
+
+
+def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(monkeypatch):
+    def budgets(name, scale):
+        fits = {job for run in planned(monkeypatch, name, scale).runs for job in run.evaluate.deps}
+        return {arg for fit in fits for arg in fit.settings[1]
+                if arg.startswith(("--trainer.max_steps", "--trainer.max_epochs"))}
+
+    assert budgets("pickup_cup", "learn") == {"--trainer.max_steps=2400",
+                                              "--trainer.max_epochs=-1"}
+    assert budgets("paper_main", "learn") == {"--trainer.max_steps=1200",
+                                              "--trainer.max_epochs=-1"}
+    assert budgets("pickup_cup", "cpu") == budgets("paper_main", "cpu")  # epochs, untouched
+    for bad in (0, -1, "twice", True):
+        with pytest.raises(ConfigError, match=r"tasks.Pick Up Cup.step_budget: expected a "
+                                              r"positive multiple of the scale's max_steps"):
+            parse_tasks({"Pick Up Cup": {"data": str(ROOT / "configs/pickup_cup/data.yaml"),
+                                         "step_budget": bad}}, Path("/nonexistent"), None)
 
 
 def test_a_quantile_outside_zero_to_one_is_one_line(tmp_path):

@@ -302,7 +302,8 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
     return [
         "fit", *[arg for config in method.configs for arg in ("--config", config)],
         f"--seed_everything={seed}",
-        *budget_arguments(s.max_epochs, s.max_steps, s.checkpoint_every, run_dir / "checkpoints"),
+        *budget_arguments(s.max_epochs, task_steps(task, s), s.checkpoint_every,
+                          run_dir / "checkpoints"),
         f"--trainer.accelerator={s.accelerator}",
         f"--trainer.logger.init_args.save_dir={run_dir.parent.parent}",
         f"--trainer.logger.init_args.name={run_dir.parent.name}",
@@ -313,6 +314,12 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, s: Setti
         f"--data.init_args.label={method.label}",
         *_cli(overrides),
     ]
+
+
+def task_steps(task: Task, s: Settings) -> int | None:
+    """A fit's step budget on ``task``: the scale's ``max_steps`` times the task's
+    ``step_budget`` (None: the scale budgets epochs, and so does the task)."""
+    return None if s.max_steps is None else round(s.max_steps * task.step_budget)
 
 
 def budget_arguments(max_epochs: int, max_steps: int | None, checkpoint_every: int,

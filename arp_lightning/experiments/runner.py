@@ -72,10 +72,12 @@ def experiment(
             envs: {train: id, test: id}, return_weight: lambda, quantile: <the target
             return's at deployment, default 0.9>, dataset: name, methods: {<method>: <its
             arp fit config(s) for this task>}, overrides: {dotted.key: value}, pretrain:
-            {config: <arp fit config(s)>, into: model.init_args.<key>}}``; tasks with the
-            same data share a dataset and its agents (default: Maze I). ``pretrain``: a
+            {config: <arp fit config(s)>, into: model.init_args.<key>}, step_budget}``; tasks
+            with the same data share a dataset and its agents (default: Maze I). ``pretrain``: a
             representation trained once per dataset on its train / val stores (MV-MWM's
             autoencoder on Pick Up Cup), whose final checkpoint each fit gets at ``into``.
+            ``step_budget``: the task's fits run this multiple of a scale's ``max_steps``
+            (default 1; a scale that budgets epochs keeps them).
         methods: method name -> its ``arp fit`` config (or a list: a config, then overlays),
             or ``{config, label, overrides, paper: {<task>: {train, test, <cycle pair>,
             source}}}`` (default: ARP-DT, ARP-DT+, InstructRL).

@@ -25,7 +25,7 @@ from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error,
 DEFAULT_LABELS: dict[str, dict[str, Any]] = {"arp": {}, "arp_plus": {"finetune": {}}}
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
 TASK_FIELDS = ("data", "dataset", "envs", "finetune", "pretrain", "return_weight", "quantile",
-               "methods", "overrides")
+               "methods", "overrides", "step_budget")
 PRETRAIN_FIELDS = ("config", "into")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
 # What a policy's frozen-encoder inputs are (its ``encoder_output``) -> the ``arp label``
@@ -96,6 +96,7 @@ class Task:
     methods: dict[str, tuple[str, ...]] = field(default_factory=dict)  # its own configs
     quantile: float | None = None
     pretrain: Pretrain | None = None
+    step_budget: float = 1.0
 
     @property
     def slug(self) -> str:
@@ -179,9 +180,13 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
         if quantile is not None and not (isinstance(quantile, (int, float))
                                          and 0.0 <= quantile <= 1.0):
             raise ConfigError(f"{where}.quantile: expected a number in [0, 1], got {quantile!r}")
+        budget = entry.get("step_budget", 1.0)
+        if isinstance(budget, bool) or not (isinstance(budget, (int, float)) and budget > 0):
+            raise ConfigError(f"{where}.step_budget: expected a positive multiple of the "
+                              f"scale's max_steps, got {budget!r}")
         out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
                         dict(entry.get("overrides") or {}), methods, quantile,
-                        _pretrain(entry.get("pretrain"), f"{where}.pretrain")))
+                        _pretrain(entry.get("pretrain"), f"{where}.pretrain"), float(budget)))
     return out
 
 

@@ -41,6 +41,10 @@ tasks:
                             # place after the learn scale's 1,200 steps on these jittered
                             # recovery demos; at 1e-3 they do by about 600 (bench/RESULTS.md,
                             # "Why the training region collapsed")
+    step_budget: 2          # twice a scale's max_steps (the learn scale's 1,200): after 1,200
+                            # steps at 1e-3 the policy's first move was still 2.1 / 2.7 cm off
+                            # (a grasp needs about 2 along the table) and the training region at
+                            # 0.40, its action loss still falling
 methods:
   RSSM:
     config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/mvmae_encoder.yaml]
