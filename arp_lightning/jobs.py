@@ -11,6 +11,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -26,6 +27,22 @@ def _set_torch_threads(threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
+
+
+def _start_worker(threads: int, parent: int) -> None:
+    """A pool worker: its torch threads, and an end when the runner that spawned it does."""
+    _set_torch_threads(threads)
+    threading.Thread(target=_end_with, args=(parent,), daemon=True).start()
+
+
+def _end_with(parent: int, poll_s: float = 0.5) -> None:
+    """End this process once ``parent`` is gone. A killed runner's workers would otherwise go
+    on with their jobs, holding the stores' locks, beside the runner started next (a job's
+    SIGTERM is Lightning's to handle, so the end is abrupt, as a kill; every stage writes
+    atomically and resumes from its checkpoints)."""
+    while os.getppid() == parent:
+        time.sleep(poll_s)
+    os._exit(1)
 
 
 def _close_stores() -> None:
@@ -75,7 +92,7 @@ class JobPool:
         self.slots, self._torch_threads = jobs, torch_threads
         self._pool = ProcessPoolExecutor(
             jobs, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_set_torch_threads, initargs=(torch_threads,),
+            initializer=_start_worker, initargs=(torch_threads, os.getpid()),
         )
 
     def submit(self, log: str | os.PathLike, fn: Callable[..., Any], *args: Any,

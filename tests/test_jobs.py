@@ -3,6 +3,9 @@ results records (``arp experiment``'s ledger)."""
 
 import json
 import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +59,53 @@ def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
             future.result()
     log = (tmp_path / "fail.log").read_text()
     assert log.startswith("about to fail") and "Traceback" in log and "broken input" in log
+
+
+def write_pid_and_wait(path: str) -> None:
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(120)
+
+
+RUNNER = """
+import sys
+from arp_lightning.jobs import JobPool
+from tests.test_jobs import write_pid_and_wait
+pool = JobPool(1)
+pool.submit(sys.argv[1] + ".log", write_pid_and_wait, sys.argv[1]).result()
+"""
+
+
+def test_a_killed_runners_workers_end_with_it_and_leave_nothing_running(tmp_path):
+    """A runner stopped by a kill must not leave its workers on with their jobs (and the
+    stores' locks they hold): they end once their parent is gone."""
+    pid_file = tmp_path / "worker.pid"
+    runner = subprocess.Popen([sys.executable, "-c", RUNNER, str(pid_file)],
+                              cwd=Path(__file__).parent.parent)
+    try:
+        for _ in range(600):  # the spawned worker imports torch first: up to a minute
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.1)
+        worker = int(pid_file.read_text())
+        os.kill(worker, 0)  # running its job
+    finally:
+        runner.kill()
+        runner.wait()
+    for _ in range(600):  # the worker notices within its 0.5 s poll
+        if not running(worker):
+            break
+        time.sleep(0.1)
+    assert not running(worker)
+
+
+def running(pid: int) -> bool:
+    """Whether ``pid`` still runs (an ended one its new parent has not reaped yet does not)."""
+    try:
+        os.kill(pid, 0)
+        status = Path(f"/proc/{pid}/status").read_text()
+    except (ProcessLookupError, FileNotFoundError):
+        return False
+    return "\tZ" not in status.split("State:")[1][:4]
 
 
 def test_jobs_must_be_positive():
