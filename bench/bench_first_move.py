@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from bench_return_sensitivity import checkpoint_of
 
 from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.data.reader import TrajectoryStore
@@ -52,13 +53,6 @@ from arp_lightning_plugins.experts.pickup_cup_perturbations import draw_perturba
 
 CM = 100.0 * MAX_TRANSLATION  # cm per action unit
 TOLERANCE_CM = (2.0, 3.0)  # x, y: the replayed expert's first move still grasps
-
-
-def checkpoint_of(run: Path) -> Path:
-    for name in ("final.ckpt", "last.ckpt"):
-        if (path := run / "checkpoints" / name).exists():
-            return path
-    raise SystemExit(f"{run}: no checkpoints/final.ckpt or last.ckpt")
 
 
 def whole_episodes(dataset: TrajectoryWindows, episodes: int) -> dict[str, torch.Tensor]:

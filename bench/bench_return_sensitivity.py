@@ -43,6 +43,14 @@ def action_probs(policy: ARPDecisionTransformer, batch: dict[str, torch.Tensor],
     return torch.cat(out)
 
 
+def checkpoint_of(run: Path) -> Path:
+    """A run folder's ``checkpoints/final.ckpt``, else its ``last.ckpt``."""
+    for name in ("final.ckpt", "last.ckpt"):
+        if (path := run / "checkpoints" / name).is_file():
+            return path
+    raise SystemExit(f"{run}: no checkpoints/final.ckpt or last.ckpt")
+
+
 def compare(base: torch.Tensor, other: torch.Tensor) -> dict[str, float]:
     return {"tv": float(0.5 * (base - other).abs().sum(-1).mean()),
             "argmax_changed": float((base.argmax(-1) != other.argmax(-1)).float().mean())}
@@ -78,10 +86,7 @@ def main() -> None:
     torch.set_num_threads(1)
     rows = []
     for run in args.runs:
-        checkpoint = next((c for c in (run / "checkpoints" / "final.ckpt",
-                                       run / "checkpoints" / "last.ckpt") if c.is_file()), None)
-        if checkpoint is None:
-            raise SystemExit(f"{run}: no checkpoints/final.ckpt or last.ckpt")
+        checkpoint = checkpoint_of(run)
         # <dataset>/<method>/seed_<n> in an experiment; the folder's own name elsewhere
         parts = run.parts[-3:] if run.name.startswith("seed_") else ("", run.name, "")
         rows.append({"dataset": parts[0], "method": parts[1], "seed": parts[2],
