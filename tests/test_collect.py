@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from arp_lightning.cli import main
-from arp_lightning.data.collect import Split, collect
+from arp_lightning.data.collect import Split, collect, expert_record
 from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.registry import EXPERTS
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -85,6 +86,7 @@ def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path
     assert store.provenance["split"] == {"episodes": 1, "seed": 3, "env": "arp/MazeI-train-v0",
                                          "start_level": None, "num_levels": None}
     assert store.provenance["expert"] == "maze_bfs" and len(store.provenance["fingerprint"]) == 16
+    assert "intended_actions" not in store.provenance  # the fingerprint it had before them
     written = (tmp_path / "train.h5").stat().st_mtime_ns
     collect(**settings)
     assert "train.h5 up to date, skipped" in capsys.readouterr().out
@@ -92,3 +94,12 @@ def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path
     with pytest.raises(ValueError, match="exists; set overwrite: true .*other settings"):
         collect(**{**settings, "env_kwargs": {"frame_size": 48}})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["train.h5"]
+
+
+def test_only_experts_that_record_intended_actions_add_them_to_the_settings():
+    """Recovery demos' stores are told apart by their intended actions; no other store's
+    fingerprint changes with them."""
+    assert expert_record(EXPERTS.build({"name": "pickup_cup_script",
+                                        "perturbed_fraction": 0.5})) == {"intended_actions": True}
+    assert expert_record(EXPERTS.build("pickup_cup_script")) == {}
+    assert expert_record(EXPERTS.build("maze_bfs")) == {}

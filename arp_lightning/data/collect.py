@@ -52,15 +52,20 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], split: Split) -> gymnasium
     return gymnasium.make(env_id, **{**env_kwargs, **levels})
 
 
+def expert_record(expert: Expert) -> dict[str, Any]:
+    """What an expert adds to the settings of the stores it fills: ``intended_actions: true``
+    where it records them, nothing otherwise (so stores of other experts keep the
+    fingerprints, and the experiments their results, they had before intended actions)."""
+    return {"intended_actions": True} if expert.records_intended_actions else {}
+
+
 def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, Any],
                split: Split, instruction: str | None, keep_failures: bool,
-               intended_actions: bool = False) -> dict[str, Any]:
+               demonstrator: Expert) -> dict[str, Any]:
     """What determines a split's store, with its ``fingerprint`` (a digest of the rest)."""
     record = {"stage": "collect", "env": env_id, "env_kwargs": env_kwargs, "expert": expert,
               "split": {**asdict(split), "env": env_id}, "instruction": instruction,
-              "keep_failures": keep_failures}
-    if intended_actions:  # stores of other experts keep the fingerprints they had
-        record["intended_actions"] = True
+              "keep_failures": keep_failures, **expert_record(demonstrator)}
     digest = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
     return {**record, "fingerprint": digest}
 
@@ -150,7 +155,7 @@ def collect(
     targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
     kwargs = dict(env_kwargs or {})
     records = {name: provenance(split.env or env, kwargs, expert, split, instruction,
-                                keep_failures, demonstrator.records_intended_actions)
+                                keep_failures, demonstrator)
                for name, split in splits.items()}
     with StoreLock(targets.values(), exclusive=True):
         todo = [name for name in splits if overwrite

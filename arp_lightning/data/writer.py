@@ -156,7 +156,8 @@ class StoreWriter:
                 )
         if env_rewards.shape != (t,):
             raise StoreError(f"{self.path}: env_rewards must have shape ({t},)")
-        size = sum(v.nbytes for v in (frames, actions, env_rewards, *views.values()))
+        size = sum(v.nbytes for v in (frames, actions, env_rewards, *views.values(),
+                                      *([] if intended_actions is None else [intended_actions])))
         with self._space_for(size + WRITE_MARGIN):
             self._append(frames, actions, env_rewards, terminated, truncated, success,
                          level_seed, views, intended_actions)

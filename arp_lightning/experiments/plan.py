@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.data.collect import expert_record
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
 from arp_lightning.experiments.ledger import Ledger
@@ -219,14 +220,11 @@ def _markers(dataset: Dataset) -> Path:
 
 def _collect_job(dataset: Dataset, split: str) -> Job:
     settings = dict(dataset.splits[split])
-    # as arp collect's provenance: stores of experts that record their intended actions
-    # changed with them; every other store keeps its fingerprint (and its results)
-    intended = [{"intended_actions": True}] if EXPERTS.build(
-        dataset.expert).records_intended_actions else []
+    extra = expert_record(EXPERTS.build(dataset.expert))
     return Job(
         name=f"collect {_dir(dataset)}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
         settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings,
-                  steps.VERSIONS["collect"], *intended],
+                  steps.VERSIONS["collect"], *([extra] if extra else [])],
         fn=steps.collect_split,
         args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
                         settings))
