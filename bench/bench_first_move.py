@@ -20,7 +20,10 @@ move), in cm (``MAX_TRANSLATION`` metres per action unit), for
   z, and the gripper's open-or-close sign agreement.
 
 It reads the training store (``--split train``: the demonstrations it learnt from) or the
-validation store (held-out levels of the training region); never the test region.
+validation store (held-out levels of the training region), the ones design choices are made
+on. ``--store`` reads another, e.g. the test region's demonstrations: for the report of a
+finished run only (issue 23 asks by how much each change moved the test region's first-move
+error), never to choose a design.
 
 ``--probe <store> --mvmae <checkpoint>`` asks instead how much of the first move a frozen
 representation holds: ridge regressions (dual form, standardized inputs) from the first frame's
@@ -79,12 +82,13 @@ def perturbed_fraction(store: TrajectoryStore) -> float:
     return float(expert.get("perturbed_fraction", 0.0)) if isinstance(expert, dict) else 0.0
 
 
-def first_move_errors(run: Path, split: str, episodes: int) -> dict:
+def first_move_errors(run: Path, split: str, episodes: int, store: Path | None = None) -> dict:
     checkpoint = checkpoint_of(run)
     data = torch.load(checkpoint, map_location="cpu", weights_only=False)[
         "datamodule_hyper_parameters"]
     model = ARPRSSM.load_from_checkpoint(checkpoint, map_location="cpu").eval()
-    dataset = TrajectoryWindows(data[split], data["label"], None, data["context_length"],
+    store = str(store) if store else data[split]
+    dataset = TrajectoryWindows(store, data["label"], None, data["context_length"],
                                 data["frame_stack"])
     batch = whole_episodes(dataset, episodes)
     with torch.no_grad():
@@ -101,7 +105,7 @@ def first_move_errors(run: Path, split: str, episodes: int) -> dict:
     later[rows, first] = False
     grip_agrees = np.sign(predicted[..., 3]) == np.sign(expert[..., 3])
     return {
-        "run": str(run), "checkpoint": str(checkpoint), "store": data[split],
+        "run": str(run), "checkpoint": str(checkpoint), "store": store,
         "episodes": len(mask), "perturbed": int(perturbed.sum()),
         "first": rms(first_error),
         "within_tolerance": round(float(np.mean(np.all(np.abs(first_error) <= TOLERANCE_CM,
@@ -145,6 +149,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="*", type=Path)
     parser.add_argument("--split", choices=("train", "val"), default="train")
+    parser.add_argument("--store", type=Path,
+                        help="read this store instead of the run's --split (a report only)")
     parser.add_argument("--episodes", type=int, default=400)
     parser.add_argument("--probe", type=Path, help="a store to probe a frozen representation on")
     parser.add_argument("--mvmae", type=Path, help="the autoencoder checkpoint --probe reads")
@@ -155,7 +161,7 @@ def main() -> None:
             raise SystemExit("--probe needs --mvmae <checkpoint>")
         print(json.dumps(probe(args.probe, args.mvmae)), flush=True)
     for run in args.runs:
-        print(json.dumps(first_move_errors(run, args.split, args.episodes)), flush=True)
+        print(json.dumps(first_move_errors(run, args.split, args.episodes, args.store)), flush=True)
 
 
 if __name__ == "__main__":

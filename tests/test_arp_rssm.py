@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import gymnasium
 import lightning.pytorch as pl
 import numpy as np
 import pytest
@@ -262,6 +263,25 @@ def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_epis
                      torch.ones(1, r.length, dtype=torch.bool))
         assert torch.allclose(out["features"][0], torch.stack(r.hidden), atol=1e-4)
     assert not steps
+
+
+def test_rollouts_keep_the_info_entries_asked_for_from_the_reset_on():
+    """What an agent did (bench_after_miss): the gripper's place before every move and after
+    the last, per episode, whatever episode it shares a batch with."""
+    policy = tiny_model().eval()
+    kwargs = dict(env_kwargs={"max_episode_steps": 3}, keep_info=("gripper_position",))
+    batched = rollout(policy, PICKUP["train"], [3, 4], batch_size=2, **kwargs)
+    env = gymnasium.make(PICKUP["train"], max_episode_steps=3)
+    for r in batched:
+        positions = np.stack(r.info["gripper_position"])
+        assert positions.shape == (r.length + 1, 3)
+        _, info = env.reset(options={"level": r.level})
+        assert np.allclose(positions[0], info["gripper_position"])
+        assert not np.allclose(positions[0], positions[-1])  # the untrained policy moved it
+    env.close()
+    with pytest.raises(ValueError, match="keep_info: the env's info has no 'elbow'"):
+        rollout(policy, PICKUP["train"], [3], keep_info=("elbow",),
+                env_kwargs={"max_episode_steps": 3})
 
 
 # --- through the CLI ------------------------------------------------------------------------

@@ -37,7 +37,8 @@ class EpisodeRecord:
     ``misgeneralized``: the episode reached the training goal's place without success
     (the env's ``info["misgeneralized"]``); None where the env declares no such place.
     ``outcome``: how it ended, where the env says (``info["outcome"]``; "timed_out" for an
-    episode still "running" at the step limit).
+    episode still "running" at the step limit). ``info``: the ``keep_info`` entries of the
+    env's ``info``, from the reset and every step (``length + 1`` values each).
     """
 
     level: int
@@ -49,6 +50,7 @@ class EpisodeRecord:
     rewards: list[float] = field(default_factory=list)
     returns: list[float] = field(default_factory=list)
     hidden: list[torch.Tensor] = field(default_factory=list)
+    info: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
 
 def target_return(store: TrajectoryStore, label: str, quantile: float) -> float:
@@ -156,6 +158,7 @@ def rollout(
     keep_hidden: bool = False,
     seed: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
+    keep_info: Sequence[str] = (),
 ) -> list[EpisodeRecord]:
     """Play one episode per level with batched policy and reward calls.
 
@@ -164,7 +167,9 @@ def rollout(
     ``rollout_context`` (:meth:`RolloutContext.act`). ``reward_model`` and ``label_attrs``
     give the online rewards and the return update; ``goal_frames`` [len(levels), H, W, 3]
     are the goals of goal-conditioned policies and image rewards. The first ``record``
-    episodes keep their frames and reward curves; ``keep_hidden`` keeps hidden states.
+    episodes keep their frames and reward curves; ``keep_hidden`` keeps hidden states;
+    ``keep_info`` names the env's ``info`` entries every episode keeps (e.g. the gripper's
+    position, for what an agent did: ``bench/bench_after_miss.py``).
     """
     h = policy.hparams
     device = policy.device
@@ -176,18 +181,19 @@ def rollout(
             goal_frames[start : start + len(chunk)], device=device)
         _rollout_batch(policy, env_id, chunk, start, reward_model, label_attrs,
                        initial_return, goals, record, keep_hidden, generator, device,
-                       h.context_length, h.frame_stack, dict(env_kwargs or {}))
+                       h.context_length, h.frame_stack, dict(env_kwargs or {}), keep_info)
     return records
 
 
 def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs,
                    initial_return, goals, record, keep_hidden, generator, device,
-                   context_length, frame_stack, env_kwargs) -> None:
+                   context_length, frame_stack, env_kwargs, keep_info) -> None:
     b = len(chunk)
     envs = gymnasium.make_vec(env_id, num_envs=b, vectorization_mode="vector_entry_point",
                               **env_kwargs)
     try:
-        obs, _ = envs.reset(seed=first_index, options={"level": [r.level for r in chunk]})
+        obs, info = envs.reset(seed=first_index, options={"level": [r.level for r in chunk]})
+        _keep_info(chunk, info, keep_info, np.arange(b))
         context = (policy.rollout_context(b) if hasattr(policy, "rollout_context")
                    else RolloutContext(b, context_length, frame_stack, device))
         goal_embedding = (
@@ -239,6 +245,7 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
                 if keep_hidden:
                     r.hidden.append(hidden[i].cpu())
             obs, _, terminated, truncated, info = envs.step(actions.numpy())
+            _keep_info(chunk, info, keep_info, np.flatnonzero(~done))
             t += 1
             finished = (terminated | truncated) & ~done
             for i in np.flatnonzero(finished):
@@ -248,6 +255,15 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             done |= finished
     finally:
         envs.close()
+
+
+def _keep_info(chunk: list[EpisodeRecord], info: Mapping[str, np.ndarray],
+               keys: Sequence[str], playing: np.ndarray) -> None:
+    for key in keys:
+        if key not in info:
+            raise ValueError(f"keep_info: the env's info has no {key!r} (it has {sorted(info)})")
+        for i in playing:
+            chunk[i].info.setdefault(key, []).append(np.asarray(info[key][i]).copy())
 
 
 def finish_episode(record: EpisodeRecord, info: Mapping[str, np.ndarray], i: int,
