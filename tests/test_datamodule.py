@@ -6,6 +6,7 @@ from arp_lightning.data.datamodule import (
     Augmentation,
     TrajectoryDataModule,
     TrajectoryWindows,
+    shifted,
     stack_frames,
 )
 from arp_lightning.data.store import StoreError, write_step_group
@@ -64,6 +65,28 @@ def test_augmentation_is_consistent_within_a_window(store):
     assert out.dtype == torch.uint8 and not torch.equal(out, frames)
     assert all(torch.equal(out[0], out[i]) for i in range(4))
     assert out.float().mean() > 20  # jitter on [0, 1] values, not near black
+
+
+def test_a_shift_moves_the_frame_and_repeats_its_border():
+    x = torch.arange(16.0).view(1, 1, 4, 4)
+    out = shifted(x, 1, -2, 2)  # one right, two up
+    assert torch.equal(out[0, 0, :2, 1:], x[0, 0, 2:, :3])
+    assert torch.equal(out[0, 0, :, 0], out[0, 0, :, 1])  # the left border repeated
+    assert torch.equal(out[0, 0, 2:], out[0, 0, 1:2].expand(2, 4))  # the bottom row repeated
+
+
+def test_a_shift_is_one_draw_per_window_and_stays_out_of_old_records():
+    frames = torch.zeros((3, 16, 16, 3), dtype=torch.uint8)
+    frames[:, 6:10, 6:10] = 255  # a white square in the middle
+    plain = dict(brightness=0.0, contrast=0.0, saturation=0.0, hue=0.0, degrees=0.0)
+    moved = [Augmentation(**plain, shift=4)(frames, torch.Generator().manual_seed(seed))
+             for seed in range(6)]
+    assert all(torch.equal(out[0], out[i]) for out in moved for i in range(3))
+    assert all(int(out[0].sum()) == int(frames[0].sum()) for out in moved)  # moved, not cut
+    assert len({tuple(out[0, :, :, 0].nonzero()[0].tolist()) for out in moved}) > 1
+    assert torch.equal(Augmentation(**plain)(frames), frames)
+    assert "shift" not in Augmentation().record()  # caches drawn before shifts keep theirs
+    assert Augmentation(shift=4).record()["shift"] == 4
 
 
 def test_features_cache_is_read_instead_of_frames(store):

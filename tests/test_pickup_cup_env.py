@@ -67,6 +67,20 @@ def test_every_target_cup_lies_in_its_region_and_apart_from_the_distractor():
         assert cup[2] == pytest.approx(CUP_HEIGHT / 2)
 
 
+def test_the_dev_split_lies_inside_the_training_region_and_away_from_the_test_levels():
+    """dev-near + dev-far partition the training region (the far one where no dev-near
+    demonstration puts a cup); the test region's cups appear in neither."""
+    near, far = load_variant("pickup_cup_dev_near"), load_variant("pickup_cup_dev_far")
+    test = load_variant("pickup_cup_test")
+    edge, border = region_x((0.6, 0.6))[0], region_x((0.8, 0.8))[0]
+    for variant, low, high in ((near, -np.inf, edge), (far, edge, border)):
+        for seed in range(500):
+            x = sample_layout(variant, variant.start_level + seed).target.xy[0]
+            assert low <= x - CUP_RADIUS and x + CUP_RADIUS <= high, (variant.id, seed)
+    assert far.target.region[1] <= test.target.region[0]  # no dev level shows the test region
+    assert near.start_level + near.num_levels <= far.start_level  # nor dev-near's levels
+
+
 def _toward(env, goal, close):
     move = np.clip((np.asarray(goal) - env.gripper_position) / MAX_TRANSLATION, -1, 1)
     return np.array([*move, 1.0 if close else -1.0], np.float32)

@@ -27,13 +27,24 @@ from arp_lightning.data.store import StoreError, StoreLock, TrajectoryStore
 
 @dataclass(frozen=True)
 class Augmentation:
-    """Colour jitter on [0, 1] pixel values and a small rotation, one draw per window."""
+    """Colour jitter on [0, 1] pixel values, a small rotation and a random shift of up to
+    ``shift`` pixels along each axis (DrQ's pad-and-crop, Kostrikov et al. 2021, with the
+    border pixels repeated), one draw per window."""
 
     brightness: float = 0.3
     contrast: float = 0.3
     saturation: float = 0.3
     hue: float = 0.05
     degrees: float = 5.0
+    shift: int = 0
+
+    def record(self) -> dict[str, float]:
+        """The settings as cached features record them; ``shift`` only where it is on, so
+        the caches drawn before it existed keep their fingerprints."""
+        settings = asdict(self)
+        if not self.shift:
+            del settings["shift"]
+        return settings
 
     def __call__(self, frames: torch.Tensor, generator: torch.Generator | None = None):
         """Augment ``uint8`` frames ``[N, H, W, 3]`` with the same parameters for all N."""
@@ -48,7 +59,18 @@ class Augmentation:
         x = TF.adjust_saturation(x, draw(1 - self.saturation, 1 + self.saturation))
         x = TF.adjust_hue(x, draw(-self.hue, self.hue))
         x = TF.rotate(x, draw(-self.degrees, self.degrees))
+        if self.shift:
+            x = shifted(x, *(int(torch.randint(-self.shift, self.shift + 1, (), generator=generator))
+                             for _ in range(2)), self.shift)
         return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1)
+
+
+def shifted(x: torch.Tensor, dx: int, dy: int, pad: int) -> torch.Tensor:
+    """Frames ``[N, C, H, W]`` moved ``dx`` pixels right and ``dy`` down, the border pixels
+    repeated into the space they leave (``|dx|, |dy| <= pad``)."""
+    h, w = x.shape[-2:]
+    padded = torch.nn.functional.pad(x, (pad, pad, pad, pad), mode="replicate")
+    return padded[..., pad - dy : pad - dy + h, pad - dx : pad - dx + w]
 
 
 def augmented_features_name(features: str) -> str:
@@ -103,10 +125,10 @@ class TrajectoryWindows(Dataset):
                    "features enabled") + ", or set data.features to null to compute them)"
             )
         self.copies = int(attrs["copies"]) if features and augment else None
-        if self.copies is not None and json.loads(attrs["augment"]) != asdict(augment):
+        if self.copies is not None and json.loads(attrs["augment"]) != augment.record():
             raise StoreError(
                 f"{self.store.path}: features '{cached}' were drawn with augment "
-                f"{attrs['augment']}, not data.augment's {json.dumps(asdict(augment))}; run "
+                f"{attrs['augment']}, not data.augment's {json.dumps(augment.record())}; run "
                 "`arp label` with augment_patch_tokens equal to data.augment"
             )
         # per-step scalars are small (bytes per step); only frames / features are streamed

@@ -172,7 +172,7 @@ def write_augmented_patch_tokens(
 ) -> None:
     """:func:`augmented_patch_tokens` as ``features/<name>``, unless its fingerprint (the
     patch tokens', the augmentation's and the number of copies) already matches."""
-    drawn = {"augment": asdict(augment), "copies": copies}
+    drawn = {"augment": augment.record(), "copies": copies}
     attrs = {**base_attrs, **drawn, "kind": "augmented patches",
              "fingerprint": _digest(base_attrs["fingerprint"], drawn)}
     if not force and (store.current_attrs("features", name).get("fingerprint")
