@@ -421,16 +421,23 @@ def test_the_masked_autoencoder_pretrains_through_the_cli_and_loads_as_the_rssms
         tiny_model(mvmae_checkpoint=str(not_an_mae))
 
 
-@pytest.mark.parametrize("encoder", ["conv", "mvmae"])
-def test_the_rssm_fits_and_evaluates_through_the_cli_on_both_encoders(
+@pytest.mark.parametrize("encoder", ["conv", "mvmae", "keypoints"])
+def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
         two_view_stores, mvmae_run, tmp_path, encoder):
     """The baseline's config (ARP-RSSM's differ in the return only), with colour jitter on
-    the windows, on demos that also hold the wrist view the world model never reads."""
-    overlay = (["--config", str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
-                f"--model.init_args.mvmae_checkpoint={mvmae_run[1]}"] if encoder == "mvmae"
-               else [])
+    the windows, on demos that also hold the wrist view the world model never reads; the
+    keypoints overlay (the dev split's choice) adds the keypoints and the shifts."""
+    overlay = {"conv": [], "keypoints": ["--config", str(ROOT / "configs/pickup_cup/"
+                                                         "keypoints_encoder.yaml")],
+               "mvmae": ["--config", str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
+                         f"--model.init_args.mvmae_checkpoint={mvmae_run[1]}"]}[encoder]
     ckpt = _fit("configs/pickup_cup/rssm.yaml", tmp_path, encoder, two_view_stores,
                 "--trainer.callbacks=[]", *overlay)
+    saved = torch.load(ckpt, map_location="cpu", weights_only=False)
+    keypoints = 16 if encoder == "keypoints" else 0
+    assert saved["hyper_parameters"]["keypoints"] == keypoints
+    augment = saved["datamodule_hyper_parameters"]["augment"]
+    assert augment.get("shift", 0) == (8 if keypoints else 0)
     images = _tags(tmp_path / "tensorboard" / encoder)["images"]
     assert "val/frames_reconstruction_open_loop" in images
     out = tmp_path / "evaluation.json"

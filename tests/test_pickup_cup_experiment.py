@@ -59,6 +59,7 @@ def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(m
 
     assert budgets("pickup_cup", "learn") == {"--trainer.max_steps=2400",
                                               "--trainer.max_epochs=-1"}
+    assert budgets("pickup_cup_keypoints", "learn") == budgets("pickup_cup", "learn")
     assert budgets("paper_main", "learn") == {"--trainer.max_steps=1200",
                                               "--trainer.max_epochs=-1"}
     assert budgets("pickup_cup", "cpu") == budgets("paper_main", "cpu")  # epochs, untouched
@@ -95,6 +96,23 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
         static = fit.settings[1]
         assert f"--model.init_args.mvmae_checkpoint={final}" in static
         assert "configs/pickup_cup/mvmae_encoder.yaml" in static
+
+
+def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(monkeypatch):
+    """configs/experiments/pickup_cup_keypoints.yaml: the same runs, seeds, quantile and step
+    budget, every fit over the keypoints overlay, and no autoencoder to pretrain."""
+    paper, keypoints = planned(monkeypatch, "pickup_cup"), planned(monkeypatch,
+                                                                    "pickup_cup_keypoints")
+    assert [(r.method.name, r.seed) for r in keypoints.runs] == [(r.method.name, r.seed)
+                                                                for r in paper.runs]
+    assert all(run.evaluate.settings[0]["quantile"] == 0.5 for run in keypoints.runs)
+    assert not any(job.name.startswith("pretrain") for _, jobs in keypoints.phases
+                   for job in jobs)
+    for fit in {job for run in keypoints.runs for job in run.evaluate.deps}:
+        static = fit.settings[1]
+        assert "configs/pickup_cup/keypoints_encoder.yaml" in static
+        assert "configs/pickup_cup/mvmae_encoder.yaml" not in static
+        assert not any(a.startswith("--model.init_args.mvmae_checkpoint") for a in static)
 
 
 @pytest.mark.parametrize("pretrain, message", [
