@@ -62,8 +62,10 @@ def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
 
 
 def write_pid_and_wait(path: str) -> None:
-    Path(path).write_text(str(os.getpid()))
-    time.sleep(120)
+    partial = Path(path + ".partial")
+    partial.write_text(str(os.getpid()))
+    partial.rename(path)  # whole or absent, never half written
+    time.sleep(1200)
 
 
 RUNNER = """
@@ -82,18 +84,19 @@ def test_a_killed_runners_workers_end_with_it_and_leave_nothing_running(tmp_path
     runner = subprocess.Popen([sys.executable, "-c", RUNNER, str(pid_file)],
                               cwd=Path(__file__).parent.parent)
     try:
-        for _ in range(600):  # the spawned worker imports torch first: up to a minute
-            if pid_file.exists() and pid_file.read_text():
-                break
+        # the spawned worker imports torch first, which takes as long as the machine's load
+        # makes it: wait for it or for the runner's end, with a guard far beyond either
+        deadline = time.monotonic() + 900
+        while not pid_file.exists() and runner.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
+        assert pid_file.exists(), f"the runner ended ({runner.poll()}) before its worker started"
         worker = int(pid_file.read_text())
         os.kill(worker, 0)  # running its job
     finally:
         runner.kill()
         runner.wait()
-    for _ in range(600):  # the worker notices within its 0.5 s poll
-        if not running(worker):
-            break
+    deadline = time.monotonic() + 900  # the worker notices within its 0.5 s poll
+    while running(worker) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not running(worker)
 
