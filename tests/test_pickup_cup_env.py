@@ -67,7 +67,7 @@ def test_every_target_cup_lies_in_its_region_and_apart_from_the_distractor():
         assert cup[2] == pytest.approx(CUP_HEIGHT / 2)
 
 
-def test_the_dev_split_lies_inside_the_training_region_and_away_from_the_test_levels():
+def test_the_dev_split_lies_inside_the_training_region_and_away_from_the_test_region():
     """dev-near + dev-far partition the training region (the far one where no dev-near
     demonstration puts a cup); the test region's cups appear in neither."""
     near, far = load_variant("pickup_cup_dev_near"), load_variant("pickup_cup_dev_far")

@@ -26,16 +26,9 @@ tasks:
     finetune: configs/pickup_cup/finetune.yaml
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
-    overrides:              # the world models' own learning rate at every scale (a scale's
-      model.init_args.lr: 0.001    # fit_overrides are the Decision Transformers' recipe): at
-                            # the configs' 3e-4 the world models had not learnt to read the cup's
-                            # place after the learn scale's 1,200 steps on these jittered
-                            # recovery demos; at 1e-3 they do by about 600 (bench/RESULTS.md,
-                            # "Why the training region collapsed")
-    step_budget: 2          # twice a scale's max_steps (the learn scale's 1,200): after 1,200
-                            # steps at 1e-3 the policy's first move was still 2.1 / 2.7 cm off
-                            # (a grasp needs about 2 along the table) and the training region at
-                            # 0.40, its action loss still falling
+    overrides:              # as configs/experiments/pickup_cup.yaml (its comments say why)
+      model.init_args.lr: 0.001
+    step_budget: 2
 methods:
   RSSM:
     config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/keypoints_encoder.yaml]

@@ -1,7 +1,7 @@
 # Rollouts on the dev split (configs/pickup_cup/data_dev.yaml's variants) for the test region's
-# design choices: `near` is where the demonstrations' cups stood (held-out levels of dev-near's
-# range would be [500, 1000): the variant's own levels are the demos'), `far` the 20% of the
-# training region beyond them that no demonstration shows. Never the test region.
+# design choices: `near` plays dev-near's own levels, where the demonstrations' cups stood (as
+# the experiments' training region plays the training levels); `far` the 20% of the training
+# region beyond them that no demonstration shows. Never the test region.
 #   arp evaluate --config configs/pickup_cup/evaluate_dev.yaml --ckpt <run>/checkpoints/final.ckpt
 envs: {near: arp/PickUpCup-dev-near-v0, far: arp/PickUpCup-dev-far-v0}
 episodes: 50
