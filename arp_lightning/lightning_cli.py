@@ -4,11 +4,14 @@ On top of Lightning's: a bad option, value, config file or checkpoint is one lin
 (:mod:`arp_lightning.errors`); ``--ckpt_path last`` finds the run's ``last.ckpt`` and a
 resumed fit logs to the logger version it was saved from (:class:`LoggerVersion` records
 it in every checkpoint); the stores are opened and locked before the trainer writes
-anything; and Lightning's advertising tips and deprecation noise stay out of the logs.
+anything; a distributed run's process group is destroyed before its processes exit
+(:class:`ReleaseProcessGroup`); and Lightning's advertising tips and deprecation noise stay
+out of the logs.
 """
 
 from __future__ import annotations
 
+import atexit
 import glob
 import logging
 import os
@@ -17,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import torch.distributed
 from jsonargparse import ArgumentError, Namespace
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from lightning.pytorch.cli import LightningCLI
@@ -41,6 +45,27 @@ class LoggerVersion(pl.Callback):
                            checkpoint: dict[str, Any]) -> None:
         if trainer.logger is not None:
             checkpoint[LOGGER_VERSION_KEY] = trainer.logger.version
+
+
+def destroy_process_group() -> None:
+    """Destroy the default process group, if there is one."""
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        torch.distributed.destroy_process_group()
+
+
+class ReleaseProcessGroup(pl.Callback):
+    """Destroys the process group when each process of a distributed run exits.
+
+    Lightning arranges this for NCCL only. A gloo group (DDP on CPUs) left to the
+    interpreter's own teardown can abort the process as it exits ("terminate called without
+    an active exception", seen once in CI on ``tests/test_ddp.py``). Registered with
+    ``atexit``, not done in ``teardown``, so that a later ``trainer.test`` in the same
+    process still finds the group."""
+
+    def setup(self, trainer: pl.Trainer, pl_module: pl.LightningModule, stage: str) -> None:
+        if torch.distributed.is_available() and torch.distributed.is_initialized():
+            atexit.unregister(destroy_process_group)  # once, however many fits
+            atexit.register(destroy_process_group)
 
 
 class _DropNoise(logging.Filter):
@@ -72,7 +97,7 @@ class ArpCLI(LightningCLI):
                                **{c: dict(strict) for c in SUBCOMMANDS}},
                 save_config_kwargs={"overwrite": True},
                 auto_configure_optimizers=False,
-                trainer_defaults={"callbacks": [LoggerVersion()]},
+                trainer_defaults={"callbacks": [LoggerVersion(), ReleaseProcessGroup()]},
                 args=args,
             )
         except (MisconfigurationException, ValueError) as exc:

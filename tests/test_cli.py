@@ -9,6 +9,7 @@ import torch
 import yaml
 
 from arp_lightning.cli import main, run
+from arp_lightning.lightning_cli import ReleaseProcessGroup
 
 MODEL = "tests.tiny_lightning.TinyRegression"
 DATA = "tests.tiny_lightning.RandomData"
@@ -73,6 +74,7 @@ def test_fit_fast_dev_run(configs):
         cli = run(["fit", "--config", base, "--trainer.fast_dev_run", "true"])
     assert cli.trainer.state.finished and cli.trainer.global_step == 1
     assert cli.datamodule.batch_size == 4
+    assert any(isinstance(c, ReleaseProcessGroup) for c in cli.trainer.callbacks)
     assert not [w for w in caught if "args parameter" in str(w.message)]
 
 

@@ -1,11 +1,15 @@
-"""The same model and DataModule under DDP: two CPU processes (ddp_spawn, gloo)."""
+"""The same model and DataModule under DDP: two CPU processes (ddp_spawn, gloo), whose
+process group is destroyed before they exit."""
 
+import atexit
 import json
 
 import lightning.pytorch as pl
 import torch
+import torch.distributed as dist
 
 from arp_lightning.data.datamodule import TrajectoryDataModule
+from arp_lightning.lightning_cli import ReleaseProcessGroup, destroy_process_group
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from tests.tiny_store import write_tiny_store
 
@@ -35,7 +39,7 @@ def test_ddp_shards_data_and_reduces_metrics(tmp_path):
     trainer = pl.Trainer(
         accelerator="cpu", devices=2, strategy="ddp_spawn", max_epochs=1, logger=False,
         enable_progress_bar=False, enable_model_summary=False, enable_checkpointing=False,
-        num_sanity_val_steps=0, callbacks=[RecordSamples(str(tmp_path))],
+        num_sanity_val_steps=0, callbacks=[RecordSamples(str(tmp_path)), ReleaseProcessGroup()],
         default_root_dir=tmp_path,
     )
     trainer.fit(model, datamodule=dm)
@@ -51,3 +55,20 @@ def test_ddp_shards_data_and_reduces_metrics(tmp_path):
     total = sum(model.loss(b)[0] * b["mask"].sum() for b in batches)
     full = total / sum(b["mask"].sum() for b in batches)
     assert torch.allclose(trainer.callback_metrics["val/loss"], full, atol=1e-5)
+
+
+def test_release_process_group_destroys_the_group_at_exit(tmp_path, monkeypatch):
+    registered = []
+    monkeypatch.setattr(atexit, "register", registered.append)
+    release = ReleaseProcessGroup()
+    release.setup(None, None, "fit")
+    assert registered == []  # no process group, nothing to destroy
+    dist.init_process_group("gloo", init_method=f"file://{tmp_path}/store", rank=0,
+                            world_size=1)
+    try:
+        release.setup(None, None, "fit")
+        assert registered == [destroy_process_group]
+        registered[0]()
+        assert not dist.is_initialized()
+    finally:
+        destroy_process_group()
