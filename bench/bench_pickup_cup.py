@@ -18,9 +18,9 @@
 4. ``arp collect`` of the paper-scale train split (100 demos) of
    ``configs/pickup_cup/data.yaml`` into a temporary folder.
 5. The expert from perturbed states (issue 23; target >= 98%): on ``--levels`` train and test
-   levels, every episode perturbed by one kind (missed grasp, stopped short, overshot), then
-   the mix of ``configs/pickup_cup/data_recovery.yaml``; "perturbed" counts the episodes
-   whose mistake was made.
+   levels, every episode perturbed by one kind (missed grasp, stopped short, overshot, short
+   descent), then the mix of ``configs/pickup_cup/data_recovery.yaml``; "perturbed" counts
+   the episodes whose mistake was made.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The scripted Pick Up Cup expert: succeeds on train and test levels, recovers from a missed
-grasp, a short and an overshot approach (its perturbed episodes, issue 23), and feeds `arp
-collect` a store of float keypoint actions (and wrist frames) that replays."""
+grasp, a short and an overshot approach and a short descent (its perturbed episodes, issue
+23), and feeds `arp collect` a store of float keypoint actions (and wrist frames) that replays."""
 
 import subprocess
 import sys
@@ -15,7 +15,11 @@ from arp_lightning.cli import main
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.expert import run_episode, success_rate
 from arp_lightning.registry import ENVS, EXPERTS
-from arp_lightning_plugins.experts.pickup_cup_perturbations import KINDS, draw_perturbation
+from arp_lightning_plugins.experts.pickup_cup_perturbations import (
+    DEFAULT_KINDS,
+    KINDS,
+    draw_perturbation,
+)
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "pickup_cup"
 
@@ -101,6 +105,8 @@ def _perturbed_episode(kind: str, env_id: str, level: int):
     ("short", "arp/PickUpCup-test-v0", 100001),
     ("overshoot", "arp/PickUpCup-train-v0", 3),
     ("overshoot", "arp/PickUpCup-test-v0", 100005),  # beyond the reach: stops at its edge
+    ("short_descent", "arp/PickUpCup-train-v0", 3),
+    ("short_descent", "arp/PickUpCup-test-v0", 100001),
 ])
 def test_the_expert_recovers_from_each_kind_of_mistake(kind, env_id, level):
     perturbation, after, start, cup, info, actions = _perturbed_episode(kind, env_id, level)
@@ -109,6 +115,8 @@ def test_the_expert_recovers_from_each_kind_of_mistake(kind, env_id, level):
     off = float(np.hypot(*(here[:2] - cup[:2])))
     if kind == "missed_grasp":  # closed on nothing at grasp height, beside the cup
         assert closed and not holding and off > 0.06 and here[2] < 0.06
+    elif kind == "short_descent":  # open over the cup, 3-8 cm above the grasp height
+        assert not closed and off < 0.01 and 0.07 - 0.01 < here[2] < 0.12 + 0.01
     else:  # at hover height, off the cup along the way from the start
         way = (cup[:2] - start[:2]) / np.hypot(*(cup[:2] - start[:2]))
         along = float(np.dot(here[:2] - cup[:2], way))
@@ -120,12 +128,15 @@ def test_perturbed_levels_are_drawn_from_the_level_seed_at_the_given_fraction():
     draws = [draw_perturbation(level, 0.5) for level in range(500)]
     perturbed = [d for d in draws if d is not None]
     assert 0.42 < len(perturbed) / 500 < 0.58
-    assert {d.kind for d in perturbed} == set(KINDS)
+    assert {d.kind for d in perturbed} == set(DEFAULT_KINDS)  # not short_descent: opt-in
     assert all(0.04 <= d.distance <= 0.12 for d in perturbed)
     assert draws[:20] == [draw_perturbation(level, 0.5) for level in range(20)]
     assert all(draw_perturbation(level, 0.0) is None for level in range(100))
     only = {draw_perturbation(level, 1.0, ["short"]).kind for level in range(50)}
     assert only == {"short"}
+    descents = [draw_perturbation(level, 1.0, KINDS).distance for level in range(200)]
+    assert {draw_perturbation(level, 1.0, KINDS).kind for level in range(200)} == set(KINDS)
+    assert all(0.03 <= d <= 0.12 for d in descents)
     clean = EXPERTS.build("pickup_cup_script")
     env = gymnasium.make("arp/PickUpCup-train-v0")
     env.reset(options={"level": 3})

@@ -12,7 +12,8 @@ simply followed by the move that fixes it:
 4. open, above the cup: descend to grasp height;
 5. open and elsewhere: rise to the hover height, then go above the cup at that height.
 
-So from a perturbed state (a missed grasp, an approach that stopped short or overshot:
+So from a perturbed state (a missed grasp, an approach that stopped short or overshot, a
+descent that stopped short:
 :mod:`~arp_lightning_plugins.experts.pickup_cup_perturbations`) it re-plans from where the
 gripper is, and ``perturbed_fraction`` of its episodes show such a recovery (issue 23).
 """
@@ -28,7 +29,7 @@ from arp_lightning_plugins.envs.pickup_cup.arm import REACH_HIGH
 from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv
 from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_HEIGHT
 from arp_lightning_plugins.experts.pickup_cup_perturbations import (
-    KINDS,
+    DEFAULT_KINDS,
     Perturbation,
     check_kinds,
     draw_perturbation,
@@ -57,11 +58,11 @@ class PickUpCupScriptExpert(Expert):
     the expert's actions, as in DART: Laskey et al. 2017).
 
     ``perturbed_fraction`` (default 0) of the levels, drawn from the level seed, get one
-    structured mistake of the ``perturbations`` kinds (``missed_grasp``, ``short``,
-    ``overshoot``; default all) in place of a keypoint, and the rest of the episode recovers
-    from it; ``perturbation`` is the current episode's (None: a clean one) and ``pending``
-    says whether it is still to come. Either way the move it meant is ``intended`` (the
-    label a policy learns; collection stores it beside the executed move)."""
+    structured mistake of the ``perturbations`` kinds (default ``missed_grasp``, ``short``,
+    ``overshoot``; also ``short_descent``) in place of a keypoint, and the rest of the
+    episode recovers from it; ``perturbation`` is the current episode's (None: a clean one)
+    and ``pending`` says whether it is still to come. Either way the move it meant is
+    ``intended`` (the label a policy learns; collection stores it beside the executed move)."""
 
     drives = (PickUpCupEnv,)
 
@@ -74,7 +75,7 @@ class PickUpCupScriptExpert(Expert):
                 f"pickup_cup_script: approach_noise must be >= 0, got {approach_noise}")
         self.cup, self.approach_noise = cup, approach_noise
         self.perturbed_fraction = perturbed_fraction
-        self.kinds = check_kinds(KINDS if perturbations is None else perturbations,
+        self.kinds = check_kinds(DEFAULT_KINDS if perturbations is None else perturbations,
                                  perturbed_fraction, "pickup_cup_script")
         self._miss = np.zeros(2)
         self.perturbation: Perturbation | None = None

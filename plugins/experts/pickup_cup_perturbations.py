@@ -9,7 +9,12 @@ injected into the expert's actions, as in DART: Laskey et al. 2017, here structu
 - ``short``: the first approach above the cup stops ``distance`` short of it, along its way;
 - ``overshoot``: it goes ``distance`` beyond the cup, along its way;
 - ``missed_grasp``: the descent lands ``distance`` beside the cup along the table's depth,
-  where the fingers (across the table, 4 cm either side) clear it, and closes on nothing.
+  where the fingers (across the table, 4 cm either side) clear it, and closes on nothing;
+- ``short_descent``: the descent stops ``distance`` above the grasp height, over the cup,
+  where the policies trained on the other three stop in the unseen part of the table
+  (bench/RESULTS.md, "The keypoint experiment's first records"); the expert descends again.
+
+The default kinds are the first three, so the configs that name none keep their draws.
 
 Whether an episode is perturbed, how and by how much is drawn from its level seed (like
 the expert's approach noise, from a stream of its own), so a level's demonstration replays.
@@ -24,9 +29,16 @@ import numpy as np
 
 from arp_lightning_plugins.envs.pickup_cup.arm import clip_to_reach
 
-KINDS = ("missed_grasp", "short", "overshoot")
+KINDS = ("missed_grasp", "short", "overshoot", "short_descent")
+DEFAULT_KINDS = KINDS[:3]
 APPROACH_ERROR = (0.04, 0.12)  # metres: several times the expert's 1 cm tolerance
-MISS_DISTANCE = (0.07, 0.10)  # metres: the fingers clear the cup (3 cm radius) by 2 cm or more
+DISTANCES = {  # metres, the range each kind's size is drawn from
+    "missed_grasp": (0.07, 0.10),  # the fingers clear the cup (3 cm radius) by 2 cm or more
+    "short": APPROACH_ERROR,
+    "overshoot": APPROACH_ERROR,
+    "short_descent": (0.03, 0.08),  # the fingertips 7-12 cm above the table, as measured
+}
+DESCENT_PHASE_KINDS = ("missed_grasp", "short_descent")
 OTHER_CUP_CLEARANCE = 0.10  # metres from the other cup's centre a missed grasp keeps
 STREAM = 23  # seeds the draws apart from the approach noise's
 
@@ -42,13 +54,15 @@ class Perturbation:
     @property
     def phase(self) -> str:
         """The expert's keypoint it replaces: ``descend`` or ``approach``."""
-        return "descend" if self.kind == "missed_grasp" else "approach"
+        return "descend" if self.kind in DESCENT_PHASE_KINDS else "approach"
 
     def apply(self, here: np.ndarray, goal: np.ndarray,
               other_cup: np.ndarray | None) -> tuple[np.ndarray, bool]:
         """The mistaken goal for the keypoint ``goal`` and whether the gripper closes."""
         if self.kind == "missed_grasp":
             return _beside(goal, self.distance, self.side, other_cup), True
+        if self.kind == "short_descent":
+            return goal + np.array([0.0, 0.0, self.distance]), False
         way = goal[:2] - here[:2]
         length = float(np.hypot(*way))
         direction = way / length if length > 1e-3 else np.array([1.0, 0.0])
@@ -71,13 +85,13 @@ def _beside(grasp: np.ndarray, distance: float, side: int,
 
 
 def draw_perturbation(level_seed: int, fraction: float,
-                      kinds: Sequence[str] = KINDS) -> Perturbation | None:
+                      kinds: Sequence[str] = DEFAULT_KINDS) -> Perturbation | None:
     """Level ``level_seed``'s mistake: with probability ``fraction``, one of ``kinds``."""
     rng = np.random.default_rng((STREAM, int(level_seed)))
     if rng.random() >= fraction:
         return None
     kind = kinds[int(rng.integers(len(kinds)))]
-    low, high = MISS_DISTANCE if kind == "missed_grasp" else APPROACH_ERROR
+    low, high = DISTANCES[kind]
     return Perturbation(kind, float(rng.uniform(low, high)), int(rng.choice((-1, 1))))
 
 
