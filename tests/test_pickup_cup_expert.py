@@ -17,6 +17,7 @@ from arp_lightning.expert import run_episode, success_rate
 from arp_lightning.registry import ENVS, EXPERTS
 from arp_lightning_plugins.experts.pickup_cup_perturbations import (
     DEFAULT_KINDS,
+    DESCENT_PHASE_KINDS,
     KINDS,
     draw_perturbation,
 )
@@ -224,7 +225,7 @@ def test_a_mistake_keeps_the_move_the_expert_meant_as_its_label(kind):
     episode = run_episode(expert, env, options={"level": 3})
     assert episode.success and episode.intended_actions.shape == episode.actions.shape
     differs = np.flatnonzero(np.any(episode.intended_actions != episode.actions, axis=1))
-    assert differs.tolist() == [0 if kind != "missed_grasp" else 1]
+    assert differs.tolist() == [1 if kind in DESCENT_PHASE_KINDS else 0]  # descent: move 1
     reference = run_episode(clean, env, options={"level": 3})
     assert reference.intended_actions is None
     step = int(differs[0])  # the mistake came from the state the clean expert was in
