@@ -317,9 +317,10 @@ def experiment_report(
         + f"Expert-normalized score = agent success / expert success on the same levels; "
         f"goal misgeneralization = the fraction of test episodes that pursued the wrong goal: "
         f"reached the training goal's place without success, or lifted the distractor cup "
-        f"(n/a where the env declares none). Mean ± std over "
-        f"seeds {', '.join(map(str, seeds))}; {', '.join(map(str, episodes))} episodes per env "
-        f"and seed. The paper's numbers (3 seeds, ViT-B/16 CLIP, its scale) are given where "
+        f"(n/a where the env declares none). Mean ± std (the seeds' spread, not a sample "
+        f"estimate) over seeds {', '.join(map(str, seeds))}; "
+        f"{', '.join(map(str, episodes))} episodes per env and seed. The paper's numbers (its "
+        f"seeds: 3 on Procgen, 4 on Pick Up Cup; ViT-B/16 CLIP, its scale) are given where "
         f"it prints them; '–' where it shows them only in a figure or not at all.",
         score_tables(scores, tasks, methods, paper),
         "![expert-normalized scores](scores.png)",
