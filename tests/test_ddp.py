@@ -1,5 +1,7 @@
-"""The same model and DataModule under DDP: two CPU processes (ddp_spawn, gloo), whose
-process group is destroyed before they exit."""
+"""The same model and DataModule under DDP: two CPU processes (gloo). They are forked
+(``ddp_fork``) and end with ``os._exit``, so no interpreter teardown runs in them: a gloo group
+left to one aborted a spawned rank once in CI; ``arp fit`` guards against that with
+:class:`ReleaseProcessGroup`, tested below."""
 
 import atexit
 import json
@@ -37,9 +39,9 @@ def test_ddp_shards_data_and_reduces_metrics(tmp_path):
         width=16, heads=2, dropout=0.0,
     )
     trainer = pl.Trainer(
-        accelerator="cpu", devices=2, strategy="ddp_spawn", max_epochs=1, logger=False,
+        accelerator="cpu", devices=2, strategy="ddp_fork", max_epochs=1, logger=False,
         enable_progress_bar=False, enable_model_summary=False, enable_checkpointing=False,
-        num_sanity_val_steps=0, callbacks=[RecordSamples(str(tmp_path)), ReleaseProcessGroup()],
+        num_sanity_val_steps=0, callbacks=[RecordSamples(str(tmp_path))],
         default_root_dir=tmp_path,
     )
     trainer.fit(model, datamodule=dm)
