@@ -18,6 +18,7 @@ from arp_lightning.registry import ENVS, EXPERTS
 from arp_lightning_plugins.experts.pickup_cup_perturbations import (
     DEFAULT_KINDS,
     DESCENT_PHASE_KINDS,
+    DISTANCES,
     KINDS,
     draw_perturbation,
 )
@@ -135,9 +136,9 @@ def test_perturbed_levels_are_drawn_from_the_level_seed_at_the_given_fraction():
     assert all(draw_perturbation(level, 0.0) is None for level in range(100))
     only = {draw_perturbation(level, 1.0, ["short"]).kind for level in range(50)}
     assert only == {"short"}
-    descents = [draw_perturbation(level, 1.0, KINDS).distance for level in range(200)]
-    assert {draw_perturbation(level, 1.0, KINDS).kind for level in range(200)} == set(KINDS)
-    assert all(0.03 <= d <= 0.12 for d in descents)
+    every_kind = [draw_perturbation(level, 1.0, KINDS) for level in range(200)]
+    assert {d.kind for d in every_kind} == set(KINDS)
+    assert all(DISTANCES[d.kind][0] <= d.distance <= DISTANCES[d.kind][1] for d in every_kind)
     clean = EXPERTS.build("pickup_cup_script")
     env = gymnasium.make("arp/PickUpCup-train-v0")
     env.reset(options={"level": 3})

@@ -12,7 +12,7 @@ injected into the expert's actions, as in DART: Laskey et al. 2017, here structu
   where the fingers (across the table, 4 cm either side) clear it, and closes on nothing;
 - ``short_descent``: the descent stops ``distance`` above the grasp height, over the cup,
   where the policies trained on the other three stop in the unseen part of the table
-  (bench/RESULTS.md, "The keypoint experiment's first records"); the expert descends again.
+  (bench/RESULTS.md, "The keypoint experiment's records"); the expert descends again.
 
 The default kinds are the first three, so the configs that name none keep their draws.
 
