@@ -42,3 +42,5 @@ methods:
 orderings:
   - order: RSSM < ARP-RSSM+
     claim: "ARP-RSSM+ beats the RSSM baseline on the test region (Figure 5)"
+  - order: ARP-RSSM < ARP-RSSM+
+    claim: "the fine-tuned reward (ARP-RSSM+) beats the frozen one (ARP-RSSM) on the test region (Figure 5)"
