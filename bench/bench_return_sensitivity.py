@@ -118,12 +118,12 @@ def main() -> None:
         args.out.write_text("".join(json.dumps(r) + "\n" for r in rows))
     kinds = ("permuted", "shifted", "frame")
     for metrics in sorted({tuple(r["frame"]) for r in rows}):  # one table per action kind
+        table = [r for r in rows if tuple(r["frame"]) == metrics]
         header = [f"{m} {kind}" for kind in kinds for m in metrics]
         print("\n| dataset | method | " + " | ".join(header) + " |\n|"
               + "---|" * (2 + len(header)))
-        group_of = {(r["dataset"], r["method"]) for r in rows if tuple(r["frame"]) == metrics}
-        for key in sorted(group_of):
-            group = [r for r in rows if (r["dataset"], r["method"]) == key]
+        for key in sorted({(r["dataset"], r["method"]) for r in table}):
+            group = [r for r in table if (r["dataset"], r["method"]) == key]
             cells = [f"{np.mean([r[kind][m] for r in group]):.3f}"
                      for kind in kinds for m in metrics]
             print(f"| {key[0]} | {key[1]} | " + " | ".join(cells) + " |")

@@ -1,27 +1,14 @@
 """bench/bench_return_sensitivity.py: the last step's actions of a Decision Transformer and of
 a world model, and the distances it compares them by."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
+from tests.bench_scripts import bench_script
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / f"bench/{name}.py")
-    module = sys.modules[name] = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-bench_train = load("bench_train")
-bench = load("bench_return_sensitivity")
+bench_train = bench_script("bench_train")
+bench = bench_script("bench_return_sensitivity")
 
 
 def windows_and_policy(tmp_path, model_kind: str):

@@ -1,18 +1,15 @@
 """bench/bench_train.py's ARP-RSSM setup: the Pick Up Cup config's model on its windows."""
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import torch
 import yaml
 
 from arp_lightning.models.arp_rssm import ARPRSSM
+from tests.bench_scripts import bench_script
 
 ROOT = Path(__file__).resolve().parents[1]
-SPEC = importlib.util.spec_from_file_location("bench_train", ROOT / "bench/bench_train.py")
-bench_train = sys.modules["bench_train"] = importlib.util.module_from_spec(SPEC)
-SPEC.loader.exec_module(bench_train)
+bench_train = bench_script("bench_train")
 
 
 def test_rssm_setup_trains_the_pickup_cup_model_on_its_windows(tmp_path):
