@@ -51,6 +51,26 @@ def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_ot
         assert isinstance(job.settings[-1], int)  # the stage's version closes them, as before
 
 
+
+def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch, tmp_path):
+    """A collect config's keep_failures reaches the experiment's collections (and their
+    fingerprints) where it is set; the datasets that do not set it keep their settings."""
+    from arp_lightning.data.store import TrajectoryStore
+    from arp_lightning.experiments.steps import collect_split
+
+    phases = dict(planned(monkeypatch, "pickup_cup_mixed_pilot").phases)
+    jobs = {job.name: job for job in phases["collect expert demonstrations"]}
+    mixed, clean = jobs["collect pickup_cup_dev_mixed/train"], jobs["collect pickup_cup_dev/train"]
+    assert mixed.settings[-1] == {"intended_actions": True, "keep_failures": True}
+    assert clean.settings[-1] == {"intended_actions": True}
+    assert mixed.args(None)[-1] is True and clean.args(None)[-1] is False
+    always = {"name": "pickup_cup_script", "distractor_fraction": 1.0}
+    collect_split(str(tmp_path), "arp/PickUpCup-dev-near-v0", always, {}, "train",
+                  {"episodes": 2, "seed": 0}, keep_failures=True)
+    store = TrajectoryStore(tmp_path / "train.h5")
+    assert store.num_episodes == 2 and not store.read("episodes/success").any()
+    store.close()
+
 def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(monkeypatch):
     def budgets(name, scale):
         fits = {job for run in planned(monkeypatch, name, scale).runs for job in run.evaluate.deps}

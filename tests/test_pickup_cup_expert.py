@@ -47,6 +47,31 @@ def test_the_expert_picks_up_the_distractor_when_told_to():
         EXPERTS.build({"name": "pickup_cup_script", "cup": "blue"})
 
 
+
+def test_mixed_demonstrations_lift_the_other_cup_on_the_levels_drawn_for_it():
+    expert = EXPERTS.build({"name": "pickup_cup_script", "distractor_fraction": 0.5})
+    env = gymnasium.make("arp/PickUpCup-dev-near-v0")
+    cups = {}
+    for level in range(6):
+        episode = run_episode(expert, env, options={"level": level})
+        cups[level], game = expert.episode_cup, env.unwrapped
+        assert episode.terminated and episode.success == (cups[level] == "target")
+        assert game.holding_distractor == (cups[level] == "distractor")
+    assert set(cups.values()) == {"target", "distractor"}
+    swapped = 0
+    for level in range(400):  # the draw is the level's: the same cups again, at the fraction
+        env.reset(options={"level": level})
+        expert.reset(env)
+        swapped += expert.episode_cup == "distractor"
+        assert level not in cups or expert.episode_cup == cups[level]
+    assert 0.42 < swapped / 400 < 0.58
+    never = EXPERTS.build("pickup_cup_script")
+    never.reset(env)
+    assert never.episode_cup == "target"
+    with pytest.raises(ValueError, match="distractor_fraction must be in"):
+        EXPERTS.build({"name": "pickup_cup_script", "distractor_fraction": -0.1})
+
+
 def test_a_noisy_first_approach_is_corrected_and_still_succeeds():
     clean = EXPERTS.build("pickup_cup_script")
     noisy = EXPERTS.build({"name": "pickup_cup_script", "approach_noise": 0.05})
@@ -170,7 +195,9 @@ def test_the_collect_configs_name_registered_parts_at_paper_and_small_scale():
     assert recovery["expert"] == {"name": "pickup_cup_script", "perturbed_fraction": 0.5}
     assert recovery["env_kwargs"]["wrist_camera"] is True
     assert "wrist_camera" not in paper["env_kwargs"] and "wrist_camera" not in small["env_kwargs"]
-    for config in (paper, small, recovery):
+    mixed = yaml.safe_load((CONFIGS / "data_dev_mixed.yaml").read_text())
+    assert mixed["keep_failures"] is True and 0 < mixed["expert"]["distractor_fraction"] < 0.5
+    for config in (paper, small, recovery, mixed):
         assert EXPERTS.build(config["expert"]).drives
         envs = [config["env"], *(s["env"] for s in config["splits"].values() if "env" in s)]
         assert all(e in ENVS for e in envs)

@@ -220,14 +220,18 @@ def _markers(dataset: Dataset) -> Path:
 
 def _collect_job(dataset: Dataset, split: str) -> Job:
     settings = dict(dataset.splits[split])
+    # only where they are set, so that the settings (and the ledgers' fingerprints) of the
+    # datasets that set neither stay what they were
     extra = expert_record(EXPERTS.build(dataset.expert))
+    if dataset.keep_failures:
+        extra["keep_failures"] = True
     return Job(
         name=f"collect {_dir(dataset)}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
         settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings,
                   steps.VERSIONS["collect"], *([extra] if extra else [])],
         fn=steps.collect_split,
         args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
-                        settings))
+                        settings, dataset.keep_failures))
 
 
 def _label_job(dataset: Dataset, lb: Label, s: Settings, collects: list[Job], after: list[Job],

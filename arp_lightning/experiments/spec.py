@@ -53,7 +53,8 @@ def _read_yaml(path: str, field_name: str) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Dataset:
-    """Expert demonstrations of one training env: ``<dir>/<split>.h5``."""
+    """Expert demonstrations of one training env: ``<dir>/<split>.h5``; ``keep_failures``
+    as the collect config's (the episodes the expert failed are stored too)."""
 
     name: str
     dir: Path
@@ -61,6 +62,7 @@ class Dataset:
     expert: Any
     env_kwargs: dict[str, Any]
     splits: dict[str, dict[str, Any]]
+    keep_failures: bool = False
 
     def store(self, split: str) -> str:
         return str(self.dir / f"{split}.h5")
@@ -148,7 +150,7 @@ def dataset_of(entry: dict[str, Any], where: str, data_dir: Path,
     splits = {split: {**value, "episodes": (episodes or {}).get(split, value["episodes"])}
               for split, value in data["splits"].items()}
     return Dataset(name, data_dir / slug(name), data["env"], data["expert"],
-                   dict(data.get("env_kwargs") or {}), splits)
+                   dict(data.get("env_kwargs") or {}), splits, bool(data.get("keep_failures")))
 
 
 def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,

@@ -21,13 +21,13 @@ VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "pretrain": 1, "fit": 1, "e
 
 
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,
-                  settings: dict[str, Any]) -> dict[str, Any]:
+                  settings: dict[str, Any], keep_failures: bool = False) -> dict[str, Any]:
     """One split's expert demonstrations (``arp collect``), ``<out_dir>/<split>.h5``."""
     from arp_lightning.data.collect import Split, collect
     from arp_lightning.data.store import TrajectoryStore
 
     collect(env=env, expert=expert, out_dir=out_dir, splits={split: Split(**settings)},
-            env_kwargs=env_kwargs, overwrite=True)
+            env_kwargs=env_kwargs, keep_failures=keep_failures, overwrite=True)
     path = Path(out_dir) / f"{split}.h5"
     store = TrajectoryStore(path)
     result = {"outputs": [str(path)], "instruction": store.instruction,

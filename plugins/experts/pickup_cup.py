@@ -43,6 +43,7 @@ CLOSE, OPEN = 1.0, -1.0
 
 
 CUPS = ("target", "distractor")
+CUP_STREAM = 29  # seeds the swapped levels apart from the mistakes' draws (STREAM = 23)
 
 
 @EXPERTS.register("pickup_cup_script")
@@ -62,18 +63,30 @@ class PickUpCupScriptExpert(Expert):
     ``overshoot``; also ``short_descent``) in place of a keypoint, and the rest of the
     episode recovers from it; ``perturbation`` is the current episode's (None: a clean one)
     and ``pending`` says whether it is still to come. Either way the move it meant is
-    ``intended`` (the label a policy learns; collection stores it beside the executed move)."""
+    ``intended`` (the label a policy learns; collection stores it beside the executed move).
+
+    ``distractor_fraction`` (default 0) of the levels, drawn from the level seed apart from
+    the mistakes, are played for the other cup instead: mixed demonstrations, in which the
+    first frame does not tell which cup the episode lifts and only the episode's return can
+    (collect them with ``keep_failures: true``: lifting the distractor ends as a failure).
+    ``episode_cup`` is the current episode's."""
 
     drives = (PickUpCupEnv,)
 
     def __init__(self, cup: str = "target", approach_noise: float = 0.0,
-                 perturbed_fraction: float = 0.0, perturbations: list[str] | None = None) -> None:
+                 perturbed_fraction: float = 0.0, perturbations: list[str] | None = None,
+                 distractor_fraction: float = 0.0) -> None:
         if cup not in CUPS:
             raise ValueError(f"pickup_cup_script: cup must be one of {CUPS}, got {cup!r}")
         if approach_noise < 0:
             raise ValueError(
                 f"pickup_cup_script: approach_noise must be >= 0, got {approach_noise}")
+        if not 0.0 <= distractor_fraction <= 1.0:
+            raise ValueError("pickup_cup_script: distractor_fraction must be in [0, 1], "
+                             f"got {distractor_fraction}")
         self.cup, self.approach_noise = cup, approach_noise
+        self.distractor_fraction = distractor_fraction
+        self.episode_cup = cup
         self.perturbed_fraction = perturbed_fraction
         self.kinds = check_kinds(DEFAULT_KINDS if perturbations is None else perturbations,
                                  perturbed_fraction, "pickup_cup_script")
@@ -87,6 +100,9 @@ class PickUpCupScriptExpert(Expert):
         self._miss = rng.normal(0.0, self.approach_noise, 2) if self.approach_noise else np.zeros(2)
         self.perturbation = draw_perturbation(level, self.perturbed_fraction, self.kinds)
         self.pending = self.perturbation is not None
+        swap = (env.unwrapped.distractor_position is not None
+                and swaps_cup(level, self.distractor_fraction))
+        self.episode_cup = CUPS[1 - CUPS.index(self.cup)] if swap else self.cup
 
     @property
     def records_intended_actions(self) -> bool:
@@ -110,11 +126,17 @@ class PickUpCupScriptExpert(Expert):
 
     def _cups(self, game: PickUpCupEnv) -> tuple[np.ndarray, bool, np.ndarray | None]:
         """The cup to lift, whether it is held, and the other cup's centre (None: none)."""
-        if self.cup == "target":
+        if self.episode_cup == "target":
             return game.target_cup_position, game.holding_target, game.distractor_position
         if game.distractor_position is None:
             raise ValueError("pickup_cup_script: cup: distractor on a level without one")
         return game.distractor_position, game.holding_distractor, game.target_cup_position
+
+
+def swaps_cup(level_seed: int, fraction: float) -> bool:
+    """Whether mixed demonstrations play level ``level_seed`` for the other cup (with
+    probability ``fraction``, drawn from the level seed)."""
+    return bool(np.random.default_rng((CUP_STREAM, int(level_seed))).random() < fraction)
 
 
 def _keypoint(game: PickUpCupEnv, here: np.ndarray, cup: np.ndarray,
