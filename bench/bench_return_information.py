@@ -43,6 +43,7 @@ def auc(positives: np.ndarray, negatives: np.ndarray) -> float | None:
 def return_information(path: str, label: str, quantile: float) -> dict:
     store = TrajectoryStore(path)
     expert = store.provenance["expert"]
+    expert = {"name": expert} if isinstance(expert, str) else expert
     levels = store.read("episodes/level_seed")
     first = store.read(f"labels/{label}/return")[store.offsets[:-1]]
     lengths = store.read("episodes/length")
