@@ -5,7 +5,7 @@ something about the moves that the frames do not. On Pick Up Cup's mixed demonst
 (configs/pickup_cup/data_dev_mixed.yaml: the expert's ``distractor_fraction`` of the levels
 are played for the other cup) the first frame does not say which cup an episode lifts; this
 measures whether the label's episode return R_0 does. For each store given it groups the
-episodes by the cup the expert was drawn to lift (:func:`swaps_cup`) and by whether a mistake
+episodes by the cup the expert was drawn to lift (its ``drawn_cup``) and by whether a mistake
 was drawn (:func:`draw_perturbation`, the recoveries are longer and so sum more reward), and
 reports each group's R_0, the AUC of R_0 of target episodes against distractor ones (1: every
 target episode's return above every distractor episode's; torchmetrics' binary AUROC), and
@@ -27,8 +27,8 @@ from torchmetrics.functional.classification import binary_auroc
 
 from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.evaluation.rollout import target_return
-from arp_lightning_plugins.experts.pickup_cup import swaps_cup
-from arp_lightning_plugins.experts.pickup_cup_perturbations import DEFAULT_KINDS, draw_perturbation
+from arp_lightning.registry import EXPERTS
+from arp_lightning_plugins.experts.pickup_cup_perturbations import draw_perturbation
 
 
 def auc(positives: np.ndarray, negatives: np.ndarray) -> float | None:
@@ -42,14 +42,12 @@ def auc(positives: np.ndarray, negatives: np.ndarray) -> float | None:
 
 def return_information(path: str, label: str, quantile: float) -> dict:
     store = TrajectoryStore(path)
-    expert = store.provenance["expert"]
-    expert = {"name": expert} if isinstance(expert, str) else expert
+    expert = EXPERTS.build(store.provenance["expert"])  # the store's expert, as collected
     levels = store.read("episodes/level_seed")
     first = store.read(f"labels/{label}/return")[store.offsets[:-1]]
     lengths = store.read("episodes/length")
-    distractor = np.array([swaps_cup(s, expert.get("distractor_fraction", 0.0)) for s in levels])
-    kinds = expert.get("perturbations") or DEFAULT_KINDS
-    perturbed = np.array([draw_perturbation(s, expert.get("perturbed_fraction", 0.0), kinds)
+    distractor = np.array([expert.drawn_cup(s) == "distractor" for s in levels])
+    perturbed = np.array([draw_perturbation(s, expert.perturbed_fraction, expert.kinds)
                           is not None for s in levels])
     target = target_return(store, label, quantile)
     groups = {}

@@ -51,7 +51,6 @@ def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_ot
         assert isinstance(job.settings[-1], int)  # the stage's version closes them, as before
 
 
-
 def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch, tmp_path):
     """A collect config's keep_failures reaches the experiment's collections (and their
     fingerprints) where it is set; the datasets that do not set it keep their settings."""
@@ -70,6 +69,7 @@ def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch
     store = TrajectoryStore(tmp_path / "train.h5")
     assert store.num_episodes == 2 and not store.read("episodes/success").any()
     store.close()
+
 
 def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(monkeypatch):
     def budgets(name, scale):

@@ -47,7 +47,6 @@ def test_the_expert_picks_up_the_distractor_when_told_to():
         EXPERTS.build({"name": "pickup_cup_script", "cup": "blue"})
 
 
-
 def test_mixed_demonstrations_lift_the_other_cup_on_the_levels_drawn_for_it():
     expert = EXPERTS.build({"name": "pickup_cup_script", "distractor_fraction": 0.5})
     env = gymnasium.make("arp/PickUpCup-dev-near-v0")
@@ -65,6 +64,10 @@ def test_mixed_demonstrations_lift_the_other_cup_on_the_levels_drawn_for_it():
         swapped += expert.episode_cup == "distractor"
         assert level not in cups or expert.episode_cup == cups[level]
     assert 0.42 < swapped / 400 < 0.58
+    flipped = EXPERTS.build({"name": "pickup_cup_script", "cup": "distractor",
+                             "distractor_fraction": 0.5})
+    assert all((flipped.drawn_cup(level) == "target") == (cup == "distractor")
+               for level, cup in cups.items())
     never = EXPERTS.build("pickup_cup_script")
     never.reset(env)
     assert never.episode_cup == "target"

@@ -100,9 +100,14 @@ class PickUpCupScriptExpert(Expert):
         self._miss = rng.normal(0.0, self.approach_noise, 2) if self.approach_noise else np.zeros(2)
         self.perturbation = draw_perturbation(level, self.perturbed_fraction, self.kinds)
         self.pending = self.perturbation is not None
-        swap = (env.unwrapped.distractor_position is not None
-                and swaps_cup(level, self.distractor_fraction))
-        self.episode_cup = CUPS[1 - CUPS.index(self.cup)] if swap else self.cup
+        has_other = env.unwrapped.distractor_position is not None
+        self.episode_cup = self.drawn_cup(level) if has_other else self.cup
+
+    def drawn_cup(self, level_seed: int) -> str:
+        """The cup level ``level_seed`` is played for: ``cup``, or the other one on the
+        ``distractor_fraction`` of the levels drawn for it (on a level with both cups)."""
+        other = CUPS[1 - CUPS.index(self.cup)]
+        return other if swaps_cup(level_seed, self.distractor_fraction) else self.cup
 
     @property
     def records_intended_actions(self) -> bool:
