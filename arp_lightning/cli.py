@@ -2,49 +2,20 @@
 
 ``fit``, ``validate`` and ``test`` are LightningCLI subcommands parsed in omegaconf mode
 (``${...}`` interpolation works, several ``--config`` files compose in order). The other
-stages are plain functions registered with :func:`stage`; their typed signature is
-their config schema, read from the same YAML files by jsonargparse.
+stages are plain functions registered with :func:`arp_lightning.registry.stage`; their typed
+signature is their config schema, read from the same YAML files by jsonargparse. This module
+is the top of the package: nothing imports it.
 """
 
 from __future__ import annotations
 
-import importlib
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from arp_lightning.registry import REGISTRIES, Registry, RegistryError
+from arp_lightning.registry import PARSER_MODE, REGISTRIES, STAGES, RegistryError, load_stages
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
-PARSER_MODE = "omegaconf"
-STAGES = Registry("stage")
-
-# Modules whose import registers stages with ``@stage``; a stage is shipped only once it works.
-STAGE_MODULES: tuple[str, ...] = (
-    "arp_lightning.data.label", "arp_lightning.data.collect", "arp_lightning.evaluation.stages",
-    "arp_lightning.report", "arp_lightning.experiments.runner", "arp_lightning.reward_map",
-)
-
-
-def stage(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Register a function as ``arp <name>``; its docstring's first line is the help."""
-    return STAGES.register(name)
-
-
-class ArpLightningCLI:
-    """Builds the LightningCLI (:class:`arp_lightning.lightning_cli.ArpCLI`) lazily so
-    ``arp --help`` stays fast."""
-
-    @staticmethod
-    def run(args: Sequence[str]) -> Any:
-        from arp_lightning.lightning_cli import ArpCLI
-
-        return ArpCLI(list(args), PARSER_MODE)
-
-
-def _load_stages() -> None:
-    for module in STAGE_MODULES:
-        importlib.import_module(module)
 
 
 def run_stage(name: str, args: Sequence[str]) -> Any:
@@ -89,7 +60,7 @@ def _doc(fn: Callable[..., Any]) -> str:
 
 
 def usage() -> str:
-    _load_stages()
+    load_stages()
     lines = ["usage: arp <command> [--config FILE ...] [--key value ...]", "", "commands:"]
     lines += [f"  {c:<12} Lightning {c} (LightningCLI, omegaconf mode)" for c in
               LIGHTNING_SUBCOMMANDS]
@@ -114,11 +85,13 @@ def run(argv: Sequence[str]) -> Any:
     command, rest = argv[0], argv[1:]
     try:
         if command in LIGHTNING_SUBCOMMANDS:
-            return ArpLightningCLI.run([command, *rest])
+            from arp_lightning.lightning_cli import ArpLightningCLI  # slow: imports Lightning
+
+            return ArpLightningCLI([command, *rest])
         if command == "plugins":
             print_plugins()
             return None
-        _load_stages()
+        load_stages()
         if command not in STAGES:
             raise RegistryError(
                 f"unknown command '{command}'; commands: "

@@ -48,7 +48,7 @@ def _end_with(parent: int, poll_s: float = 0.5) -> None:
 def _close_stores() -> None:
     """Close the store handles a job left open: workers are reused, and a reader kept open
     here would make a later job's writer in another worker fail on HDF5's file lock."""
-    from arp_lightning.data.store import close_readers
+    from arp_lightning.store import close_readers
 
     close_readers()
 

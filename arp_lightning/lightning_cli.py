@@ -31,6 +31,7 @@ from arp_lightning.errors import (
     describe_parser_error,
     read_checkpoint,
 )
+from arp_lightning.registry import PARSER_MODE
 
 LOGGER_VERSION_KEY = "arp_logger_version"
 SUBCOMMANDS = ("fit", "validate", "test")
@@ -83,10 +84,11 @@ def quiet_lightning_logs() -> None:
     warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\).*")
 
 
-class ArpCLI(LightningCLI):
-    """LightningCLI in omegaconf mode with one-line errors and resumable runs."""
+class ArpLightningCLI(LightningCLI):
+    """LightningCLI in omegaconf mode (``${...}`` interpolation, several ``--config`` files
+    composed in order) with one-line errors and resumable runs."""
 
-    def __init__(self, args: list[str], parser_mode: str) -> None:
+    def __init__(self, args: list[str], parser_mode: str = PARSER_MODE) -> None:
         quiet_lightning_logs()
         strict = {"exit_on_error": False}
         try:

@@ -1,7 +1,7 @@
 """The Franka Panda of ``pybullet_data``, shared by the Pick Up Cup env and the tabletop corpus.
 
 The env (``plugins/envs/pickup_cup``) drives it with physics; the pretraining corpus
-(:mod:`arp_lightning.data.corpus.tabletop`) only poses it for a picture. Both load it the same
+(:mod:`arp_lightning.corpus.tabletop`) only poses it for a picture. Both load it the same
 way and solve the same inverse kinematics, the gripper pointing down.
 """
 

@@ -1,4 +1,5 @@
-"""Plugin registries: encoders, rewards, policies, envs, experts (DESIGN.md, "Layout").
+"""Plugin registries: encoders, rewards, policies, envs, experts (DESIGN.md, "Layout"), and
+the registry of the pipeline's stages (``arp <command>``).
 
 Built-in plugins live in the repository's ``plugins/`` folder, installed as the
 ``arp_lightning_plugins`` package; it and any third-party
@@ -171,6 +172,30 @@ EXPERTS = Registry("expert")
 REGISTRIES: dict[str, Registry] = {
     r.kind: r for r in (ENCODERS, REWARDS, POLICIES, ENVS, EXPERTS)
 }
+
+STAGES = Registry("stage")
+# How every ``arp`` command reads its YAML: ``${...}`` interpolation, ``--config`` files composed.
+PARSER_MODE = "omegaconf"
+
+# Modules whose import registers stages with ``@stage``; a stage is shipped only once it works.
+STAGE_MODULES: tuple[str, ...] = (
+    "arp_lightning.stages.label", "arp_lightning.stages.collect",
+    "arp_lightning.stages.evaluate", "arp_lightning.stages.report",
+    "arp_lightning.experiments.runner", "arp_lightning.stages.reward_map",
+)
+
+
+def stage(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Register a function as ``arp <name>``: its typed signature is the command's config
+    schema, its docstring's first line the help."""
+    return STAGES.register(name)
+
+
+def load_stages() -> None:
+    """Import the stage modules, which fills :data:`STAGES`."""
+    for module in STAGE_MODULES:
+        importlib.import_module(module)
+
 
 _discovered = False
 

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torchmetrics.functional import spearman_corrcoef
 
-from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.store import TrajectoryStore
 
 
 def episode_spearman(rewards: np.ndarray) -> float:

@@ -38,7 +38,7 @@ from bench_return_sensitivity import checkpoint_of
 
 from arp_lightning.evaluation.evaluate import Deployment
 from arp_lightning.evaluation.rollout import EpisodeRecord, evaluation_levels
-from arp_lightning.evaluation.stages import load_policy
+from arp_lightning.stages.evaluate import load_policy
 from arp_lightning_plugins.envs.pickup_cup.geometry import CUP_RADIUS
 from arp_lightning_plugins.envs.pickup_cup.layout import region_x
 

@@ -31,9 +31,9 @@ import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 
 import arp_lightning  # noqa: E402, F401  (registers the env ids)
-from arp_lightning.data.collect import Split, collect_split  # noqa: E402
-from arp_lightning.data.store import TrajectoryStore  # noqa: E402
 from arp_lightning.registry import EXPERTS  # noqa: E402
+from arp_lightning.stages.collect import Split, collect_split  # noqa: E402
+from arp_lightning.store import TrajectoryStore  # noqa: E402
 
 DEFAULT_IDS = {"maze": "arp/MazeI-train-v0", "coinrun": "arp/CoinRun-train-v0"}
 DEFAULT_EXPERTS = {"maze": "maze_bfs", "coinrun": "coinrun_planner"}

@@ -48,7 +48,7 @@ def main() -> None:
     parser.add_argument("--max-steps", type=int, default=100)
     args = parser.parse_args()
     if args.ckpt:
-        from arp_lightning.evaluation.stages import load_policy
+        from arp_lightning.stages.evaluate import load_policy
 
         policy, data = load_policy(args.ckpt)
         deployment = Deployment.from_store(policy, data["train"], data["label"], 0.9)

@@ -16,8 +16,8 @@ import torch
 
 import arp_lightning  # noqa: F401
 from arp_lightning.data.finetune_data import FinetuneDataModule
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
+from arp_lightning.store import TrajectoryStore
 
 
 def endless(loader):

@@ -48,9 +48,9 @@ import torch
 from bench_return_sensitivity import checkpoint_of
 
 from arp_lightning.data.datamodule import TrajectoryWindows
-from arp_lightning.data.reader import TrajectoryStore
 from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.models.mvmae import load_mvmae
+from arp_lightning.store.reader import TrajectoryStore
 from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION
 from arp_lightning_plugins.experts.pickup_cup_perturbations import draw_perturbation
 

@@ -6,14 +6,14 @@
 For each encoder (the mini-CLIP and ViT-B-16, random weights: speed does not depend on them)
 three timings over the same asset-drawn frames, in frames per second:
 
-- label: :func:`arp_lightning.data.label.compute_rewards` on a store (HDF5 reads, batched
+- label: :func:`arp_lightning.stages.label.compute_rewards` on a store (HDF5 reads, batched
   preprocessing, encoder forward, cosine reward), the work of ``arp label``;
 - forward: the encoder's forward pass alone on preloaded, preprocessed tensors at the same
   batch size (the ceiling; target label >= 0.8x forward);
 - naive: one frame at a time through PIL and open_clip's preprocessing transform, as the
   public code labels (target label >= 10x naive).
 
-With ``--stage-frames``, also the whole stage: :func:`arp_lightning.data.label.label` on a
+With ``--stage-frames``, also the whole stage: :func:`arp_lightning.stages.label.label` on a
 store of that many frames with the mini-CLIP features cached (rewards, returns, features
 and writing them: side files since issue 24, in-place writes before). Run it with
 ``PYTHONPATH`` on an export of an older commit to compare the two (bench/RESULTS.md).
@@ -41,10 +41,10 @@ from PIL import Image
 from tqdm import tqdm
 
 import arp_lightning
-from arp_lightning.data.corpus import captioned_scene
-from arp_lightning.data.label import compute_rewards
-from arp_lightning.data.store import StoreWriter, TrajectoryStore
+from arp_lightning.corpus import captioned_scene
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.stages.label import compute_rewards
+from arp_lightning.store import StoreWriter, TrajectoryStore
 
 INSTRUCTION = "Navigate a maze to collect the yellow cheese."
 EPISODE = 64
@@ -125,7 +125,7 @@ def encoder_share(fn) -> tuple[float, float]:
 def bench_stage(frames: int, repeats: int, tmp: Path) -> tuple[float, float]:
     """Frames per second of ``arp label`` with features on a store of ``frames`` frames, and
     the least time outside the encoder pass as a fraction of the encoder pass's."""
-    from arp_lightning.data.label import label
+    from arp_lightning.stages.label import label
 
     path = tmp / "stage.h5"
     write_store(path, frames)

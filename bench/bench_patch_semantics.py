@@ -7,7 +7,7 @@
 Each last-block patch token of the mini-CLIP's vision tower, through the tower's own head
 (:func:`arp_lightning.grounding.patch_embeddings`), is a joint-space embedding. For every
 object in view of a frame (the goal and each distractor, located by
-:func:`arp_lightning.object_pixels.object_pixels`), the 8 x 8 patches are ranked by the
+:func:`object_pixels.object_pixels`, bench/object_pixels.py), the 8 x 8 patches are ranked by the
 cosine of their embedding with the text embedding of the object's name ("a yellow cheese",
 "a red diagonal line"), and the rank of the patch holding the object's centre pixel is kept
 (0: the most similar of 64). Frames: each level's first frame and up to
@@ -31,11 +31,11 @@ import gymnasium
 import numpy as np
 import torch
 import torch.nn.functional as F
+from object_pixels import ObjectPixel, input_patch, object_pixels
 
 from arp_lightning.encoder import Encoder, EncoderError, build_encoder
 from arp_lightning.expert import Expert
 from arp_lightning.grounding import patch_embeddings
-from arp_lightning.object_pixels import ObjectPixel, input_patch, object_pixels
 from arp_lightning.registry import EXPERTS
 
 ENV_EXPERTS = {"arp/MazeI-test-v0": "maze_bfs", "arp/MazeII-test-v0": "maze_bfs",

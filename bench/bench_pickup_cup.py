@@ -38,9 +38,9 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 import arp_lightning  # noqa: E402, F401  (registers the env ids)
-from arp_lightning.data.collect import Split, collect  # noqa: E402
 from arp_lightning.expert import run_episode  # noqa: E402
 from arp_lightning.registry import EXPERTS  # noqa: E402
+from arp_lightning.stages.collect import Split, collect  # noqa: E402
 from arp_lightning_plugins.envs.pickup_cup import load_variant  # noqa: E402
 from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCupEnv  # noqa: E402
 from arp_lightning_plugins.experts.pickup_cup_perturbations import KINDS  # noqa: E402

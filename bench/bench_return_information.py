@@ -25,9 +25,9 @@ import numpy as np
 import torch
 from torchmetrics.functional.classification import binary_auroc
 
-from arp_lightning.data.store import TrajectoryStore
-from arp_lightning.evaluation.rollout import target_return
 from arp_lightning.registry import EXPERTS
+from arp_lightning.returns import target_return
+from arp_lightning.store import TrajectoryStore
 from arp_lightning_plugins.experts.pickup_cup_perturbations import draw_perturbation
 
 

@@ -34,8 +34,8 @@ import numpy as np
 import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
-from arp_lightning.evaluation.stages import load_policy
 from arp_lightning.models.arp_rssm import ARPRSSM
+from arp_lightning.stages.evaluate import load_policy
 
 
 def continuous(policy) -> bool:

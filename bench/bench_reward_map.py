@@ -30,10 +30,10 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.data.corpus import captioned_scene, scene_group
+from arp_lightning.corpus import captioned_scene, scene_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning.models.clip_pretrain import export_open_clip_weights, image_to_text_retrieval
-from arp_lightning.reward_map import reward_map
+from arp_lightning.stages.reward_map import reward_map
 
 GOLDEN_ENV, GOLDEN_LEVEL = "arp/MazeI-test-v0", 100000
 MAZE_ENVS = ["arp/MazeI-test-v0", "arp/MazeII-test-v0", "arp/MazeIII-test-v0"]

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 import arp_lightning  # noqa: F401  (registers the env ids)
-from arp_lightning.data.store import StoreWriter, TrajectoryStore
+from arp_lightning.store import StoreWriter, TrajectoryStore
 
 WINDOW = 4
 

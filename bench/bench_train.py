@@ -38,10 +38,10 @@ import yaml
 from gymnasium import spaces
 
 from arp_lightning.data.datamodule import TrajectoryDataModule
-from arp_lightning.data.store import StoreWriter, write_step_group
 from arp_lightning.encoder import build_encoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from arp_lightning.models.arp_rssm import ARPRSSM
+from arp_lightning.store import StoreWriter, write_step_group
 
 MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
 POLICIES = {

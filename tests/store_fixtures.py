@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium import spaces
 
-from arp_lightning.data.store import StoreWriter
+from arp_lightning.store import StoreWriter
 
 FRAME_SHAPE = (8, 8, 3)
 

@@ -7,9 +7,9 @@ import numpy as np
 import yaml
 
 from arp_lightning.cli import main
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.expert import run_episode, success_rate
 from arp_lightning.registry import ENVS, EXPERTS
+from arp_lightning.store import TrajectoryStore
 from arp_lightning_plugins.envs.coinrun import load_variant
 from arp_lightning_plugins.envs.coinrun.game import GOAL_REWARD, CoinRunGame
 from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_level

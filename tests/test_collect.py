@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from arp_lightning.cli import main
-from arp_lightning.data.collect import Split, collect, expert_record
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.registry import EXPERTS
+from arp_lightning.stages.collect import Split, collect, expert_record
+from arp_lightning.store import TrajectoryStore
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

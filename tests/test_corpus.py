@@ -7,9 +7,8 @@ import pytest
 import yaml
 
 import arp_lightning_plugins
-from arp_lightning import assets
-from arp_lightning.data import corpus
-from arp_lightning.data.corpus import (
+from arp_lightning import assets, corpus
+from arp_lightning.corpus import (
     captioned_scene,
     platformer,
     scene_group,
@@ -17,7 +16,7 @@ from arp_lightning.data.corpus import (
     tabletop,
     topdown,
 )
-from arp_lightning.data.corpus.captions import (
+from arp_lightning.corpus.captions import (
     GOAL_PHRASES,
     GOAL_PHRASES_BY_DOMAIN,
     TABLETOP_GOAL_PHRASES,
@@ -25,7 +24,7 @@ from arp_lightning.data.corpus.captions import (
     goal_phrase_probability,
     relation_to_agent,
 )
-from arp_lightning.data.corpus.scene import (
+from arp_lightning.corpus.scene import (
     Facts,
     SceneObject,
     object_colours,
@@ -276,7 +275,7 @@ def test_top_down_regions_name_each_patch_after_what_it_shows():
 
 
 def test_a_thing_names_the_patch_of_its_centre_and_those_it_mostly_covers():
-    from arp_lightning.data.corpus.scene import IGNORE, RegionPainter
+    from arp_lightning.corpus.scene import IGNORE, RegionPainter
 
     paint = RegionPainter((16, 16))
     paint.paint(np.ones((16, 16), bool), "a floor", False)

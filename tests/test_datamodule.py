@@ -7,9 +7,9 @@ from arp_lightning.data.datamodule import (
     TrajectoryDataModule,
     TrajectoryWindows,
     shifted,
-    stack_frames,
 )
-from arp_lightning.data.store import StoreError, write_step_group
+from arp_lightning.models.policy import stack_frames
+from arp_lightning.store import StoreError, write_step_group
 from tests.tiny_store import write_tiny_store
 
 
@@ -121,7 +121,7 @@ def test_datamodule_streams_with_workers(store):
 def test_continuous_actions_come_as_float_vectors_zeroed_before_the_episode(tmp_path):
     from gymnasium import spaces
 
-    from arp_lightning.data.store import StoreWriter
+    from arp_lightning.store import StoreWriter
 
     rng = np.random.default_rng(0)
     episodes = [rng.uniform(-1, 1, (t, 4)).astype(np.float32) for t in (3, 2)]

@@ -6,21 +6,20 @@ import numpy as np
 import pytest
 import torch
 
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import Encoder, EncoderError, RewardModel, build_reward
 from arp_lightning.evaluation import scores
 from arp_lightning.evaluation.frame_memo import FrameMemo
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
-    RolloutContext,
-    next_return,
     reward_model_from_label,
     rollout,
-    target_return,
 )
 from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
 from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.models.policy import RolloutContext
+from arp_lightning.returns import next_return, target_return
+from arp_lightning.store import TrajectoryStore
 from tests.tiny_store import write_tiny_store
 
 ENV = "arp/MazeI-test-v0"
@@ -166,7 +165,7 @@ def test_callbacks_log_scores_videos_and_cycle_consistency(tmp_path):
 
     from arp_lightning.callbacks.rollout import CycleConsistencyEvaluation, RolloutEvaluation
     from arp_lightning.data.datamodule import TrajectoryDataModule
-    from arp_lightning.data.store import write_step_group
+    from arp_lightning.store import write_step_group
 
     store = write_tiny_store(tmp_path / "train.h5", size=64)
     returns = TrajectoryStore(store).read("labels/arp/return")
@@ -264,9 +263,9 @@ def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
 
 def test_evaluation_plays_with_the_env_kwargs_the_store_was_collected_with(tmp_path,
                                                                           monkeypatch):
-    from arp_lightning.data.collect import Split, collect
     from arp_lightning.evaluation import evaluate as evaluate_module
     from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy
+    from arp_lightning.stages.collect import Split, collect
 
     collect(env=ENV, expert="maze_bfs", out_dir=str(tmp_path),
             splits={"train": Split(episodes=1)}, env_kwargs={"frame_size": 32})

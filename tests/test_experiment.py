@@ -449,7 +449,7 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
 
 
 def hold_the_lock(path: str, held, release) -> None:
-    from arp_lightning.data.store import StoreLock
+    from arp_lightning.store import StoreLock
 
     with StoreLock([path], exclusive=True):
         held.set()

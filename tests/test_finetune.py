@@ -6,10 +6,10 @@ import torch
 
 from arp_lightning.cli import main, run
 from arp_lightning.data.finetune_data import FinetuneDataModule, TransitionDataset
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
 from arp_lightning.losses import idm_loss, vip_loss
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
+from arp_lightning.store import TrajectoryStore
 from tests.store_fixtures import write_store
 
 BASE = {"name": "mini_clip", "checkpoint": None}

@@ -15,7 +15,7 @@ import pytest
 
 from arp_lightning.evaluation.rollout import EpisodeRecord, finish_episode
 from arp_lightning.evaluation.scores import aggregate
-from arp_lightning.report import report
+from arp_lightning.stages.report import report
 from arp_lightning_plugins.envs.coinrun import load_variant as load_coinrun_variant
 from arp_lightning_plugins.envs.coinrun.game import CoinRunGame
 from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level

@@ -27,13 +27,13 @@ import torch
 import yaml
 
 from arp_lightning.cli import main, run
-from arp_lightning.data import collect as collect_module
-from arp_lightning.data import label as label_module
-from arp_lightning.data import sidefiles as sidefiles_module
-from arp_lightning.data.store import TrajectoryStore, side_file, write_step_group
 from arp_lightning.encoder import RewardModel
 from arp_lightning.errors import ConfigError
 from arp_lightning.lightning_cli import LOGGER_VERSION_KEY
+from arp_lightning.stages import collect as collect_module
+from arp_lightning.stages import label as label_module
+from arp_lightning.store import TrajectoryStore, side_file, write_step_group
+from arp_lightning.store import sidefiles as sidefiles_module
 from tests.store_fixtures import write_store
 from tests.tiny_store import write_tiny_store
 
@@ -285,8 +285,8 @@ from pathlib import Path
 import numpy as np
 from gymnasium import spaces
 from arp_lightning.cli import main
-from arp_lightning.data import sidefiles
-from arp_lightning.data.store import StoreError, StoreWriter
+from arp_lightning.store import sidefiles
+from arp_lightning.store import StoreError, StoreWriter
 from tests.store_fixtures import write_store
 
 disk, big, out = Path(sys.argv[1]), Path(sys.argv[2]), {}

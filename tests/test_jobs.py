@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arp_lightning.data.store import TrajectoryStore, write_step_group
 from arp_lightning.experiments.ledger import Record
 from arp_lightning.jobs import JobPool
 from arp_lightning.pipeline import Job, Pipeline
+from arp_lightning.store import TrajectoryStore, write_step_group
 from tests.store_fixtures import write_store
 
 

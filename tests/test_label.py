@@ -8,16 +8,16 @@ import pytest
 import torch
 
 from arp_lightning.cli import main
-from arp_lightning.data import label as label_module
-from arp_lightning.data.label import (
+from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.returns import (
     auto_return_scale,
-    label,
     min_normalized,
     return_decrement,
     returns_to_go,
 )
-from arp_lightning.data.store import TrajectoryStore
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.stages import label as label_module
+from arp_lightning.stages.label import label
+from arp_lightning.store import TrajectoryStore
 from tests.store_fixtures import write_store
 
 ENCODER = {"name": "mini_clip", "checkpoint": None, "batch_size": 4}

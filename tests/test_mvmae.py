@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from arp_lightning.data.multiview import MultiViewFrames
-from arp_lightning.data.store import StoreError
 from arp_lightning.losses import masked_patch_loss
 from arp_lightning.models.mvmae import (
     MAEFrameEncoder,
@@ -17,6 +16,7 @@ from arp_lightning.models.mvmae import (
     view_masking,
 )
 from arp_lightning.models.mvmae_pretrain import MVMAEPretraining, reconstruction_grid
+from arp_lightning.store import StoreError
 from tests.store_fixtures import FRAME_SHAPE, write_store
 
 TINY = {"image_size": 16, "patch_size": 8, "dim": 16, "depth": 1, "heads": 2,

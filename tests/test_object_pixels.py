@@ -5,14 +5,13 @@ import pytest
 
 import arp_lightning  # noqa: F401 (registers the envs)
 from arp_lightning import assets
-from arp_lightning.object_pixels import (
-    ObjectPixelsError,
-    input_patch,
-    object_name,
-    object_pixels,
-)
 from arp_lightning.registry import EXPERTS
 from arp_lightning_plugins.envs.pickup_cup.variant import COLOURS as CUP_COLOURS
+from tests.bench_scripts import bench_script
+
+pixels = bench_script("object_pixels")
+ObjectPixelsError, input_patch, object_name, object_pixels = (
+    pixels.ObjectPixelsError, pixels.input_patch, pixels.object_name, pixels.object_pixels)
 
 LEVEL = 100000
 

@@ -8,12 +8,12 @@ import pytest
 import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
-from arp_lightning.data.label import label
-from arp_lightning.data.store import StoreError, TrajectoryStore
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward, patch_key
 from arp_lightning.evaluation.rollout import rollout
 from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.stages.label import label
+from arp_lightning.store import StoreError, TrajectoryStore
 from tests.tiny_store import write_tiny_store
 
 RANDOM_MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
@@ -144,7 +144,7 @@ JITTER = {"brightness": 0.3, "contrast": 0.3, "saturation": 0.3, "hue": 0.05, "d
 
 def test_label_caches_augmented_copies_that_training_windows_draw_from(tmp_path):
     from arp_lightning.data.datamodule import Augmentation
-    from arp_lightning.data.label import augmentation_generator
+    from arp_lightning.stages.label import augmentation_generator
 
     store = write_tiny_store(tmp_path / "train.h5", size=64)
     val = write_tiny_store(tmp_path / "val.h5", size=64, seed=1)

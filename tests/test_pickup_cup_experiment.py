@@ -54,8 +54,8 @@ def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_ot
 def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch, tmp_path):
     """A collect config's keep_failures reaches the experiment's collections (and their
     fingerprints) where it is set; the datasets that do not set it keep their settings."""
-    from arp_lightning.data.store import TrajectoryStore
     from arp_lightning.experiments.steps import collect_split
+    from arp_lightning.store import TrajectoryStore
 
     phases = dict(planned(monkeypatch, "pickup_cup_mixed_pilot").phases)
     jobs = {job.name: job for job in phases["collect expert demonstrations"]}

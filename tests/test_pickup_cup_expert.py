@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 from arp_lightning.cli import main
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.expert import run_episode, success_rate
 from arp_lightning.registry import ENVS, EXPERTS
+from arp_lightning.store import TrajectoryStore
 from arp_lightning_plugins.experts.pickup_cup_perturbations import (
     DEFAULT_KINDS,
     DESCENT_PHASE_KINDS,

@@ -9,7 +9,7 @@ import yaml
 import arp_lightning  # noqa: F401 (registers the envs)
 from arp_lightning.cli import main
 from arp_lightning.placement import AgentPlacements, path_distances
-from arp_lightning.reward_map import (
+from arp_lightning.stages.reward_map import (
     distance_spearman,
     goal_distances,
     goal_vs_distractor_auc,

@@ -10,8 +10,8 @@ from safetensors.torch import load_file
 from torchmetrics.functional import spearman_corrcoef
 
 from arp_lightning import assets
-from arp_lightning.data.corpus import topdown
-from arp_lightning.data.corpus.scene import SceneObject
+from arp_lightning.corpus import topdown
+from arp_lightning.corpus.scene import SceneObject
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward
 from arp_lightning_plugins.encoders.mini_clip import SHIPPED_CHECKPOINT, SHIPPED_RECORD
 

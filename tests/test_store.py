@@ -12,7 +12,7 @@ import torch
 from gymnasium import spaces
 
 from arp_lightning.data.datamodule import TrajectoryWindows
-from arp_lightning.data.store import (
+from arp_lightning.store import (
     SCHEMA_VERSION,
     StoreBusyError,
     StoreError,
@@ -187,7 +187,7 @@ def test_killed_writer_leaves_no_final_file(tmp_path):
     script = textwrap.dedent(f"""
         import os, numpy as np
         from gymnasium import spaces
-        from arp_lightning.data.store import StoreWriter
+        from arp_lightning.store import StoreWriter
         w = StoreWriter({str(path)!r}, env_id="e", instruction="i",
                         action_space=spaces.Discrete(3), frame_shape=(8, 8, 3))
         w.add_episode(np.zeros((4, 8, 8, 3), np.uint8), np.zeros(3), np.zeros(3),

@@ -7,8 +7,8 @@ import pytest
 
 from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.data.finetune_data import TransitionDataset
-from arp_lightning.data.label import label
-from arp_lightning.data.store import TrajectoryStore
+from arp_lightning.stages.label import label
+from arp_lightning.store import TrajectoryStore
 from arp_lightning.views import view_frames, view_key
 from tests.store_fixtures import write_store
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium import spaces
 
-from arp_lightning.data.store import StoreWriter, write_step_group
+from arp_lightning.store import StoreWriter, write_step_group
 
 
 def write_tiny_store(

@@ -22,7 +22,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from arp_lightning.data.store import StoreError, StoreLock, TrajectoryStore
+from arp_lightning.models.policy import stack_frames
+from arp_lightning.store import StoreError, StoreLock, TrajectoryStore
 
 
 @dataclass(frozen=True)
@@ -76,19 +77,6 @@ def shifted(x: torch.Tensor, dx: int, dy: int, pad: int) -> torch.Tensor:
 def augmented_features_name(features: str) -> str:
     """Where ``arp label`` caches the augmented copies of the ``features`` cache."""
     return f"{features}_augmented"
-
-
-def stack_frames(per_frame: torch.Tensor, valid: torch.Tensor, frame_stack: int) -> torch.Tensor:
-    """Stack the last ``frame_stack`` per-frame inputs for each of the last K positions.
-
-    ``per_frame`` is ``[..., K + S - 1, *item]`` and ``valid`` ``[..., K + S - 1]``; the
-    result is ``[..., K, S, *item]`` with invalid (pre-episode) entries zeroed.
-    """
-    masked = per_frame * valid.reshape(*valid.shape, *([1] * (per_frame.dim() - valid.dim())))
-    k = per_frame.shape[valid.dim() - 1] - frame_stack + 1
-    return torch.stack(
-        [masked.narrow(valid.dim() - 1, s, k) for s in range(frame_stack)], dim=valid.dim()
-    )
 
 
 class TrajectoryWindows(Dataset):

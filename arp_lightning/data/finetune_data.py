@@ -20,7 +20,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from arp_lightning.data.datamodule import Augmentation
-from arp_lightning.data.store import StoreLock, TrajectoryStore
+from arp_lightning.store import StoreLock, TrajectoryStore
 
 if TYPE_CHECKING:
     from arp_lightning.models.adapter_finetuner import AdaptedEncoder

@@ -1,1 +1,2 @@
-"""Rollouts, expert-normalized scores, cycle-consistency and the evaluate / cycle stages."""
+"""Rollouts, expert-normalized scores and cycle-consistency (the ``arp evaluate`` and
+``arp cycle`` stages are in :mod:`arp_lightning.stages.evaluate`)."""

@@ -15,7 +15,6 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import RewardModel, build_encoder
 from arp_lightning.evaluation.cycle_consistency import Trajectory, cycle_consistency_table
 from arp_lightning.evaluation.rollout import (
@@ -24,9 +23,10 @@ from arp_lightning.evaluation.rollout import (
     evaluation_levels,
     reward_model_from_label,
     rollout,
-    target_return,
 )
 from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
+from arp_lightning.returns import target_return
+from arp_lightning.store import TrajectoryStore
 
 
 @dataclass

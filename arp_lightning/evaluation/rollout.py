@@ -23,11 +23,10 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.data.datamodule import stack_frames
-from arp_lightning.data.label import return_decrement
-from arp_lightning.data.store import TrajectoryStore
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
 from arp_lightning.evaluation.frame_memo import FrameMemo
+from arp_lightning.models.policy import RolloutContext
+from arp_lightning.returns import next_return
 
 
 @dataclass
@@ -51,21 +50,6 @@ class EpisodeRecord:
     returns: list[float] = field(default_factory=list)
     hidden: list[torch.Tensor] = field(default_factory=list)
     info: dict[str, list[np.ndarray]] = field(default_factory=dict)
-
-
-def target_return(store: TrajectoryStore, label: str, quantile: float) -> float:
-    """The ``quantile`` of the dataset's episode returns R_0 (in the label's units)."""
-    if not 0.0 <= quantile <= 1.0:
-        raise ValueError(f"quantile must be in [0, 1], got {quantile}")
-    initial = store.read(f"labels/{label}/return")[store.offsets[:-1]]
-    return float(np.quantile(initial, quantile))
-
-
-def next_return(
-    current: torch.Tensor, reward: torch.Tensor, label_attrs: Mapping[str, Any]
-) -> torch.Tensor:
-    """R_{t+1} = R_t - (r_t - m) / scale: the online return update of deployment."""
-    return current - return_decrement(reward, label_attrs)
 
 
 def decoded_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
@@ -100,48 +84,6 @@ def evaluation_levels(
         return [int(env.reset(seed=seed + i)[1]["level_seed"]) for i in range(episodes)]
     finally:
         env.close()
-
-
-class RolloutContext:
-    """The last S per-frame inputs and the last K encoded steps of every env, laid out as
-    the policy's training windows (zeros and mask False before the episode start)."""
-
-    def __init__(self, batch: int, context_length: int, frame_stack: int, device) -> None:
-        self.per_frame: torch.Tensor | None = None
-        self.frame_valid = torch.zeros(batch, frame_stack, dtype=torch.bool, device=device)
-        self.embeddings: torch.Tensor | None = None
-        self.mask = torch.zeros(batch, context_length, dtype=torch.bool, device=device)
-        self.returns = torch.zeros(batch, context_length, device=device)
-        self.actions = torch.zeros(batch, context_length, dtype=torch.long, device=device)
-        self.timesteps = torch.zeros(batch, context_length, dtype=torch.long, device=device)
-
-    def push_frame(self, inputs: torch.Tensor) -> torch.Tensor:
-        """Append o_t's per-frame inputs [B, ...]; returns the stacked last S [B, S, ...]."""
-        if self.per_frame is None:
-            self.per_frame = inputs.new_zeros((len(inputs), *self.frame_valid.shape[1:],
-                                               *inputs.shape[1:]))
-        self.per_frame, self.frame_valid = self.per_frame.roll(-1, 1), self.frame_valid.roll(-1, 1)
-        self.per_frame[:, -1], self.frame_valid[:, -1] = inputs, True
-        return stack_frames(self.per_frame, self.frame_valid, self.per_frame.shape[1])[:, 0]
-
-    def push_step(self, embedding: torch.Tensor, current_return: torch.Tensor, t: int) -> None:
-        """Append step t: its encoded observation [B, E] and R_t; its action comes later."""
-        if self.embeddings is None:
-            self.embeddings = embedding.new_zeros((len(embedding), self.mask.shape[1],
-                                                   embedding.shape[1]))
-        for name in ("embeddings", "mask", "returns", "actions", "timesteps"):
-            setattr(self, name, getattr(self, name).roll(-1, dims=1))
-        self.embeddings[:, -1], self.mask[:, -1] = embedding, True
-        self.returns[:, -1], self.actions[:, -1], self.timesteps[:, -1] = current_return, 0, t
-
-    # --- the rollout's policy protocol -------------------------------------------------
-    # A policy with ``rollout_context(batch)`` supplies its own per-batch context (e.g.
-    # ARP-RSSM's, which carries its recurrent state across steps); every other policy
-    # (ARP-DT) acts from this one through ``policy.act`` over the last K steps.
-    def act(self, policy: Any, generator: torch.Generator | None):
-        """Actions [B] (on the CPU) and hidden states [B, W] at the last step."""
-        return policy.act(self.embeddings, self.returns, self.actions, self.timesteps,
-                          self.mask, generator)
 
 
 @torch.no_grad()

@@ -85,7 +85,7 @@ class Record:
     def save(self, fingerprint: str, result: dict[str, Any], seconds: float) -> None:
         """Record a finished job's result: everything but its ``outputs`` (files of this
         machine), with its ``images`` copied beside the record."""
-        from arp_lightning.evaluation.stages import write_json
+        from arp_lightning.stages.evaluate import write_json
 
         kept = {k: v for k, v in result.items() if k != "outputs"}
         if "images" in kept:

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from arp_lightning.data.collect import expert_record
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
 from arp_lightning.experiments.ledger import Ledger
@@ -34,6 +33,7 @@ from arp_lightning.experiments.spec import (
 )
 from arp_lightning.pipeline import Job, file_digest
 from arp_lightning.registry import EXPERTS
+from arp_lightning.stages.collect import expert_record
 
 
 @dataclass(frozen=True)

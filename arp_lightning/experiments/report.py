@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
-from arp_lightning.report import COLUMNS, draw_scores, results_table
+from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
 
 CYCLE_ARROWS = {"succ_succ_across_levels": "(succ, succ) across levels ↑",
                 "fail_fail_across_levels": "(fail, fail) across levels ↑",

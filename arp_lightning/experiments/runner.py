@@ -20,7 +20,7 @@ from functools import wraps
 from pathlib import Path
 from typing import Any
 
-from arp_lightning.cli import stage
+from arp_lightning.registry import stage
 
 DEFAULT_TASKS = {"Maze I": {"data": "configs/maze_i/data.yaml",
                             "finetune": "configs/maze_i/finetune.yaml"}}
@@ -151,7 +151,6 @@ stage("quickstart")(quickstart)
 
 def run_experiment(settings: dict[str, Any], command: str) -> None:
     """Plan the jobs, run them phase by phase (or list them), then write the report."""
-    from arp_lightning.data.store import StoreLock
     from arp_lightning.experiments.spec import (
         check_orderings,
         parse_labels,
@@ -161,6 +160,7 @@ def run_experiment(settings: dict[str, Any], command: str) -> None:
         select_tasks,
     )
     from arp_lightning.launchers import parse_launcher
+    from arp_lightning.store import StoreLock
 
     defaults = {k: p.default for k, p in inspect.signature(experiment).parameters.items()}
     a = {**defaults, **settings}

@@ -330,7 +330,7 @@ def _section(overrides: dict[str, Any], prefix: str) -> dict[str, Any]:
 def parse_labels(labels: dict[str, dict[str, Any]] | None, methods: list[Method],
                  tasks: list[Task]) -> list[Label]:
     """The labels the methods train on (and the base label), checked against ``arp label``."""
-    from arp_lightning.data.label import label as label_stage
+    from arp_lightning.stages.label import label as label_stage
 
     allowed = tuple(p for p in inspect.signature(label_stage).parameters
                     if p not in ("stores", "name", "encoder", "report_dir", *LABEL_CACHES.values()))

@@ -23,8 +23,8 @@ VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "pretrain": 1, "fit": 1, "e
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,
                   settings: dict[str, Any], keep_failures: bool = False) -> dict[str, Any]:
     """One split's expert demonstrations (``arp collect``), ``<out_dir>/<split>.h5``."""
-    from arp_lightning.data.collect import Split, collect
-    from arp_lightning.data.store import TrajectoryStore
+    from arp_lightning.stages.collect import Split, collect
+    from arp_lightning.store import TrajectoryStore
 
     collect(env=env, expert=expert, out_dir=out_dir, splits={split: Split(**settings)},
             env_kwargs=env_kwargs, keep_failures=keep_failures, overwrite=True)
@@ -39,8 +39,8 @@ def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any
 def label_stores(stores: list[str], name: str, encoder: dict[str, Any],
                  options: dict[str, Any], report_dir: str) -> dict[str, Any]:
     """``arp label`` on a dataset's stores; the result holds the label's fingerprint."""
-    from arp_lightning.data.label import label
-    from arp_lightning.data.store import TrajectoryStore
+    from arp_lightning.stages.label import label
+    from arp_lightning.store import TrajectoryStore
 
     label(stores=stores, name=name, encoder=encoder, report_dir=report_dir, **options)
     store = TrajectoryStore(stores[0])
@@ -54,7 +54,7 @@ def label_stores(stores: list[str], name: str, encoder: dict[str, Any],
 def finetune(config: str, run_dir: str, train: str, val: str, args: list[str]) -> dict[str, Any]:
     """CLIP-Adapters trained with L_VIP + beta * L_IDM (section 3.3); keeps the checkpoint
     with the lowest validation loss."""
-    from arp_lightning.cli import ArpLightningCLI
+    from arp_lightning.lightning_cli import ArpLightningCLI
 
     run = Path(run_dir)
     checkpoint = {
@@ -62,7 +62,7 @@ def finetune(config: str, run_dir: str, train: str, val: str, args: list[str]) -
         "init_args": {"dirpath": str(run / "checkpoints"), "monitor": "val/loss",
                       "mode": "min", "filename": "best", "enable_version_counter": False},
     }
-    cli = ArpLightningCLI.run([
+    cli = ArpLightningCLI([
         "fit", "--config", config,
         f"--trainer.default_root_dir={run}",
         f"--trainer.callbacks={json.dumps([checkpoint])}",
@@ -79,11 +79,11 @@ def finetune(config: str, run_dir: str, train: str, val: str, args: list[str]) -
 def fit(args: list[str], checkpoints: str) -> dict[str, Any]:
     """``arp fit`` with the given arguments, going on from ``<checkpoints>/last.ckpt`` where
     an unfinished attempt left one; the result names the final model, ``final.ckpt``."""
-    from arp_lightning.cli import ArpLightningCLI
+    from arp_lightning.lightning_cli import ArpLightningCLI
 
     folder = Path(checkpoints)
     last = folder / "last.ckpt"
-    cli = ArpLightningCLI.run([*args, *([f"--ckpt_path={last}"] if last.is_file() else [])])
+    cli = ArpLightningCLI([*args, *([f"--ckpt_path={last}"] if last.is_file() else [])])
     final = folder / "final.ckpt"
     cli.trainer.save_checkpoint(final)
     return _checkpoint_result(str(final))
@@ -95,7 +95,7 @@ def _checkpoint_result(ckpt: str) -> dict[str, Any]:
 
 def evaluate(out: str, **kwargs: Any) -> dict[str, Any]:
     """``arp evaluate``: scores on the task's train and test envs."""
-    from arp_lightning.evaluation.stages import evaluate as evaluate_stage
+    from arp_lightning.stages.evaluate import evaluate as evaluate_stage
 
     evaluate_stage(out=out, **kwargs)
     return {"outputs": [out], "scores": json.loads(Path(out).read_text())}
@@ -103,7 +103,7 @@ def evaluate(out: str, **kwargs: Any) -> dict[str, Any]:
 
 def cycle(out: str, **kwargs: Any) -> dict[str, Any]:
     """``arp cycle``: cycle-consistency of the hidden states on the task's test env."""
-    from arp_lightning.evaluation.stages import cycle as cycle_stage
+    from arp_lightning.stages.evaluate import cycle as cycle_stage
 
     cycle_stage(out=out, **kwargs)
     return {"outputs": [out], "table": json.loads(Path(out).read_text())}
@@ -112,7 +112,7 @@ def cycle(out: str, **kwargs: Any) -> dict[str, Any]:
 def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:
     """``arp reward-map`` of one label's reward on the task's envs: its figures per env and
     its plots (``images``)."""
-    from arp_lightning.reward_map import reward_map as reward_map_stage
+    from arp_lightning.stages.reward_map import reward_map as reward_map_stage
 
     reward_map_stage(out_dir=out_dir, **kwargs)
     out = Path(out_dir)
@@ -124,7 +124,7 @@ def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:
 
 def evaluation_summary(result: dict[str, Any]) -> str:
     """``train 0.280, test 0.280 (goal misgeneralization 0.160)``: a finished evaluation."""
-    from arp_lightning.report import rate_text
+    from arp_lightning.stages.report import rate_text
 
     scores = result["scores"]
     return (f"train {rate_text(scores.get('train/expert_normalized_score'))}, "

@@ -52,7 +52,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from arp_lightning.evaluation.rollout import RolloutContext
 from arp_lightning.losses import (
     action_nll,
     arp_rssm_loss,
@@ -62,6 +61,7 @@ from arp_lightning.losses import (
     return_nll,
 )
 from arp_lightning.models.mvmae import MAEFrameEncoder, load_mvmae
+from arp_lightning.models.policy import RolloutContext
 from arp_lightning.models.rssm_figures import log_predictions
 from arp_lightning.models.schedule import adamw_warmup_cosine
 

@@ -3,7 +3,7 @@
 ``arp fit --config configs/pretrain/mini_clip.yaml`` trains an open_clip architecture from
 scratch (built through the encoder registry's ``open_clip`` plugin, so it uses the encoder's
 own preprocessing) with open_clip's symmetric InfoNCE loss (:class:`open_clip.ClipLoss`) on
-batches of whole scene groups (:mod:`arp_lightning.data.corpus`: the same layout with the
+batches of whole scene groups (:mod:`arp_lightning.corpus`: the same layout with the
 agent at graded distances, hard negatives for one another). Validation reports held-out
 image-to-text retrieval (R@1, R@5; a caption counts as found when its text equals the
 scene's caption) and a progress probe: per held-out group, the Spearman correlation between
@@ -12,7 +12,7 @@ and minus the agent's distance to it (the stages still to go), per domain and av
 Two auxiliary losses teach the patch tokens what is where: the agent-locating loss (which
 patch holds the agent) and, from mini-CLIP v4, the dense grounding loss (each patch's
 joint-space embedding against the texts of every region name of the corpus, labelled from
-what the scene's pixels show; :class:`~arp_lightning.data.corpus.scene.Regions`). Validation
+what the scene's pixels show; :class:`~arp_lightning.corpus.scene.Regions`). Validation
 then also reports the patch-semantics probe: the share of held-out object patches that rank
 in the top 5 of their frame's patches for their own name.
 
@@ -38,7 +38,7 @@ from torch.utils.data import DataLoader, Dataset
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.retrieval import RetrievalHitRate
 
-from arp_lightning.data.corpus import (
+from arp_lightning.corpus import (
     FRAME_SIZE,
     GOAL_TEXT,
     GROUP_SIZE,
@@ -147,7 +147,7 @@ class ProgressProbe(NamedTuple):
 def progress_probe(seed: int, groups: int = PROBE_GROUPS, size: int = PROBE_GROUP_SIZE,
                    frame_size: int = FRAME_SIZE):
     """Held-out groups as (frames [G, K, H, W, 3], each domain's goal text for the focus
-    (:data:`~arp_lightning.data.corpus.GOAL_TEXT`: "collect the <focus>", "pick up the
+    (:data:`~arp_lightning.corpus.GOAL_TEXT`: "collect the <focus>", "pick up the
     <focus>") [G], agent steps to the focus [G, K], domains [G], the members' captions
     [G][K]); groups whose focus is out of reach are left out."""
     frames, texts, steps, domains, captions = [], [], [], [], []

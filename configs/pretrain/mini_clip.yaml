@@ -1,6 +1,6 @@
 # Contrastive pretraining of the mini-CLIP (MiniCLIP-v2) on the synthetic captioned corpus v2
 # (top-down mazes and side-view platformers, graded relations, scene groups of 4 agent
-# positions as hard negatives; arp_lightning/data/corpus). CPU, 2 cores.
+# positions as hard negatives; arp_lightning/corpus). CPU, 2 cores.
 #   arp fit --config configs/pretrain/mini_clip.yaml
 #   arp fit --config configs/pretrain/mini_clip.yaml --ckpt_path last     # resume after a stop
 # Exports runs/pretrain/mini_clip/mini_clip_v2.safetensors and its record (.json: fingerprint,

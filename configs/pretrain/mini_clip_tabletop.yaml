@@ -1,7 +1,7 @@
 # Continued pretraining with the tabletop domain (issue 15): overlay on
 # configs/pretrain/mini_clip.yaml that starts from the MiniCLIP-v2 weights and trains on the
 # corpus of three domains (top-down 0.4, side-view 0.3, pybullet tabletop 0.3;
-# arp_lightning/data/corpus), so that one mini-CLIP knows every task's world, as CLIP is one
+# arp_lightning/corpus), so that one mini-CLIP knows every task's world, as CLIP is one
 # model. An auxiliary loss makes the patch tokens say where the agent is (v2's image
 # embedding could not tell the members of a maze scene group apart). A DataLoader worker
 # renders the scenes beside the training thread.

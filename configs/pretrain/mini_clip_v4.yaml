@@ -3,7 +3,7 @@
 # contrastive loss, the agent-locating loss and the dense grounding loss: every patch's
 # joint-space embedding (the last-block token through ln_post and the projection) against
 # the texts of every region name of the corpus ("a yellow cheese", "a mouse", "a wall", ...;
-# arp_lightning/data/corpus REGION_TEXTS), labelled from what the scene's pixels show, with
+# arp_lightning/corpus REGION_TEXTS), labelled from what the scene's pixels show, with
 # patches of walls, floor, ground and sky weighted 0.2. The locating head is exported with the
 # weights: the mini_clip encoder's agent-centred embedding reads it (arp_lightning/grounding.py).
 #   git show 63ab1e1:plugins/encoders/weights/mini_clip_v3.safetensors > runs/pretrain/mini_clip_v3.safetensors

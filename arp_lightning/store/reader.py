@@ -1,7 +1,7 @@
 """Reading a store: :class:`TrajectoryStore`, validated on open, with its side files.
 
 The store file is only ever opened read-only. Labels and cached features come from the side
-files beside it (:mod:`arp_lightning.data.sidefiles`), or, for older stores that hold them
+files beside it (:mod:`arp_lightning.store.sidefiles`), or, for older stores that hold them
 inside, from the store itself; either way they read as ``labels/<name>/reward``,
 ``labels/<name>/return`` and ``features/<name>``, a side file taking precedence.
 """
@@ -20,7 +20,8 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.data.codecs import (
+from arp_lightning.errors import StoreError
+from arp_lightning.store.codecs import (
     EPISODE_KEYS,
     INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
@@ -29,9 +30,8 @@ from arp_lightning.data.codecs import (
     action_space_from_json,
     view_keys,
 )
-from arp_lightning.data.sidefiles import open_side_file, side_file, side_names
-from arp_lightning.data.validate import open_validated, stored_views
-from arp_lightning.errors import StoreError
+from arp_lightning.store.sidefiles import open_side_file, side_file, side_names
+from arp_lightning.store.validate import open_validated, stored_views
 
 FINGERPRINT_ATTRS = ("env_id", "instruction", "action_space", "frame_shape", "provenance")
 FINGERPRINT_KEYS = ("actions", "env_rewards", "terminated", "truncated", "final_frames",

@@ -22,7 +22,7 @@ Layout (schema version :data:`SCHEMA_VERSION`), N steps over E episodes::
     views/<name>/frames       (N, H, W, 3) uint8   optional: an extra camera view (the wrist
     views/<name>/final_frames (E, H, W, 3) uint8   camera, section 4.2) at the same moments
 
-and beside ``<split>.h5`` (:mod:`~arp_lightning.data.sidefiles`)::
+and beside ``<split>.h5`` (:mod:`~arp_lightning.store.sidefiles`)::
 
     <split>.labels/<name>.h5     labels/<name>/reward, labels/<name>/return  (N,) float32
     <split>.features/<name>.h5   features/<name>  (N, D) float32 | float16 image embeddings,
@@ -36,20 +36,20 @@ store without ``views/`` (every store written before them) has none.
 
 A paper trajectory (o_0, a_0, ..., o_T) of T actions is T steps plus one final frame.
 
-The pieces: :mod:`~arp_lightning.data.lock` (``<store>.lock``, :class:`StoreLock`),
-:mod:`~arp_lightning.data.codecs` (names, action space, attributes, chunks),
-:mod:`~arp_lightning.data.writer` (:class:`StoreWriter`, :func:`write_step_group`),
-:mod:`~arp_lightning.data.reader` (:class:`TrajectoryStore`),
-:mod:`~arp_lightning.data.sidefiles` and :mod:`~arp_lightning.data.atomic` (temporary name,
+The pieces: :mod:`~arp_lightning.store.lock` (``<store>.lock``, :class:`StoreLock`),
+:mod:`~arp_lightning.store.codecs` (names, action space, attributes, chunks),
+:mod:`~arp_lightning.store.writer` (:class:`StoreWriter`, :func:`write_step_group`),
+:mod:`~arp_lightning.store.reader` (:class:`TrajectoryStore`),
+:mod:`~arp_lightning.store.sidefiles` and :mod:`~arp_lightning.atomic` (temporary name,
 fsync, rename; a full disk as one line). This module gathers their public names.
 """
 
-from arp_lightning.data.codecs import SCHEMA_VERSION
-from arp_lightning.data.lock import StoreLock
-from arp_lightning.data.reader import TrajectoryStore, close_readers
-from arp_lightning.data.sidefiles import side_file
-from arp_lightning.data.writer import StoreWriter, write_step_group
 from arp_lightning.errors import StoreBusyError, StoreError
+from arp_lightning.store.codecs import SCHEMA_VERSION
+from arp_lightning.store.lock import StoreLock
+from arp_lightning.store.reader import TrajectoryStore, close_readers
+from arp_lightning.store.sidefiles import side_file
+from arp_lightning.store.writer import StoreWriter, write_step_group
 
 __all__ = ["SCHEMA_VERSION", "StoreBusyError", "StoreError", "StoreLock", "StoreWriter",
            "TrajectoryStore", "close_readers", "side_file", "write_step_group"]

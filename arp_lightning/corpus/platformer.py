@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arp_lightning import assets
-from arp_lightning.data.corpus.scene import (
+from arp_lightning.corpus.scene import (
     IGNORE,
     Facts,
     RegionPainter,

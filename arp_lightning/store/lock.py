@@ -3,7 +3,7 @@
 A writer (``arp collect``, ``arp label``) holds it exclusively for its whole run, readers
 that stay open (the fit DataModules) hold it shared, so a second writer, or a writer beside
 a running fit, stops at once with one line naming the holder. It covers the store and its
-side files (:mod:`arp_lightning.data.sidefiles`).
+side files (:mod:`arp_lightning.store.sidefiles`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Opening a store file: read-only, after checking that it is a finished store of this schema.
 
 A store that is missing, unfinished, locked by another process's HDF5 handle, truncated or
-laid out otherwise than :mod:`arp_lightning.data.codecs` says is refused with one line
+laid out otherwise than :mod:`arp_lightning.store.codecs` says is refused with one line
 naming the file (docs/CONTRACTS.md describes the layout).
 """
 
@@ -12,7 +12,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from arp_lightning.data.codecs import (
+from arp_lightning.errors import StoreBusyError, StoreError
+from arp_lightning.store.codecs import (
     EPISODE_KEYS,
     INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
@@ -23,7 +24,6 @@ from arp_lightning.data.codecs import (
     VIEWS_GROUP,
     view_keys,
 )
-from arp_lightning.errors import StoreBusyError, StoreError
 
 
 def stored_views(f: h5py.File) -> tuple[str, ...]:

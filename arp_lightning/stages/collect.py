@@ -4,7 +4,7 @@ Any registered env id and expert name work together. Each split plays its own ep
 from its own seed, optionally on another env (the test env's store holds goal images for
 the goal-conditioned baselines) or on another level range (validation from held-out levels
 of the training distribution). Stores are written under ``out_dir`` as ``<split>.h5``,
-each appearing only once complete (:class:`~arp_lightning.data.store.StoreWriter`), and
+each appearing only once complete (:class:`~arp_lightning.store.StoreWriter`), and
 record their settings (``provenance``: env, ``env_kwargs``, expert, split, fingerprint).
 A rerun with the same settings keeps the stores already finished and collects the rest,
 so an interrupted collection resumes; the stores are locked while they are written.
@@ -21,10 +21,9 @@ from typing import Any
 import gymnasium
 from tqdm import tqdm
 
-from arp_lightning.cli import stage
-from arp_lightning.data.store import StoreError, StoreLock, StoreWriter, TrajectoryStore
 from arp_lightning.expert import Expert, check_drives, env_class, run_episode
-from arp_lightning.registry import EXPERTS
+from arp_lightning.registry import EXPERTS, stage
+from arp_lightning.store import StoreError, StoreLock, StoreWriter, TrajectoryStore
 from arp_lightning.views import env_views
 
 STORE_SUFFIX = ".h5"

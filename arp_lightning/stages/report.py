@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from arp_lightning.cli import stage
+from arp_lightning.registry import stage
 
 COLUMNS = (
     ("train", "expert_normalized_score"), ("test", "expert_normalized_score"),

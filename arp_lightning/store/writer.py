@@ -3,7 +3,7 @@ with :func:`write_step_group`.
 
 A store is written under ``<store>.partial`` and renamed when complete, and is never opened
 for writing again; :func:`write_step_group` puts what later stages compute for its steps in
-side files beside it (:mod:`arp_lightning.data.sidefiles`). A full disk stops either with
+side files beside it (:mod:`arp_lightning.store.sidefiles`). A full disk stops either with
 one line naming the file and the bytes needed, leaving every finished file as it was.
 """
 
@@ -19,8 +19,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.data.atomic import check_space, is_full_disk, no_space, publish
-from arp_lightning.data.codecs import (
+from arp_lightning.atomic import check_space, is_full_disk, no_space, publish
+from arp_lightning.errors import StoreError
+from arp_lightning.store.codecs import (
     FRAME_CHUNK,
     INTENDED_ACTIONS,
     PARTIAL_SUFFIX,
@@ -28,10 +29,9 @@ from arp_lightning.data.codecs import (
     action_space_to_json,
     view_keys,
 )
-from arp_lightning.data.lock import StoreLock
-from arp_lightning.data.reader import TrajectoryStore, close_readers
-from arp_lightning.data.sidefiles import write_side_file
-from arp_lightning.errors import StoreError
+from arp_lightning.store.lock import StoreLock
+from arp_lightning.store.reader import TrajectoryStore, close_readers
+from arp_lightning.store.sidefiles import write_side_file
 
 WRITE_MARGIN = 4 << 20  # what HDF5 may still hold unwritten in its chunk caches, at most
 
@@ -40,7 +40,7 @@ class StoreWriter:
 
     Use as a context manager: leaving the block by an exception deletes the partial
     file, so only a completely written store ever carries the final name; a full disk is
-    one line (:func:`~arp_lightning.data.atomic.no_space`). ``provenance``
+    one line (:func:`~arp_lightning.atomic.no_space`). ``provenance``
     (JSON-able) records what wrote the store (``arp collect``: env, ``env_kwargs``, expert,
     split, ``fingerprint``). ``views`` names extra camera views (the wrist camera, section
     4.2) recorded beside the frames, each with the frames' shape, under

@@ -23,9 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from arp_lightning.data.corpus import platformer, tabletop, topdown
-from arp_lightning.data.corpus.captions import caption
-from arp_lightning.data.corpus.scene import Facts
+from arp_lightning.corpus import platformer, tabletop, topdown
+from arp_lightning.corpus.captions import caption
+from arp_lightning.corpus.scene import Facts
 
 FRAME_SIZE = 64
 GROUP_SIZE = 4

@@ -13,7 +13,7 @@ Inside a side file the item has the path it would have inside the store (its att
 say what made it, as ``arp label`` writes them), so ``h5py.File(side)["labels/arp/reward"]``
 reads what ``TrajectoryStore.read("labels/arp/reward")`` gives. Each side file is made in
 memory, written as ``<name>.h5.partial`` and renamed into place when complete
-(:func:`~arp_lightning.data.atomic.publish`); a side file whose ``store_fingerprint`` is
+(:func:`~arp_lightning.atomic.publish`); a side file whose ``store_fingerprint`` is
 not its store's (the store was collected again) is refused with one line.
 """
 
@@ -26,7 +26,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.data.atomic import (
+from arp_lightning.atomic import (
     check_space,
     is_full_disk,
     make_folder,
@@ -34,8 +34,8 @@ from arp_lightning.data.atomic import (
     publish,
     write_bytes,
 )
-from arp_lightning.data.codecs import PARTIAL_SUFFIX, STEP_GROUPS, encode_attr, step_chunks
 from arp_lightning.errors import StoreError
+from arp_lightning.store.codecs import PARTIAL_SUFFIX, STEP_GROUPS, encode_attr, step_chunks
 
 SIDE_FILE_VERSION = 1
 SIDE_SUFFIX = ".h5"

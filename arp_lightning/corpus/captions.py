@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from arp_lightning.data.corpus.scene import Facts, direction, references
+from arp_lightning.corpus.scene import Facts, direction, references
 
 GOAL_PROBABILITY_AT_ONE_STEP = 0.8
 GOAL_DISTANCE_SCALE = 8.0  # steps over which the goal-phrase probability falls by e
@@ -97,7 +97,7 @@ def pick(rng: np.random.Generator, options: tuple[str, ...]) -> str:
 
 def name(objects, obj, rng: np.random.Generator) -> str:
     """One unambiguous way to name ``obj``: its full name half the time, else any of its
-    :func:`~arp_lightning.data.corpus.scene.references`. Every clause names objects this
+    :func:`~arp_lightning.corpus.scene.references`. Every clause names objects this
     way, so no reference (the bare "coin" of an instruction) goes with objects out of sight
     more than with objects in view."""
     refs = references(objects, obj)

@@ -35,14 +35,13 @@ import torch
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.functional.classification import binary_auroc
 
-from arp_lightning.cli import stage
-from arp_lightning.data.label import DEFAULT_ENCODER, DEFAULT_REWARD
 from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
 from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.expert import check_drives, env_class, run_episode
 from arp_lightning.placement import AgentPlacements, adjacent, path_distances
-from arp_lightning.registry import EXPERTS
+from arp_lightning.registry import EXPERTS, stage
 from arp_lightning.reward_curves import episode_spearman
+from arp_lightning.stages.label import DEFAULT_ENCODER, DEFAULT_REWARD
 
 
 def goal_distances(placements: AgentPlacements) -> np.ndarray:

@@ -10,10 +10,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from arp_lightning.cli import stage
 from arp_lightning.errors import read_checkpoint
 from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy, policy_cycle_consistency
-from arp_lightning.report import rate_text
+from arp_lightning.registry import stage
+from arp_lightning.stages.report import rate_text
 
 MAZE_I_ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
 

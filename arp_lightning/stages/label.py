@@ -9,7 +9,7 @@ an episode) and ``scale`` a power of ten that brings the training returns into [
 
 The first store is the training split: m and the scale come from it and apply to all.
 Each store gets ``labels/<name>/{reward, return}`` (and ``features/<features>`` if asked)
-as side files beside it (``<split>.labels/<name>.h5``, :mod:`arp_lightning.data.sidefiles`),
+as side files beside it (``<split>.labels/<name>.h5``, :mod:`arp_lightning.store.sidefiles`),
 each written whole under a temporary name and renamed: the store itself is never written,
 and a kill at any moment leaves every finished file as it was. A store whose label
 fingerprint already matches is skipped, and one whose reward fingerprint matches reuses its
@@ -31,8 +31,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -40,47 +38,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from arp_lightning.cli import stage
 from arp_lightning.data.datamodule import Augmentation, augmented_features_name
-from arp_lightning.data.sidefiles import check_name
-from arp_lightning.data.store import StoreLock, TrajectoryStore, write_step_group
 from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
 from arp_lightning.errors import check_checkpoint_field
+from arp_lightning.registry import stage
+from arp_lightning.returns import auto_return_scale, min_normalized, returns_to_go
+from arp_lightning.store import StoreLock, TrajectoryStore, write_step_group
+from arp_lightning.store.sidefiles import check_name
 
 FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
 DEFAULT_ENCODER = {"name": "mini_clip"}
 DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
-
-
-def returns_to_go(rewards: np.ndarray, offsets: np.ndarray, gamma: float = 1.0) -> np.ndarray:
-    """R_t = sum_{i >= t} gamma^(i - t) r_i within each episode (paper eq. 2; gamma = 1 there)."""
-    out = np.empty(len(rewards), np.float64)
-    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
-        r = rewards[a:b].astype(np.float64)
-        if gamma == 1.0:
-            out[a:b] = np.cumsum(r[::-1])[::-1]
-            continue
-        acc = 0.0
-        for t in range(len(r) - 1, -1, -1):
-            acc = r[t] + gamma * acc
-            out[a + t] = acc
-    return out.astype(np.float32)
-
-
-def min_normalized(rewards: np.ndarray, offset: float) -> np.ndarray:
-    """r_t - m: rewards shifted by the training store's minimum, so all are >= 0 there."""
-    return (rewards.astype(np.float64) - offset).astype(np.float32)
-
-
-def auto_return_scale(returns: np.ndarray) -> float:
-    """The smallest power of ten at least as large as every |R_t| (1 for all-zero returns)."""
-    peak = float(np.max(np.abs(returns))) if len(returns) else 0.0
-    return 10.0 ** math.ceil(math.log10(peak)) if peak > 0 else 1.0
-
-
-def return_decrement(reward: torch.Tensor | np.ndarray, attrs: dict[str, Any]):
-    """(r_t - m) / scale: what deployment subtracts from the return after observing r_t."""
-    return (reward - float(attrs["reward_offset"])) / float(attrs["return_scale"])
 
 
 def _digest(*parts: Any) -> str:

@@ -7,7 +7,7 @@ table, a camera anywhere around it, random table and wall colours, sometimes a l
 the table), never from the task's levels or demonstrations. A scene group shows one layout
 with the gripper at the graded :data:`STAGES` of picking up the focus object: away from it
 (often over another object, the hardest negative), right above it, holding it on the table,
-lifting it. An object's ``steps`` in :class:`~arp_lightning.data.corpus.scene.Facts` counts
+lifting it. An object's ``steps`` in :class:`~arp_lightning.corpus.scene.Facts` counts
 the stages still to go (1 when it is lifted), so the corpus's progress probe reads it as it
 reads path distances in the other domains; ``cell`` is where the object is in the frame
 (pixel row, column), so directions and reading order are those of the picture.
@@ -25,7 +25,7 @@ import numpy as np
 import pybullet
 
 from arp_lightning import assets
-from arp_lightning.data.corpus.scene import (
+from arp_lightning.corpus.scene import (
     IGNORE,
     Facts,
     Regions,
