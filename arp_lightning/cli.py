@@ -9,10 +9,13 @@ is the top of the package: nothing imports it.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
+import typing
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from arp_lightning.configs import with_shipped_configs
 from arp_lightning.registry import PARSER_MODE, REGISTRIES, STAGES, RegistryError, load_stages
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
@@ -22,14 +25,21 @@ def run_stage(name: str, args: Sequence[str]) -> Any:
     """Parse ``args`` (``--config`` files and ``--key value`` overrides) and call the stage."""
     from jsonargparse import ActionConfigFile, ArgumentError, ArgumentParser
 
+    from arp_lightning.configs import resolve_config
     from arp_lightning.errors import ConfigError, check_yaml_files, describe_parser_error
 
     fn = STAGES.get(name)
+    defaults = getattr(fn, "default_config", None)  # a config file its settings start from
     parser = ArgumentParser(
-        prog=f"arp {name}", description=_doc(fn), parser_mode=PARSER_MODE, exit_on_error=False
+        prog=f"arp {name}", description=_doc(fn), parser_mode=PARSER_MODE, exit_on_error=False,
+        default_config_files=[str(resolve_config(defaults))] if defaults else None,
     )
     parser.add_argument("--config", action=ActionConfigFile, help="YAML config file(s), in order")
-    parser.add_function_arguments(fn, as_group=False)
+    schema = _settings_class(fn)
+    if schema is None:
+        parser.add_function_arguments(fn, as_group=False)
+    else:  # its fields are the YAML file's top-level keys
+        parser.add_class_arguments(schema, nested_key=None, as_group=False)
     check_yaml_files(args)
     try:
         cfg = parser.parse_args(list(args))
@@ -37,8 +47,14 @@ def run_stage(name: str, args: Sequence[str]) -> Any:
         options = [s for action in parser._actions for s in action.option_strings]
         raise ConfigError(describe_parser_error(str(exc), options)) from exc
     cfg.pop("config", None)
-    init = parser.instantiate_classes(cfg)
-    return fn(**{k: v for k, v in init.items() if k != "config"})
+    init = {k: v for k, v in parser.instantiate_classes(cfg).items() if k != "config"}
+    return fn(**init) if schema is None else fn(schema(**init))
+
+
+def _settings_class(fn: Callable[..., Any]) -> type | None:
+    """The dataclass of a stage that takes its settings as one (``arp experiment``), else None."""
+    params = [hint for key, hint in typing.get_type_hints(fn).items() if key != "return"]
+    return params[0] if len(params) == 1 and dataclasses.is_dataclass(params[0]) else None
 
 
 def print_plugins(out=None) -> None:
@@ -82,7 +98,7 @@ def run(argv: Sequence[str]) -> Any:
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(usage())
         return None
-    command, rest = argv[0], argv[1:]
+    command, rest = argv[0], with_shipped_configs(argv[1:])
     try:
         if command in LIGHTNING_SUBCOMMANDS:
             from arp_lightning.lightning_cli import ArpLightningCLI  # slow: imports Lightning

@@ -1,37 +1,33 @@
-"""Encoders, rewards and the reward model: r_t = s(f_vis(o_t), f_txt(x)) (paper, section 3.1).
+"""Encoders: the vision-language models of r_t = s(f_vis(o_t), f_txt(x)) (paper, section 3.1).
 
 An :class:`Encoder` is a vision-language model that owns its preprocessing, so labelling
 (``arp label``), encoder fine-tuning and online evaluation see frames exactly alike:
 ``uint8 [B, H, W, 3]`` frames are resized (shortest side, bicubic, then centre crop) to the
 model's input size, scaled to [0, 1] and normalized with the model's mean and std, in
 batches of ``batch_size``, on the encoder's device, in its dtype (float32 unless configured);
-embeddings come back as float32.
-
-A :class:`Reward` scores image embeddings against one target embedding (the instruction's
-text embedding, or a goal frame's image embedding). :class:`RewardModel` ties an encoder,
-a reward and a target together; its :meth:`RewardModel.rewards` is the single path from
-frames to rewards used by labelling and by online evaluation.
+embeddings come back as float32. The rewards that score its embeddings, and the reward
+model that ties the two together, are in :mod:`arp_lightning.reward`.
 
 Building encoders from configs (plugins in ``plugins/encoders``)::
 
-    ENCODERS.build({"name": "mini_clip", "checkpoint": None})   # random weights, seed 0
-    ENCODERS.build({"name": "mini_clip"})                       # the project-pretrained one
-    ENCODERS.build({"name": "open_clip", "model": "ViT-B-16", "pretrained": "openai"})
-    ENCODERS.build({"name": "open_clip", "model": "ViT-B-16", "pretrained": None})  # random
+    build_encoder({"name": "mini_clip", "checkpoint": None})   # random weights, seed 0
+    build_encoder({"name": "mini_clip"})                       # the project-pretrained one
+    build_encoder({"name": "open_clip", "model": "ViT-B-16", "pretrained": "openai"})
+    build_encoder({"name": "open_clip", "model": "ViT-B-16", "pretrained": None})  # random
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from arp_lightning.fingerprint import canonical_json, fingerprint
 from arp_lightning.grounding import agent_centred_pool
 
 Frames = torch.Tensor | np.ndarray
@@ -76,11 +72,12 @@ def patch_key(fingerprint: str) -> str:
     return f"{fingerprint}/patches"
 
 
-def _digest(*parts: Any) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(part if isinstance(part, bytes) else json.dumps(part, sort_keys=True).encode())
-    return h.hexdigest()[:16]
+def joined_fingerprint(*parts: Any) -> str:
+    """The :func:`~arp_lightning.fingerprint.fingerprint` of the parts' canonical JSON texts
+    one after another: the identity of an encoder (its description, preprocessing and
+    weights' digest) or of a reward model (the fingerprints of its pieces), as labels and
+    the results ledgers record it."""
+    return fingerprint("".join(map(canonical_json, parts)).encode())
 
 
 def state_dict_digest(module: torch.nn.Module) -> str:
@@ -288,125 +285,19 @@ class Encoder(torch.nn.Module):
     def fingerprint(self) -> str:
         """Digest of model, weights and preprocessing; stages compare it to skip work."""
         if self._fingerprint is None:
-            weights = state_dict_digest(self)
-            self._fingerprint = _digest(self.describe(), self.preprocessing, weights)
+            self._fingerprint = self.compute_fingerprint()
         return self._fingerprint
+
+    def compute_fingerprint(self) -> str:
+        """The fingerprint of the weights as they are now, computed afresh (:attr:`fingerprint`
+        keeps the first one computed)."""
+        return joined_fingerprint(self.describe(), self.preprocessing, state_dict_digest(self))
 
 
 def _check_texts(texts: Sequence[str]) -> list[str]:
     if isinstance(texts, str) or not all(isinstance(t, str) for t in texts) or not len(texts):
         raise EncoderError(f"texts must be a non-empty list of strings, got {texts!r:.80}")
     return list(texts)
-
-
-class Reward:
-    """s(image embedding, target embedding) -> one float32 reward per frame.
-
-    ``target`` says what the target embedding is made from: ``"text"`` (the instruction)
-    or ``"image"`` (a goal frame). Subclasses implement :meth:`score` and :meth:`config`.
-    """
-
-    name: ClassVar[str]
-    target: ClassVar[str] = "text"
-
-    def score(self, image_emb: torch.Tensor, target_emb: torch.Tensor) -> torch.Tensor:
-        raise NotImplementedError
-
-    def config(self) -> dict[str, Any]:
-        """The settings that change the reward's values (recorded with labels)."""
-        raise NotImplementedError
-
-    def __call__(self, image_emb: torch.Tensor, target_emb: torch.Tensor) -> torch.Tensor:
-        """Rewards [B] for image embeddings [B, D] and a target [D] (or one per frame [B, D])."""
-        if image_emb.ndim != 2 or target_emb.shape[-1] != image_emb.shape[1]:
-            raise EncoderError(
-                f"reward '{self.name}': image embeddings [B, D] and a target [D] or [B, D] with "
-                f"the same D, got {list(image_emb.shape)} and {list(target_emb.shape)}"
-            )
-        target_emb = target_emb.expand_as(image_emb) if target_emb.ndim == 1 else target_emb
-        return self.score(image_emb.float(), target_emb.float().to(image_emb.device))
-
-    @property
-    def fingerprint(self) -> str:
-        return _digest({"name": self.name, **self.config()})
-
-
-Target = str | np.ndarray | torch.Tensor
-
-
-class RewardModel(torch.nn.Module):
-    """Frames -> rewards for one target: the path shared by ``arp label`` and online evaluation.
-
-    ``target`` is the instruction (a string) for text rewards, or a uint8 goal frame
-    [H, W, 3] for image rewards; its embedding is computed once. ``None`` is allowed for
-    image rewards whose goal differs per frame: pass ``target_emb`` to
-    :meth:`rewards_from_embeddings` then (``arp label`` does, with each episode's final frame).
-    """
-
-    def __init__(self, encoder: Encoder, reward: Reward, target: Target | None) -> None:
-        super().__init__()
-        self.encoder = encoder
-        self.reward = reward
-        if reward.target == "text" and not isinstance(target, str):
-            raise EncoderError(f"reward '{reward.name}' needs a text target (an instruction)")
-        if reward.target == "image" and isinstance(target, str):
-            raise EncoderError(f"reward '{reward.name}' needs a goal frame [H, W, 3], got text")
-        self.target = target
-        self._target_emb: torch.Tensor | None = None
-
-    @torch.no_grad()
-    def embed_target(self, target: Target) -> torch.Tensor:
-        """The target embedding [D]: text via the text tower, a goal frame via the vision tower."""
-        if isinstance(target, str):
-            return self.encoder.encode_text([target])[0]
-        frame = target if isinstance(target, torch.Tensor) else torch.from_numpy(np.asarray(target))
-        return self.encoder.encode_images(frame[None])[0]
-
-    @property
-    def target_embedding(self) -> torch.Tensor:
-        if self.target is None:
-            raise EncoderError(f"reward '{self.reward.name}': no goal frame was given")
-        if self._target_emb is None:
-            self._target_emb = self.embed_target(self.target)
-        return self._target_emb
-
-    @torch.no_grad()
-    def embed(self, frames: Frames) -> torch.Tensor:
-        """Image embeddings float32 [B, D] (what ``arp label`` can cache as features)."""
-        return self.encoder.encode_images(frames)
-
-    @torch.no_grad()
-    def embed_with_bases(self, frames: Frames, patches: bool = False) -> dict[str, torch.Tensor]:
-        """:meth:`embed` keyed by the encoder's fingerprint, together with the embeddings of
-        the encoders it is built on (and with ``patches`` the patch tokens), from the same
-        vision-tower pass."""
-        return self.encoder.encode_images_with_bases(frames, patches)
-
-    @torch.no_grad()
-    def rewards_from_embeddings(
-        self, image_emb: torch.Tensor, target_emb: torch.Tensor | None = None
-    ) -> torch.Tensor:
-        """Rewards [B] from image embeddings; ``target_emb`` [B, D] overrides the target per row."""
-        return self.reward(image_emb, self.target_embedding if target_emb is None else target_emb)
-
-    def rewards(self, frames: Frames) -> torch.Tensor:
-        """r_t = s(f_vis(o_t), f_txt(x)) for uint8 frames [B, H, W, 3] -> float32 [B]."""
-        return self.rewards_from_embeddings(self.embed(frames))
-
-    @property
-    def fingerprint(self) -> str:
-        target = target_description(self.target)
-        return _digest(self.encoder.fingerprint, self.reward.fingerprint, target)
-
-
-def target_description(target: Target | None) -> str:
-    """A JSON-able identity of a target: the text itself, or a digest of a goal frame."""
-    if target is None:
-        return "per-frame goals"
-    if isinstance(target, str):
-        return target
-    array = target.cpu().numpy() if isinstance(target, torch.Tensor) else np.asarray(target)
-    return f"image:{list(array.shape)}:{_digest(np.ascontiguousarray(array).tobytes())}"
 
 
 def build_encoder(spec: str | Mapping[str, Any], **overrides: Any) -> Encoder:
@@ -418,13 +309,3 @@ def build_encoder(spec: str | Mapping[str, Any], **overrides: Any) -> Encoder:
         kind = type(encoder).__name__
         raise EncoderError(f"encoder spec {spec!r} built a {kind}, not an Encoder")
     return encoder
-
-
-def build_reward(spec: str | Mapping[str, Any], **overrides: Any) -> Reward:
-    """A reward from its registry spec (``{"name": "cosine", "scale": 100.0}``)."""
-    from arp_lightning.registry import REWARDS
-
-    reward = REWARDS.build(spec, **overrides)
-    if not isinstance(reward, Reward):
-        raise EncoderError(f"reward spec {spec!r} built a {type(reward).__name__}, not a Reward")
-    return reward

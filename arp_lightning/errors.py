@@ -14,6 +14,7 @@ import difflib
 import importlib
 import inspect
 import re
+import typing
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -62,8 +63,11 @@ def describe_parser_error(message: str, options: Sequence[str] = ()) -> str:
     """
     keys = re.findall(r'Parser key "([^"]+)"', message)
     key = ".".join(keys)
+    class_path = re.search(r"class_path '([^']+)'", message)
     if m := re.search(r"unrecognized arguments: (\S+)", message):
         option = m.group(1).split("=")[0]
+        if key and class_path:  # a nested init argument (a field of a group)
+            return _unknown_option(key, option.lstrip("-"), class_path.group(1))
         return f"unknown option {option}{did_you_mean(option, options)}"
     if m := re.search(r"does not accept option '([^']+)'", message):
         names = [o.lstrip("-") for o in options]
@@ -72,7 +76,6 @@ def describe_parser_error(message: str, options: Sequence[str] = ()) -> str:
         return f"{m.group(1).strip()}: required (give it on the command line or in a config)"
     if m := re.search(r"File does not exist: '([^']+)'", message):
         return f"{key or 'config'}: file not found: {m.group(1)}"
-    class_path = re.search(r"class_path '([^']+)'", message)
     if m := re.search(r"(?:Option|Key) '([^']+)' is not (?:accepted|expected)", message):
         return _unknown_option(key, m.group(1), class_path.group(1) if class_path else None)
     if class_path and (m := re.search(r"(No module named [^\n]+|has no attribute '[^']+')",
@@ -106,7 +109,8 @@ def _unknown_option(key: str, name: str, class_path: str | None) -> str:
     """``<key>.init_args.<name>: unknown option of <Class>; did you mean ...?``"""
     params = _init_parameters(class_path) if class_path else []
     cls = class_path.rsplit(".", 1)[-1] if class_path else None
-    suggestion = did_you_mean(name, params)
+    suggestion = (_group_field(name, class_path) if "." in name
+                  else did_you_mean(name, params) or _group_field(name, class_path))
     if cls is None:
         return f"{key + '.' if key else ''}{name}: unknown option{suggestion}"
     if params and dataclasses.is_dataclass(_import(class_path)):
@@ -138,6 +142,20 @@ def _init_parameters(class_path: str) -> list[str]:
         if not any(p.kind == p.VAR_KEYWORD for p in params):
             break
     return list(dict.fromkeys(names))
+
+
+def _group_field(name: str, class_path: str | None) -> str:
+    """``"; did you mean 'group.field'?"`` for the field closest to ``name``'s last part
+    among the fields of the constructor's dataclass-typed parameters (its groups), or ``""``."""
+    cls = _import(class_path) if class_path else None
+    try:
+        hints = typing.get_type_hints(cls.__init__) if inspect.isclass(cls) else {}
+    except (NameError, TypeError):
+        return ""
+    fields = {field.name: f"{group}.{field.name}" for group, hint in hints.items()
+              if dataclasses.is_dataclass(hint) for field in dataclasses.fields(hint)}
+    close = difflib.get_close_matches(name.rsplit(".", 1)[-1], list(fields), n=1, cutoff=0.6)
+    return f"; did you mean '{fields[close[0]]}'?" if close else ""
 
 
 def describe_yaml_error(path: Path, exc: Exception) -> str:

@@ -7,6 +7,13 @@ it in every checkpoint); the stores are opened and locked before the trainer wri
 anything; a distributed run's process group is destroyed before its processes exit
 (:class:`ReleaseProcessGroup`); and Lightning's advertising tips and deprecation noise stay
 out of the logs.
+
+What a model must agree on with its data is written once, under ``data``, and linked into
+the model (:meth:`ArpLightningCLI.add_arguments_to_parser`): the windows' ``context_length``
+and ``frame_stack``, whether they hold the goal frame (``goal``, the model's
+``goal_conditioned``), the cameras (``views``), and, read from the training store when the
+classes are built, its action space (the model's ``num_actions``, ``action_dim`` and
+``action_type``).
 """
 
 from __future__ import annotations
@@ -20,14 +27,18 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import numpy as np
 import torch.distributed
+import yaml
+from gymnasium import spaces
 from jsonargparse import ArgumentError, Namespace
 from lightning.fabric.utilities.exceptions import MisconfigurationException
-from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
 
 from arp_lightning.errors import (
     ConfigError,
     check_yaml_files,
+    config_files,
     describe_parser_error,
     read_checkpoint,
 )
@@ -36,6 +47,29 @@ from arp_lightning.registry import PARSER_MODE
 LOGGER_VERSION_KEY = "arp_logger_version"
 SUBCOMMANDS = ("fit", "validate", "test")
 NOISE_PREFIXES = ("💡 Tip:", "TPU available: False", "HPU available: False")
+
+
+def discrete_actions(space: spaces.Space) -> int | None:
+    """ARP-DT's ``num_actions``: the size of a Discrete space (None for any other)."""
+    return int(space.n) if isinstance(space, spaces.Discrete) else None
+
+
+def action_dim(space: spaces.Space) -> int:
+    """The number of discrete actions, or the size of a continuous action vector."""
+    return int(space.n) if isinstance(space, spaces.Discrete) else int(np.prod(space.shape))
+
+
+def action_type(space: spaces.Space) -> str:
+    return "discrete" if isinstance(space, spaces.Discrete) else "continuous"
+
+
+# model.init_args.<target> <- data.init_args.<source>, when the arguments are parsed
+PARSED_LINKS = {"context_length": "context_length", "frame_stack": "frame_stack",
+                "goal_conditioned": "goal", "views": "views"}
+# model.init_args.<target> <- a function of the data's training store's action space, when
+# the DataModule is built
+ACTION_LINKS = {"num_actions": discrete_actions, "action_dim": action_dim,
+                "action_type": action_type}
 
 
 class LoggerVersion(pl.Callback):
@@ -108,9 +142,19 @@ class ArpLightningCLI(LightningCLI):
                 raise
             raise ConfigError(describe_parser_error(str(exc))) from exc
 
+    def add_arguments_to_parser(self, parser: LightningArgumentParser) -> None:
+        """Link what the model takes from its data (see the module's docstring); a model
+        or DataModule without the argument is left out of its link."""
+        for target, source in PARSED_LINKS.items():
+            parser.link_arguments(f"data.init_args.{source}", f"model.init_args.{target}")
+        for target, compute in ACTION_LINKS.items():
+            parser.link_arguments("data.action_space", f"model.init_args.{target}",
+                                  compute_fn=compute, apply_on="instantiate")
+
     def parse_arguments(self, parser: Any, args: Any) -> None:
         """Parse ``args`` (a list, as given to ``arp``); errors become one line."""
         check_yaml_files(args)
+        check_no_linked_model_arguments(args)
         try:
             self.config = parser.parse_args(args)
         except ArgumentError as exc:
@@ -162,6 +206,25 @@ class ArpLightningCLI(LightningCLI):
         """Release the stores' locks after a failure (teardown may not have run)."""
         if self._owns_stores():
             self.datamodule.teardown(None)
+
+
+def check_no_linked_model_arguments(args: list[str]) -> None:
+    """A value the model takes from its data, given under ``model`` (in a ``--config`` file
+    or on the command line), is one clear error: the link would replace it unseen."""
+    given = [(arg[2:].split("=", 1)[0], "the command line") for arg in args
+             if arg.startswith("--model.init_args.")]
+    for path in config_files(args):
+        model = (yaml.safe_load(path.read_text()) or {}).get("model")
+        init_args = model.get("init_args") if isinstance(model, dict) else None
+        given += [(f"model.init_args.{key}", str(path)) for key in init_args or {}]
+    for key, where in given:
+        target = key.removeprefix("model.init_args.")
+        if target in PARSED_LINKS:
+            raise ConfigError(f"{key} ({where}): the model takes it from "
+                              f"data.init_args.{PARSED_LINKS[target]}; set it there")
+        if target in ACTION_LINKS:
+            raise ConfigError(f"{key} ({where}): the model takes it from the action space of "
+                              "the data's training store; leave it out")
 
 
 def checkpoint_folders(trainer: Namespace) -> list[str]:

@@ -16,7 +16,6 @@ is not run at all.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from collections.abc import Callable, Iterable, Sequence
@@ -25,26 +24,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.atomic import write_json_atomic, write_text_atomic
+from arp_lightning.fingerprint import fingerprint
 from arp_lightning.launchers import Local
-
-
-def fingerprint(*parts: Any) -> str:
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def file_digest(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
 
 
 def lineage(job: Job) -> str:
     """A fingerprint of the job's settings and of those of every job it depends on, all the
     way up: what determines its result, computed without reading any output (a new machine
     computes the same)."""
-    return fingerprint(job.settings, [lineage(d) for d in job.deps])
+    return fingerprint([job.settings, [lineage(d) for d in job.deps]])
 
 
 def up_to_date(marker: Path, key: str) -> dict[str, Any] | None:
@@ -59,11 +48,8 @@ def up_to_date(marker: Path, key: str) -> dict[str, Any] | None:
 
 
 def write_marker(marker: Path, key: str, result: dict[str, Any]) -> None:
-    marker.parent.mkdir(parents=True, exist_ok=True)
-    partial = marker.with_name(marker.name + ".partial")
-    partial.write_text(json.dumps({"key": key, "outputs": result.get("outputs", []),
-                                   "result": result}, indent=2, default=str))
-    partial.replace(marker)
+    write_json_atomic(marker, {"key": key, "outputs": result.get("outputs", []),
+                               "result": result})
 
 
 STATES = {"recorded": "recorded in the ledger", "cached": "up to date",
@@ -96,7 +82,7 @@ class Job:
     record: Any = None
 
     def key(self, dep_results: list[dict[str, Any]]) -> str:
-        return fingerprint(self.settings, dep_results)
+        return fingerprint([self.settings, dep_results])
 
     @property
     def log_file(self) -> Path:
@@ -252,7 +238,7 @@ def fresh_attempt(folder: Path, key: str, resume: bool) -> None:
     if folder.exists() and not same:
         shutil.rmtree(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    attempt.write_text(key)
+    write_text_atomic(attempt, key)
 
 
 def done_line(job: Job, result: dict[str, Any], seconds: float) -> str:

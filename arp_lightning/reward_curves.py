@@ -8,7 +8,6 @@ says where the reward moves: r_{T-k} minus its episode's mean reward, for the la
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,7 @@ import numpy as np
 import torch
 from torchmetrics.functional import spearman_corrcoef
 
+from arp_lightning.atomic import write_json_atomic
 from arp_lightning.store import TrajectoryStore
 
 
@@ -96,7 +96,5 @@ def write_reward_report(
             print(f"arp label: {store.path} ({q['env_id']}): reward-quality Spearman "
                   f"{q['spearman']:.3f} over {q['episodes']} successful episodes; reward over "
                   f"its episode mean on the last 3 steps: {last}")
-    tmp = out / "reward_quality.json.partial"
-    tmp.write_text(json.dumps(quality, indent=2))
-    tmp.replace(out / "reward_quality.json")
+    write_json_atomic(out / "reward_quality.json", quality)
     return quality

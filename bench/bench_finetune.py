@@ -53,7 +53,7 @@ def main() -> None:
     torch.manual_seed(0)
     store = TrajectoryStore(args.store)
     model = AdapterFinetuner({"name": args.encoder, "checkpoint": args.checkpoint},
-                             store.instruction, num_actions=int(store.action_space.n))
+                             store.instruction, action_dim=int(store.action_space.n))
     results = {}
     for cached in (False, True):
         dm = FinetuneDataModule(args.store, args.store, batch_size=64, cache_features=cached)

@@ -3,7 +3,7 @@
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_fit_cost.py --name baseline \\
         --config configs/maze_i/arp_dt.yaml --train data/maze_i/train.h5 \\
         --val data/maze_i/val.h5 --env arp/MazeI-train-v0 --max_epochs 15
-    ... --name lr2e-3 --max_epochs 5 --set model.init_args.lr=0.002
+    ... --name lr2e-3 --max_epochs 5 --set model.init_args.optim.lr=0.002
 
 One ``arp fit`` of the config on the given stores (epochs or ``--max_steps``; no rollouts
 during training: only a ``last.ckpt`` checkpoint callback), then ``arp evaluate`` of the
@@ -71,7 +71,7 @@ def main() -> None:
     parser.add_argument("--max_epochs", type=int, default=15)
     parser.add_argument("--max_steps", type=int, default=None)
     parser.add_argument("--set", action="append", default=[],
-                        help="an `arp fit` override, e.g. model.init_args.lr=0.002")
+                        help="an `arp fit` override, e.g. model.init_args.optim.lr=0.002")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--out_dir", default="runs/bench_fit_cost")
@@ -88,8 +88,8 @@ def main() -> None:
     ckpt = run / "checkpoints" / "last.ckpt"
     scores = run / "evaluation.json"
     evaluate = [*ARP, "evaluate", f"--ckpt={ckpt}", f"--envs={json.dumps({'train': args.env})}",
-                f"--episodes={args.episodes}", f"--batch_size={min(args.episodes, 50)}",
-                f"--expert={args.expert}", "--videos=0", f"--out={scores}"]
+                f"--episodes={args.episodes}", f"--rollout.batch_size={min(args.episodes, 50)}",
+                f"--rollout.expert={args.expert}", "--videos=0", f"--out={scores}"]
     eval_wall, _ = timed(evaluate, run / "evaluate.log")
     score = json.loads(scores.read_text())["train/expert_normalized_score"]
     steps = torch.load(ckpt, map_location="cpu", weights_only=False)["global_step"]

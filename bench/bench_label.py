@@ -42,7 +42,8 @@ from tqdm import tqdm
 
 import arp_lightning
 from arp_lightning.corpus import captioned_scene
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import build_encoder
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.stages.label import compute_rewards
 from arp_lightning.store import StoreWriter, TrajectoryStore
 
@@ -126,13 +127,14 @@ def bench_stage(frames: int, repeats: int, tmp: Path) -> tuple[float, float]:
     """Frames per second of ``arp label`` with features on a store of ``frames`` frames, and
     the least time outside the encoder pass as a fraction of the encoder pass's."""
     from arp_lightning.stages.label import label
+    from arp_lightning.stages.label_caches import Caches
 
     path = tmp / "stage.h5"
     write_store(path, frames)
     spec = {"name": "mini_clip", "checkpoint": None, "batch_size": 256}
 
     def run() -> None:
-        label([str(path)], encoder=spec, features="mini_clip", force=True)
+        label([str(path)], encoder=spec, caches=Caches(features="mini_clip"), force=True)
 
     run()  # warm-up
     fps = frames / best_of(repeats, run)

@@ -80,13 +80,14 @@ def main() -> None:
         checkpoint = Path(folder) / "mvmae.ckpt"
         torch.save({"state_dict": mae.state_dict(), "hyper_parameters": dict(mae.hparams)},
                    checkpoint)
-        overlay = init_args("mvmae_encoder.yaml")
+        overlay = init_args("mvmae_encoder.yaml")["vision"]
         encoders = {"conv": {}, "mvmae frozen": {**overlay, "mvmae_checkpoint": str(checkpoint)},
                     "mvmae fine-tuned": {**overlay, "mvmae_checkpoint": str(checkpoint),
                                          "mvmae_finetune": True}}
         batch = rssm_batch(g)
+        arp = init_args("arp_rssm.yaml")
         for name, extra in encoders.items():
-            model = ARPRSSM(**{**init_args("arp_rssm.yaml"), **extra})
+            model = ARPRSSM(**{**arp, "vision": {**arp["vision"], **extra}})
             wall, cpu = rate(training_step(model, lambda m=model: m.loss(batch)[0]), steps)
             print(f"ARP-RSSM, {name} encoder (16 windows of 8): {wall:.2f} steps/s wall, "
                   f"{cpu:.2f} per CPU s")

@@ -31,8 +31,9 @@ import numpy as np
 import torch
 
 from arp_lightning.corpus import captioned_scene, scene_group
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import build_encoder
 from arp_lightning.models.clip_pretrain import export_open_clip_weights, image_to_text_retrieval
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.stages.reward_map import reward_map
 
 GOLDEN_ENV, GOLDEN_LEVEL = "arp/MazeI-test-v0", 100000
@@ -120,14 +121,14 @@ def main() -> None:
                    "retrieval": retrieval(encoder, args.scenes),
                    "within_group_R@1": within_group_retrieval(encoder, args.scenes // 4)}
         maps = reward_map(envs=MAZE_ENVS, levels=args.levels, encoder=spec,
-                          start_level=args.start_level, out_dir=f"{args.out}/maze")
+                          start_level=args.start_level, out_dir=f"{args.out}/maze").figures
         maps |= reward_map(envs=COINRUN_ENVS, levels=args.levels, encoder=spec,
                            start_level=args.start_level, expert="coinrun_planner",
-                           out_dir=f"{args.out}/coinrun")
+                           out_dir=f"{args.out}/coinrun").figures
         maps |= reward_map(envs=PICKUP_ENVS, levels=args.levels, encoder=spec,
                            start_level=args.start_level, expert="pickup_cup_script",
                            distractor_expert=DISTRACTOR_EXPERT,
-                           out_dir=f"{args.out}/pickup_cup")
+                           out_dir=f"{args.out}/pickup_cup").figures
     figures["reward_map"] = {env: {k: m.get(k) for k in ("spearman", "goal_vs_distractor_auc",
                                                          "goal_frame_lift_share")}
                              for env, m in maps.items()}

@@ -78,7 +78,9 @@ def rssm_setup() -> Setup:
     data = {k: config["data"]["init_args"][k]
             for k in ("label", "features", "context_length", "frame_stack", "batch_size")}
     return Setup(4, spaces.Box(-1.0, 1.0, (4,), np.float32), 1000, data,
-                 lambda: ARPRSSM(**config["model"]["init_args"]))
+                 lambda: ARPRSSM(**config["model"]["init_args"],  # the data's windows, as
+                                 context_length=data["context_length"],  # `arp fit` links them
+                                 frame_stack=data["frame_stack"]))
 
 
 def setup_of(model_kind: str, input_kind: str) -> Setup:

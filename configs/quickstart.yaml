@@ -1,6 +1,7 @@
 # arp quickstart (make quickstart) = arp experiment on this file: Maze I end to end at a small
-# CPU scale, well under 15 minutes on 2 cores with the shipped mini-CLIP. These are the
-# runner's built-in defaults; copy and edit this file to change them:
+# CPU scale, well under 15 minutes on 2 cores with the shipped mini-CLIP. These are
+# `arp quickstart`'s settings, every field of the experiment's config (`arp experiment --help`
+# says what each means); copy and edit this file to change them:
 #   arp quickstart --config my_quickstart.yaml     (or arp experiment --config ...)
 # The paper's experiments are configs/experiments/*.yaml.
 tasks:

@@ -1,20 +1,40 @@
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+
 import lightning.pytorch as pl
 import pytest
 import torch
+from gymnasium import spaces
 
+from arp_lightning.cli import main, run
 from arp_lightning.data.datamodule import TrajectoryDataModule
+from arp_lightning.lightning_cli import action_dim, action_type, discrete_actions
 from arp_lightning.losses import arp_dt_loss
-from arp_lightning.models.arp_dt import ARPDecisionTransformer
-from arp_lightning.models.schedule import warmup_cosine
+from arp_lightning.models.arp_dt import ARPDecisionTransformer, ReturnLoss, TransformerShape
+from arp_lightning.models.schedule import Optimization, warmup_cosine
 from tests.tiny_store import write_tiny_store
 
+ROOT = Path(__file__).resolve().parents[1]
 CNN = {"name": "impala_cnn", "channels": [4, 4], "out_dim": 16, "pooled_size": 2}
+SHAPE = TransformerShape(width=16, heads=2, dropout=0.0)
 
 
 def tiny_model(**kwargs) -> ARPDecisionTransformer:
     torch.manual_seed(0)
-    settings = dict(obs_encoder=CNN, width=16, heads=2, dropout=0.0, context_length=4)
+    settings = dict(obs_encoder=CNN, transformer=SHAPE, context_length=4)
     return ARPDecisionTransformer(**{**settings, **kwargs}).eval()
+
+
+def fit_args(store: str) -> list[str]:
+    """``arp fit`` of configs/maze_i/arp_dt.yaml on ``store``, tiny and for one batch."""
+    return ["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+            "--trainer.fast_dev_run=1", "--trainer.callbacks=[]",
+            "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
+            f"--data.init_args.train={store}", f"--data.init_args.val={store}",
+            "--data.init_args.features=null", "--data.init_args.num_workers=0",
+            "--data.init_args.batch_size=4", f"--model.init_args.obs_encoder={json.dumps(CNN)}",
+            "--model.init_args.transformer.width=16", "--model.init_args.transformer.heads=2"]
 
 
 def inputs(b=2, k=4, s=1, seed=0):
@@ -61,7 +81,8 @@ def test_action_sees_current_return_but_return_head_does_not():
 def test_without_the_timestep_embedding_actions_do_not_depend_on_t():
     x = inputs()
     later = dict(x, timesteps=x["timesteps"] + 37)
-    with_time, without = tiny_model(), tiny_model(timestep_embedding=False)
+    with_time = tiny_model()
+    without = tiny_model(transformer=replace(SHAPE, timestep_embedding=False))
     assert without.embed_timestep is None
     assert torch.equal(without(**x)["action_logits"], without(**later)["action_logits"])
     assert not torch.allclose(with_time(**x)["action_logits"],
@@ -97,8 +118,8 @@ def test_loss_equals_direct_computation():
 
 
 def test_return_weight_zero_removes_the_return_head():
-    assert tiny_model(return_weight=0.0).return_head is None
-    assert tiny_model(return_weight=0.001).return_head is not None
+    assert tiny_model(return_loss=ReturnLoss(weight=0.0)).return_head is None
+    assert tiny_model(return_loss={"weight": 0.001}).return_head is not None
 
 
 def test_warmup_then_cosine():
@@ -111,7 +132,7 @@ def test_warmup_then_cosine():
 def test_fit_reduces_loss_and_reloads(tmp_path):
     store = str(write_tiny_store(tmp_path / "train.h5"))
     dm = TrajectoryDataModule(store, store, batch_size=8, num_workers=0)
-    model = tiny_model(lr=3e-3, warmup_steps=2).train()
+    model = tiny_model(optim=Optimization(lr=3e-3, warmup_steps=2)).train()
     dm.setup("fit")
     batch = next(iter(dm.val_dataloader()))
     before = model.loss(batch)[0].item()
@@ -124,25 +145,54 @@ def test_fit_reduces_loss_and_reloads(tmp_path):
     model.eval()
     assert model.loss(batch)[0].item() < before
     ckpt = trainer.checkpoint_callback.best_model_path
+    saved = torch.load(ckpt, weights_only=True)["hyper_parameters"]  # plain groups
+    assert saved["optim"] == asdict(Optimization(lr=3e-3, warmup_steps=2))
+    assert saved["transformer"] == asdict(SHAPE)
     again = ARPDecisionTransformer.load_from_checkpoint(ckpt).eval()
+    assert again.optim == model.optim and again.return_loss == model.return_loss
     assert torch.allclose(again.loss(batch)[0], model.loss(batch)[0])
 
 
-def test_mismatched_context_length_is_one_clear_error(tmp_path):
-    store = str(write_tiny_store(tmp_path / "train.h5"))
-    dm = TrajectoryDataModule(store, context_length=3, num_workers=0)
-    trainer = pl.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False)
-    with pytest.raises(ValueError, match=r"data.context_length \(3\) must equal model"):
-        trainer.fit(tiny_model(), datamodule=dm)
+def test_the_cli_gives_the_model_the_data_s_windows_and_actions(tmp_path):
+    store = str(write_tiny_store(tmp_path / "train.h5", num_actions=7))
+    cli = run([*fit_args(store), "--data.init_args.context_length=3",
+               "--data.init_args.frame_stack=2"])
+    h = cli.model.hparams
+    assert (h.context_length, h.frame_stack, h.num_actions, h.goal_conditioned) == (3, 2, 7, False)
+    assert cli.model.action_head.out_features == 7
+    assert h.transformer["width"] == 16 and h.optim["warmup_steps"] == 200  # the config's
 
 
-def test_an_action_space_the_model_cannot_predict_is_one_clear_error(tmp_path):
-    store = str(write_tiny_store(tmp_path / "train.h5"))
-    dm = TrajectoryDataModule(store, num_workers=0)
-    trainer = pl.Trainer(fast_dev_run=True, logger=False, enable_progress_bar=False)
-    with pytest.raises(ValueError, match=r"data.train: .*train.h5 has actions Discrete\(15\), "
-                                         r"but the model predicts Discrete\(7\)"):
-        trainer.fit(tiny_model(num_actions=7), datamodule=dm)
+@pytest.mark.parametrize("given, source", [
+    ("--model.init_args.context_length=3", r"data\.init_args\.context_length; set it there"),
+    ("--model.init_args.goal_conditioned=true", r"data\.init_args\.goal; set it there"),
+    ("--model.init_args.num_actions=7", "the action space of the data's training store"),
+])
+def test_a_value_the_model_takes_from_its_data_given_to_the_model_is_one_clear_error(
+        tmp_path, given, source):
+    key = given[2:].split("=")[0]
+    with pytest.raises(SystemExit, match=rf"^arp fit: error: {key} \(the command line\): the "
+                                         rf"model takes it from {source}"):
+        main([*fit_args(str(tmp_path / "train.h5")), given])
+
+
+def test_a_config_that_still_gives_the_model_its_window_is_one_clear_error(tmp_path):
+    old = tmp_path / "old.yaml"
+    old.write_text("model:\n  init_args:\n    frame_stack: 2\n")
+    with pytest.raises(SystemExit, match=rf"^arp fit: error: model\.init_args\.frame_stack "
+                                         rf"\({old}\): the model takes it from "
+                                         r"data\.init_args\.frame_stack; set it there$"):
+        main([*fit_args(str(tmp_path / "train.h5")), "--config", str(old)])
+
+
+def test_the_action_space_as_the_models_read_it():
+    discrete, box = spaces.Discrete(7), spaces.Box(-1.0, 1.0, (4,))
+    assert (discrete_actions(discrete), action_dim(discrete), action_type(discrete)) == (
+        7, 7, "discrete")
+    assert (discrete_actions(box), action_dim(box), action_type(box)) == (None, 4, "continuous")
+    with pytest.raises(ValueError, match=r"^model\.num_actions: ARP-DT predicts one of .* "
+                                         r"discrete actions, got None"):
+        tiny_model(num_actions=None)
 
 
 def test_unknown_conditioning():

@@ -17,7 +17,7 @@ import yaml
 from arp_lightning.cli import main
 from arp_lightning.data.datamodule import TrajectoryDataModule
 from arp_lightning.errors import ConfigError
-from arp_lightning.evaluation.rollout import reward_model_from_label, rollout
+from arp_lightning.evaluation.rollout import OnlineReturn, reward_model_from_label, rollout
 from arp_lightning.losses import (
     action_nll,
     arp_rssm_loss,
@@ -27,13 +27,16 @@ from arp_lightning.losses import (
     observation_nll,
     return_nll,
 )
-from arp_lightning.models.arp_rssm import ARPRSSM, ConvEncoder, spatial_softmax
+from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.models.mvmae import MAEFrameEncoder
 from arp_lightning.models.mvmae_pretrain import MVMAEPretraining
+from arp_lightning.models.vision import ConvEncoder, spatial_softmax
 
 ROOT = Path(__file__).parent.parent
-TINY = {"depth": 4, "deter": 16, "groups": 4, "classes": 4, "hidden": 16, "return_embed": 4}
-TINY_ARGS = [f"--model.init_args.{k}={v}" for k, v in TINY.items()]
+TINY = {"rssm": {"deter": 16, "groups": 4, "classes": 4, "hidden": 16, "return_embed": 4},
+        "vision": {"depth": 4}}
+TINY_ARGS = [f"--model.init_args.{group}.{k}={v}" for group, fields in TINY.items()
+             for k, v in fields.items()]
 PICKUP = {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"}
 LABEL = {"encoder": '{"name": "mini_clip", "checkpoint": null}',
          "reward": '{"name": "cosine", "scale": 100.0}',
@@ -41,9 +44,11 @@ LABEL = {"encoder": '{"name": "mini_clip", "checkpoint": null}',
          "reward_offset": 20.0, "return_scale": 100.0}
 
 
-def tiny_model(**kwargs) -> ARPRSSM:
+def tiny_model(rssm: dict | None = None, vision: dict | None = None, **kwargs) -> ARPRSSM:
+    """A tiny model; ``rssm`` and ``vision`` change fields of the tiny groups."""
     torch.manual_seed(0)
-    return ARPRSSM(**{**TINY, **kwargs})
+    return ARPRSSM(rssm={**TINY["rssm"], **(rssm or {})},
+                   vision={**TINY["vision"], **(vision or {})}, **kwargs)
 
 
 def window_batch(b=2, k=3, action_type="continuous", seed=0):
@@ -120,7 +125,7 @@ def test_arp_rssm_loss_sums_the_weighted_terms():
 @pytest.mark.parametrize("latent", ["categorical", "gaussian"])
 def test_the_posterior_uses_the_return_only_under_return_conditioning(latent):
     for conditioning in ("return", "none"):
-        model = tiny_model(conditioning=conditioning, latent=latent)  # training: sampled latents
+        model = tiny_model(conditioning=conditioning, rssm={"latent": latent})  # sampled z
         batch = window_batch()
         returns = batch["returns"].requires_grad_()
         out = model(batch["frames"], returns, batch["actions"], batch["mask"])
@@ -149,7 +154,7 @@ def test_padded_steps_leave_the_initial_state_so_windows_begin_like_episodes():
 
 @pytest.mark.parametrize("latent", ["categorical", "gaussian"])
 def test_training_loss_backpropagates_into_every_part(latent):
-    model = tiny_model(latent=latent)
+    model = tiny_model(rssm={"latent": latent})
     loss, parts, _ = model.loss(window_batch())
     loss.backward()
     assert set(parts) == {"observation_nll", "return_nll", "action_nll", "kl"}
@@ -160,7 +165,7 @@ def test_training_loss_backpropagates_into_every_part(latent):
 def test_the_policy_imitates_the_target_actions_and_the_dynamics_read_the_executed_ones():
     """A recovery demonstration's mistake is played (the RSSM's a_t input) but not imitated:
     the action NLL is against ``target_actions`` (the expert's intended moves)."""
-    model = tiny_model(latent="gaussian").eval()
+    model = tiny_model(rssm={"latent": "gaussian"}).eval()
     batch = window_batch()
     meant = {**batch, "target_actions": batch["actions"].flip(-1)}
     _, same, out = model.loss(batch)
@@ -172,8 +177,8 @@ def test_the_policy_imitates_the_target_actions_and_the_dynamics_read_the_execut
 
 
 def test_gaussian_latents_are_sampled_in_training_and_their_mean_in_eval():
-    model = tiny_model(latent="gaussian", groups=6)
-    assert model.rssm.feature_dim == TINY["deter"] + 6
+    model = tiny_model(rssm={"latent": "gaussian", "groups": 6})
+    assert model.rssm.feature_dim == TINY["rssm"]["deter"] + 6
     assert model.rssm.initial(2, "cpu")[1].shape == (2, 6)
     stats = torch.randn(2, 6, 2)
     a, b = model.rssm.latent(stats), model.rssm.latent(stats)
@@ -204,7 +209,7 @@ def test_a_collapsed_categorical_posterior_passes_the_action_loss_no_gradient_a_
     batch = window_batch()
     grads = {}
     for latent in ("categorical", "gaussian"):
-        model = tiny_model(latent=latent)
+        model = tiny_model(rssm={"latent": latent})
         _saturate_posterior(model)
         out = model(batch["frames"], batch["returns"], batch["actions"], batch["mask"])
         loss = action_nll(out["action"], batch["actions"], batch["mask"])
@@ -214,27 +219,23 @@ def test_a_collapsed_categorical_posterior_passes_the_action_loss_no_gradient_a_
 
 
 def test_bad_settings_are_one_line_errors(pickup_stores):
-    with pytest.raises(ValueError, match="model.latent must be 'categorical' or 'gaussian'"):
-        ARPRSSM(latent="vq")
+    with pytest.raises(ValueError, match="model.rssm.latent must be 'categorical' or 'gaussian'"):
+        ARPRSSM(rssm={"latent": "vq"})
     with pytest.raises(ValueError, match="model.conditioning must be 'return' or 'none'"):
         ARPRSSM(conditioning="text")
     with pytest.raises(ValueError, match="model.action_type must be"):
         ARPRSSM(action_type="box")
-    model = tiny_model(action_type="discrete", action_dim=15)
-    dm = TrajectoryDataModule(str(pickup_stores / "train.h5"), context_length=8, num_workers=0)
+    dm = TrajectoryDataModule(str(pickup_stores / "train.h5"), label=None, num_workers=0)
     trainer = pl.Trainer(fast_dev_run=1, logger=False, enable_progress_bar=False,
                          enable_model_summary=False)
-    with pytest.raises(ValueError, match=r"has actions Box\(.*model predicts Discrete\(15\)"):
-        trainer.fit(model, datamodule=dm)
-    model = tiny_model(context_length=4)
-    with pytest.raises(ValueError, match=r"data.context_length \(8\) must equal model.context"):
-        trainer.fit(model, datamodule=dm)
+    with pytest.raises(ValueError, match=r"model.conditioning 'return' needs data.label"):
+        trainer.fit(tiny_model(), datamodule=dm)
 
 
 # --- rollouts -----------------------------------------------------------------------------
 @pytest.mark.parametrize("latent", ["categorical", "gaussian"])
 def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_episodes(latent):
-    policy = tiny_model(latent=latent).eval()
+    policy = tiny_model(rssm={"latent": latent}).eval()
     steps = []
     act_step = policy.act_step
 
@@ -244,9 +245,8 @@ def test_batched_rollouts_carry_the_recurrent_state_as_the_model_over_whole_epis
         return actions, features, state
 
     levels = [3, 4, 5]
-    kwargs = dict(reward_model=reward_model_from_label(LABEL), label_attrs=LABEL,
-                  initial_return=1.0, record=3, keep_hidden=True,
-                  env_kwargs={"max_episode_steps": 4})
+    kwargs = dict(online=OnlineReturn(reward_model_from_label(LABEL), LABEL, 1.0), record=3,
+                  keep_hidden=True, env_kwargs={"max_episode_steps": 4})
     batched = rollout(policy, PICKUP["train"], levels, batch_size=3, **kwargs)
     policy.act_step = recording
     single = rollout(policy, PICKUP["train"], levels, batch_size=1, **kwargs)
@@ -342,12 +342,26 @@ def _fit(config: str, root: Path, name: str, stores: Path, *extra: str) -> Path:
     return ckpt
 
 
+def _assert_the_outcomes_account_for_every_episode(result: dict, limit: int) -> None:
+    """Pick Up Cup's evaluation capped at ``limit`` steps (the env's own cap is 50): every
+    episode ended in one of the env's outcomes, success among them, and those that timed out
+    ran all ``limit`` steps."""
+    for env in ("train", "test"):
+        shares = {key.rsplit("/", 1)[1]: share for key, share in result.items()
+                  if key.startswith(f"{env}/outcome/")}
+        assert set(shares) == {"success", "distractor_lifted", "target_fallen", "timed_out"}
+        assert sum(shares.values()) == pytest.approx(1.0)
+        assert shares["success"] == result[f"{env}/success_rate"]
+        assert shares["timed_out"] * limit <= result[f"{env}/episode_length"] <= limit
+
+
 def _tags(run: Path) -> dict:
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     return EventAccumulator(str(run)).Reload().Tags()
 
 
+@pytest.mark.slow
 def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_cli(
         pickup_stores, tmp_path):
     stores = pickup_stores
@@ -365,7 +379,7 @@ def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_
           "--trainer.enable_progress_bar=false",
           f"--trainer.callbacks=[{json.dumps(best)}]",
           "--model.init_args.encoder={name: mini_clip, checkpoint: null}",
-          "--model.init_args.adapter_hidden=16", "--model.init_args.idm_hidden=8",
+          "--model.init_args.adapter.hidden=16", "--model.init_args.idm_hidden=8",
           f"--data.init_args.train_store={stores}/train.h5",
           f"--data.init_args.val_store={stores}/val.h5", "--data.init_args.batch_size=4"])
     main(["label", "--config", str(ROOT / "configs/pickup_cup/label.yaml"),
@@ -382,21 +396,22 @@ def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_
     baseline = _fit("configs/pickup_cup/rssm.yaml", tmp_path, "rssm", stores,
                     "--trainer.callbacks=[]")
     common = ["--config", str(ROOT / "configs/pickup_cup/evaluate.yaml"), "--episodes", "2",
-              "--env_kwargs", "{max_episode_steps: 3}", "--cache_dir", str(tmp_path / "cache")]
+              "--rollout.env_kwargs", "{max_episode_steps: 3}",
+              "--rollout.cache_dir", str(tmp_path / "cache")]
     for name, ckpt in (("plus", plus), ("rssm", baseline)):
         out = tmp_path / name / "evaluation.json"
         main(["evaluate", "--ckpt", str(ckpt), *common, "--out", str(out)])
         result = json.loads(out.read_text())
         assert result["quantile"] == 0.5
-        for env in ("train", "test"):
-            assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
-            assert result[f"{env}/episode_length"] <= 3
-    main(["cycle", "--ckpt", str(plus), "--env", PICKUP["test"], "--expert", "pickup_cup_script",
-          "--levels", "2", "--attempts", "2", "--env_kwargs", "{max_episode_steps: 3}",
-          "--cache_dir", str(tmp_path / "cache"), "--out", str(tmp_path / "cycle.json")])
+        _assert_the_outcomes_account_for_every_episode(result, limit=3)
+    main(["cycle", "--ckpt", str(plus), "--env", PICKUP["test"],
+          "--rollout.expert", "pickup_cup_script", "--levels", "2", "--attempts", "2",
+          "--rollout.env_kwargs", "{max_episode_steps: 3}",
+          "--rollout.cache_dir", str(tmp_path / "cache"), "--out", str(tmp_path / "cycle.json")])
     assert "succ_fail_within_level" in json.loads((tmp_path / "cycle.json").read_text())
 
 
+@pytest.mark.slow
 def test_the_masked_autoencoder_pretrains_through_the_cli_and_loads_as_the_rssms_encoder(
         mvmae_run):
     run, ckpt = mvmae_run
@@ -405,23 +420,24 @@ def test_the_masked_autoencoder_pretrains_through_the_cli_and_loads_as_the_rssms
     assert {"train/loss", "val/loss", "val/front_from_others", "val/wrist_from_others",
             "val/masked_patches"} <= set(tags["scalars"])
     pretrained = MVMAEPretraining.load_from_checkpoint(ckpt).mae.state_dict()
-    model = tiny_model(mvmae_checkpoint=str(ckpt))
+    model = tiny_model(vision={"mvmae_checkpoint": str(ckpt)})
     encoder = model.obs_encoder
     assert isinstance(encoder, MAEFrameEncoder) and encoder.out_dim == 64 * 8
     for key, value in encoder.mae.state_dict().items():
         assert torch.equal(value, pretrained[key]), key
     assert not any(p.requires_grad for p in encoder.mae.parameters())
-    assert all(p.requires_grad for p in tiny_model(mvmae_checkpoint=str(ckpt),
-                                                   mvmae_finetune=True).parameters())
-    with pytest.raises(ValueError, match="model.keypoints are the conv encoder's"):
-        tiny_model(mvmae_checkpoint=str(ckpt), keypoints=2)
+    finetuned = tiny_model(vision={"mvmae_checkpoint": str(ckpt), "mvmae_finetune": True})
+    assert all(p.requires_grad for p in finetuned.parameters())
+    with pytest.raises(ValueError, match="model.vision.keypoints are the conv encoder's"):
+        tiny_model(vision={"mvmae_checkpoint": str(ckpt), "keypoints": 2})
     not_an_mae = run.parent / "rssm.ckpt"
     torch.save({"state_dict": tiny_model().state_dict(), "hyper_parameters": {}}, not_an_mae)
     with pytest.raises(ConfigError, match="holds no multi-view masked autoencoder"):
-        tiny_model(mvmae_checkpoint=str(not_an_mae))
+        tiny_model(vision={"mvmae_checkpoint": str(not_an_mae)})
 
 
 @pytest.mark.parametrize("encoder", ["conv", "mvmae", "keypoints"])
+@pytest.mark.slow
 def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
         two_view_stores, mvmae_run, tmp_path, encoder):
     """The baseline's config (ARP-RSSM's differ in the return only), with colour jitter on
@@ -430,12 +446,16 @@ def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
     overlay = {"conv": [], "keypoints": ["--config", str(ROOT / "configs/pickup_cup/"
                                                          "keypoints_encoder.yaml")],
                "mvmae": ["--config", str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
-                         f"--model.init_args.mvmae_checkpoint={mvmae_run[1]}"]}[encoder]
+                         f"--model.init_args.vision.mvmae_checkpoint={mvmae_run[1]}"]}[encoder]
     ckpt = _fit("configs/pickup_cup/rssm.yaml", tmp_path, encoder, two_view_stores,
                 "--trainer.callbacks=[]", *overlay)
-    saved = torch.load(ckpt, map_location="cpu", weights_only=False)
+    saved = torch.load(ckpt, map_location="cpu", weights_only=True)
     keypoints = 16 if encoder == "keypoints" else 0
-    assert saved["hyper_parameters"]["keypoints"] == keypoints
+    assert saved["hyper_parameters"]["vision"]["keypoints"] == keypoints
+    # the store's actions and the data's windows, linked into the model
+    assert saved["hyper_parameters"]["action_type"] == "continuous"
+    assert saved["hyper_parameters"]["action_dim"] == 4
+    assert saved["hyper_parameters"]["context_length"] == 8
     augment = saved["datamodule_hyper_parameters"]["augment"]
     assert augment.get("shift", 0) == (8 if keypoints else 0)
     images = _tags(tmp_path / "tensorboard" / encoder)["images"]
@@ -443,27 +463,30 @@ def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
     out = tmp_path / "evaluation.json"
     main(["evaluate", "--ckpt", str(ckpt), "--config",
           str(ROOT / "configs/pickup_cup/evaluate.yaml"), "--episodes", "2",
-          "--env_kwargs", "{max_episode_steps: 3}", "--cache_dir", str(tmp_path / "cache"),
-          "--out", str(out)])
+          "--rollout.env_kwargs", "{max_episode_steps: 3}",
+          "--rollout.cache_dir", str(tmp_path / "cache"), "--out", str(out)])
     result = json.loads(out.read_text())
     assert result["quantile"] == 0.5
-    for env in ("train", "test"):
-        assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
-        assert result[f"{env}/episode_length"] <= 3
+    _assert_the_outcomes_account_for_every_episode(result, limit=3)
 
 
+@pytest.mark.slow
 def test_maze_arp_rssm_fits_and_evaluates_through_the_cli(tmp_path):
     stores = _collect(tmp_path / "data", "arp/MazeI-train-v0", "maze_bfs", 2, 1)
     ckpt = _fit("configs/maze_i/arp_rssm.yaml", tmp_path, "maze", stores,
                 "--trainer.callbacks=[]", "--trainer.limit_train_batches=3",
-                "--trainer.limit_val_batches=1", "--model.init_args.context_length=6",
-                "--data.init_args.context_length=6")
+                "--trainer.limit_val_batches=1", "--data.init_args.context_length=6")
+    saved = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    assert (saved["action_type"], saved["action_dim"], saved["context_length"]) == (
+        "discrete", 15, 6)  # Maze's Discrete(15), linked from the store
     out = tmp_path / "evaluation.json"
-    main(["evaluate", "--ckpt", str(ckpt), "--episodes", "2", "--env_kwargs",
-          "{max_episode_steps: 5}", "--cache_dir", str(tmp_path / "cache"), "--out", str(out)])
+    main(["evaluate", "--ckpt", str(ckpt), "--episodes", "2", "--rollout.env_kwargs",
+          "{max_episode_steps: 5}", "--rollout.cache_dir", str(tmp_path / "cache"),
+          "--out", str(out)])
     result = json.loads(out.read_text())
-    for env in ("train", "test"):
-        assert result[f"{env}/episode_length"] <= 5
+    for env in ("train", "test"):  # the cheese, Maze I's one object, ends an episode early
+        failed = 1.0 - result[f"{env}/success_rate"]
+        assert failed * 5 <= result[f"{env}/episode_length"] <= 5
 
 
 def test_the_pickup_cup_rssm_configs_differ_only_in_the_return_and_gaussian_latents_fit():
@@ -479,13 +502,17 @@ def test_the_pickup_cup_rssm_configs_differ_only_in_the_return_and_gaussian_late
     jitter = [config(n)["data"]["init_args"]["augment"] for n in names]
     assert jitter[0] == jitter[1] == jitter[2] and jitter[0]["degrees"] == 0.0
     assert plus == arp
-    assert {**rssm, "conditioning": "return"} == {k: v for k, v in arp.items()
-                                                 if k not in ("return_embed", "return_weight")}
-    assert arp["latent"] == "gaussian" and arp["action_weight"] > 1
-    model = ARPRSSM(**{**arp, **TINY, "groups": arp["groups"]})
-    assert model.rssm.kind == "gaussian" and model.rssm.stoch == arp["groups"]
+    without_return = {"rssm": ("return_embed",), "objective": ("return_weight",)}
+    assert {**rssm, "conditioning": "return"} == {
+        key: {k: v for k, v in value.items() if k not in without_return.get(key, ())}
+        if isinstance(value, dict) else value for key, value in arp.items()}
+    assert arp["rssm"]["latent"] == "gaussian" and arp["objective"]["action_weight"] > 1
+    groups = arp["rssm"]["groups"]
+    model = ARPRSSM(**{**arp, "rssm": {**arp["rssm"], **TINY["rssm"], "groups": groups},
+                       "vision": {**arp["vision"], **TINY["vision"]}})
+    assert model.rssm.kind == "gaussian" and model.rssm.stoch == groups
     loss, parts, _ = model.loss(window_batch())
-    assert torch.isfinite(loss) and parts["kl"] >= arp["free_nats"] - 1e-6
+    assert torch.isfinite(loss) and parts["kl"] >= arp["objective"]["free_nats"] - 1e-6
 
 
 def test_spatial_softmax_finds_where_a_map_peaks():
@@ -503,7 +530,7 @@ def test_keypoints_widen_the_frame_embedding_and_follow_the_object():
     frames[1, 0, 10:14, 40:44] = 255  # the same square further right
     out = encoder(frames)
     assert out.shape == (2, 32 * 4 + 6) and encoder.out_dim == 32 * 4 + 6
-    model = ARPRSSM(keypoints=3, depth=4, deter=16, hidden=16, groups=4, classes=4)
+    model = tiny_model(vision={"keypoints": 3})
     assert model.obs_encoder.out_dim == 134
     assert ConvEncoder(4, 1).out_dim == 128
     assert not torch.equal(out[0, -6:], out[1, -6:])

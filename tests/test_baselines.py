@@ -33,9 +33,12 @@ def test_method_trains_a_few_steps(method, tmp_path):
     model_args, data_args = method_config(method)
     conditioning, goal, return_head = EXPECTED[method]
     assert model_args["conditioning"] == conditioning
-    assert model_args.get("goal_conditioned", False) == goal == data_args.get("goal", False)
+    assert data_args.get("goal", False) == goal
     store = str(write_tiny_store(tmp_path / "train.h5", label=data_args["label"]))
-    model_args = {**model_args, "obs_encoder": TINY_CNN, "width": 16, "heads": 2}
+    linked = {"goal_conditioned": goal, "context_length": data_args["context_length"],
+              "frame_stack": data_args["frame_stack"]}  # what `arp fit` takes from the data
+    model_args = {**model_args, **linked, "obs_encoder": TINY_CNN,
+                  "transformer": {**model_args["transformer"], "width": 16, "heads": 2}}
     if "text_encoder" in model_args:
         model_args["text_encoder"] = RANDOM_MINI_CLIP
     torch.manual_seed(0)
@@ -54,8 +57,9 @@ def test_method_trains_a_few_steps(method, tmp_path):
 
 def test_text_conditioning_uses_the_instruction_embedding():
     model = ARPDecisionTransformer(
-        obs_encoder=TINY_CNN, width=16, heads=2, conditioning="text",
-        instruction="collect the cheese", text_encoder=RANDOM_MINI_CLIP, return_weight=0.0,
+        obs_encoder=TINY_CNN, transformer={"width": 16, "heads": 2}, conditioning="text",
+        instruction="collect the cheese", text_encoder=RANDOM_MINI_CLIP,
+        return_loss={"weight": 0.0},
     )
     from arp_lightning.encoder import build_encoder
 

@@ -23,7 +23,9 @@ def test_rssm_setup_trains_the_pickup_cup_model_on_its_windows(tmp_path):
     assert batch["mask"].sum(1).max() == 4  # whole 4-step episodes, right-aligned
     policy = bench_train.model(setup)
     assert isinstance(policy, ARPRSSM)
-    for key, value in config["model"]["init_args"].items():
-        assert policy.hparams[key] == value
+    for key, value in config["model"]["init_args"].items():  # a group: the fields it sets
+        saved = policy.hparams[key]
+        assert ({k: saved[k] for k in value} if isinstance(value, dict) else saved) == value
+    assert policy.hparams.context_length == config["data"]["init_args"]["context_length"]
     per_wall_s, per_cpu_s = bench_train.train_steps(policy, bench_train.in_memory_batches(dm, 1), 1)
     assert per_wall_s > 0 and per_cpu_s > 0

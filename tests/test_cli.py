@@ -51,6 +51,7 @@ def test_help_lists_the_commands(capsys):
         assert f"  {command} " in out
 
 
+@pytest.mark.slow
 def test_arp_console_script_runs():
     proc = subprocess.run([sys.executable, "-m", "arp_lightning.cli", "--help"],
                           capture_output=True, text=True)
@@ -103,6 +104,7 @@ def test_plugins_table_has_header(capsys):
     assert header == ["kind", "name", "source", "description"]
 
 
+@pytest.mark.slow
 def test_console_script_exits_zero_after_a_fit(configs):
     base, _ = configs
     arp = Path(sys.executable).with_name("arp")

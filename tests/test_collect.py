@@ -8,7 +8,7 @@ import pytest
 
 from arp_lightning.cli import main
 from arp_lightning.registry import EXPERTS
-from arp_lightning.stages.collect import Split, collect, expert_record
+from arp_lightning.stages.collect import CollectedStore, Split, collect, expert_record
 from arp_lightning.store import TrajectoryStore
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -80,15 +80,17 @@ def test_collect_errors_name_the_field(tmp_path):
 def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path, capsys):
     settings = dict(env="arp/MazeI-train-v0", expert="maze_bfs", out_dir=str(tmp_path),
                     splits={"train": Split(episodes=1, seed=3)}, env_kwargs={"frame_size": 32})
-    collect(**settings)
+    made = collect(**settings)
     store = TrajectoryStore(tmp_path / "train.h5")
+    assert made == {"train": CollectedStore(tmp_path / "train.h5", store.instruction,
+                                            store.provenance["fingerprint"])}
     assert store.env_kwargs == {"frame_size": 32}
     assert store.provenance["split"] == {"episodes": 1, "seed": 3, "env": "arp/MazeI-train-v0",
                                          "start_level": None, "num_levels": None}
     assert store.provenance["expert"] == "maze_bfs" and len(store.provenance["fingerprint"]) == 16
     assert "intended_actions" not in store.provenance  # the fingerprint it had before them
     written = (tmp_path / "train.h5").stat().st_mtime_ns
-    collect(**settings)
+    assert collect(**settings) == made  # a finished store is returned as it is
     assert "train.h5 up to date, skipped" in capsys.readouterr().out
     assert (tmp_path / "train.h5").stat().st_mtime_ns == written
     with pytest.raises(ValueError, match="exists; set overwrite: true .*other settings"):

@@ -134,6 +134,7 @@ def test_captions_describe_the_visible_objects_and_the_agent():
                     assert any(r in text.split(". ")[0] for r in references(f.objects, obj))
 
 
+@pytest.mark.slow
 def test_no_caption_is_a_shipped_task_instruction():
     instructions = {normalized(yaml.safe_load(p.read_text())["instruction"])
                     for p in SHIPPED_VARIANTS}

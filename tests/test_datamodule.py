@@ -105,7 +105,7 @@ def test_clear_errors(store):
     with pytest.raises(StoreError, match="no cached features 'clip'"):
         TrajectoryWindows(store, "arp", features="clip")
     with pytest.raises(StoreError, match="no cached features 'clip_augmented' "
-                                         r"\(run `arp label` with augment_patch_tokens"):
+                                         r"\(run `arp label` with caches\.augment_patch_tokens"):
         TrajectoryWindows(store, "arp", features="clip", augment=Augmentation())
 
 
@@ -141,3 +141,11 @@ def test_continuous_actions_come_as_float_vectors_zeroed_before_the_episode(tmp_
     batch = ds.__getitems__([0, 2])
     assert batch["actions"].shape == (2, 6, 4)
     assert torch.equal(batch["actions"][1, 3:], torch.from_numpy(episodes[0]))
+
+
+def test_the_action_space_is_the_training_store_s_read_without_a_lock(tmp_path):
+    path = write_tiny_store(tmp_path / "train.h5", num_actions=7)
+    dm = TrajectoryDataModule(str(path), num_workers=0)
+    assert dm.action_space.n == 7  # what `arp fit` links into the model as it builds it
+    assert not dm.lock.held and sorted(p.name for p in tmp_path.iterdir()) == [
+        "train.h5", "train.labels"]

@@ -36,7 +36,7 @@ def test_ddp_shards_data_and_reduces_metrics(tmp_path):
     torch.manual_seed(0)
     model = ARPDecisionTransformer(
         obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
-        width=16, heads=2, dropout=0.0,
+        transformer={"width": 16, "heads": 2, "dropout": 0.0},
     )
     trainer = pl.Trainer(
         accelerator="cpu", devices=2, strategy="ddp_fork", max_epochs=1, logger=False,

@@ -1,4 +1,5 @@
 import json
+import logging
 
 import open_clip
 import pytest
@@ -37,11 +38,16 @@ def test_any_open_clip_architecture_with_random_weights():
     assert enc.multiscale_image_features(frames()).blocks.shape == (3, 2, 32)
 
 
-def test_local_checkpoint_path_loads_the_same_weights(tmp_path):
+def test_local_checkpoint_path_loads_the_same_weights(tmp_path, caplog):
     source = OpenClipEncoder(TINY, pretrained=None, seed=3)
     path = tmp_path / "tiny.pt"
     torch.save(source.model.state_dict(), path)
-    loaded = OpenClipEncoder(TINY, pretrained=str(path))
+    caplog.clear()
+    with caplog.at_level(logging.INFO):
+        loaded = OpenClipEncoder(TINY, pretrained=str(path))
+    lines = [r.getMessage() for r in caplog.records]
+    assert f"encoder open_clip {TINY}: weights loaded from {path} (fingerprint " \
+           f"{loaded.fingerprint})" in lines and not [x for x in lines if "random" in x]
     assert torch.equal(loaded.encode_images(frames()), source.encode_images(frames()))
     other = tmp_path / "other" / "tiny.pt"
     other.parent.mkdir()

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from arp_lightning.encoder import Encoder, EncoderError, RewardModel, build_reward
+from arp_lightning.encoder import Encoder, EncoderError
 from arp_lightning.evaluation import scores
 from arp_lightning.evaluation.frame_memo import FrameMemo
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
+    OnlineReturn,
     reward_model_from_label,
     rollout,
 )
@@ -19,6 +20,7 @@ from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from arp_lightning.models.policy import RolloutContext
 from arp_lightning.returns import next_return, target_return
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.store import TrajectoryStore
 from tests.tiny_store import write_tiny_store
 
@@ -91,11 +93,11 @@ def test_batched_rollout_equals_one_env_at_a_time():
     torch.manual_seed(0)
     policy = ARPDecisionTransformer(
         obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
-        width=16, heads=2, sample_actions=False,
+        transformer={"width": 16, "heads": 2}, sample_actions=False,
     ).eval()
     reward_model = reward_model_from_label(LABEL)
     levels = [100003, 100004, 100005]
-    kwargs = dict(reward_model=reward_model, label_attrs=LABEL, initial_return=1.0, record=3,
+    kwargs = dict(online=OnlineReturn(reward_model, LABEL, 1.0), record=3,
                   env_kwargs={"max_episode_steps": 12})
     batched = rollout(policy, ENV, levels, batch_size=3, **kwargs)
     single = rollout(policy, ENV, levels, batch_size=1, **kwargs)
@@ -125,13 +127,14 @@ def test_aggregate_counts_how_episodes_ended():
 def test_a_pickup_cup_rollout_names_how_each_episode_ended():
     """An untrained policy on Pick Up Cup runs out of moves: "running" at the step limit is
     "timed_out", and the scores hold every outcome's share."""
-    from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy
+    from arp_lightning.evaluation.evaluate import Deployment, RolloutSettings, evaluate_policy
     from tests.test_arp_rssm import tiny_model
 
     policy = tiny_model(conditioning="none").eval()  # the RSSM baseline: no reward
     metrics, played = evaluate_policy(
         policy, Deployment(None, None, 0.0, {"max_episode_steps": 2}),
-        {"test": "arp/PickUpCup-test-v0"}, episodes=2, expert="pickup_cup_script", record=0)
+        {"test": "arp/PickUpCup-test-v0"}, episodes=2,
+        settings=RolloutSettings(expert="pickup_cup_script", cache_dir=None), record=0)
     assert [r.outcome for r in played["test"]] == ["timed_out", "timed_out"]
     assert metrics["test/outcome/timed_out"] == 1.0 and metrics["test/outcome/success"] == 0.0
 
@@ -178,7 +181,7 @@ def test_callbacks_log_scores_videos_and_cycle_consistency(tmp_path):
     torch.manual_seed(0)
     policy = ARPDecisionTransformer(
         obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
-        width=16, heads=2,
+        transformer={"width": 16, "heads": 2},
     )
     trainer = pl.Trainer(max_epochs=1, logger=TensorBoardLogger(tmp_path, name="tb"),
                          callbacks=[rollouts, cycle], enable_progress_bar=False,
@@ -201,11 +204,12 @@ def test_goal_conditioned_rollout_with_goal_image_reward(tmp_path):
     torch.manual_seed(0)
     policy = ARPDecisionTransformer(
         obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
-        width=16, heads=2, conditioning="text", goal_conditioned=True, return_weight=0.0,
+        transformer={"width": 16, "heads": 2}, conditioning="text", goal_conditioned=True,
+        return_loss={"weight": 0.0},
         instruction="collect the cheese", text_encoder={"name": "mini_clip", "checkpoint": None},
     ).eval()
-    records = rollout(policy, ENV, levels, reward_model, label, 0.0, goal_frames=goals,
-                      record=2, env_kwargs={"max_episode_steps": 4})
+    records = rollout(policy, ENV, levels, OnlineReturn(reward_model, label, 0.0),
+                      goal_frames=goals, record=2, env_kwargs={"max_episode_steps": 4})
     for r, goal in zip(records, goals, strict=True):
         first = reward_model.rewards_from_embeddings(
             reward_model.embed(r.frames[0][None]), reward_model.embed(goal[None]))
@@ -219,7 +223,7 @@ def _tiny_arp_dt_plus(batch_size=256):
     base = json.loads(LABEL["encoder"])
     policy = ARPDecisionTransformer(
         obs_encoder={"name": "frozen_features", "encoder": base, "hidden_dim": 16, "out_dim": 8},
-        width=16, heads=2, sample_actions=False,
+        transformer={"width": 16, "heads": 2}, sample_actions=False,
     ).eval()
     encoder = AdaptedEncoder(base, hidden=16, batch_size=batch_size)
     return policy, RewardModel(encoder, build_reward(json.loads(LABEL["reward"])),
@@ -241,7 +245,7 @@ def test_one_pass_gives_the_adapted_and_the_base_embeddings():
 
 def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
     policy, reward_model = _tiny_arp_dt_plus()
-    kwargs = dict(reward_model=reward_model, label_attrs=LABEL, initial_return=1.0, record=3,
+    kwargs = dict(online=OnlineReturn(reward_model, LABEL, 1.0), record=3,
                   env_kwargs={"max_episode_steps": 12})
     levels = [100003, 100004, 100005]
     policy_pixels = Mock(wraps=policy.obs_encoder.encoder.forward_pixels)
@@ -264,7 +268,7 @@ def test_shared_vision_pass_plays_as_the_two_pass_rollout(monkeypatch):
 def test_evaluation_plays_with_the_env_kwargs_the_store_was_collected_with(tmp_path,
                                                                           monkeypatch):
     from arp_lightning.evaluation import evaluate as evaluate_module
-    from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy
+    from arp_lightning.evaluation.evaluate import Deployment, RolloutSettings, evaluate_policy
     from arp_lightning.stages.collect import Split, collect
 
     collect(env=ENV, expert="maze_bfs", out_dir=str(tmp_path),
@@ -282,5 +286,6 @@ def test_evaluation_plays_with_the_env_kwargs_the_store_was_collected_with(tmp_p
                         ({"max_episode_steps": 5}, {"frame_size": 32, "max_episode_steps": 5}),
                         ({"frame_size": 48}, {"frame_size": 48})):
         with pytest.raises(StopIteration):
-            evaluate_policy(None, deployment, {"test": ENV}, env_kwargs=given)
+            evaluate_policy(None, deployment, {"test": ENV},
+                            settings=RolloutSettings(env_kwargs=given))
         assert made.pop() == used

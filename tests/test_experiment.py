@@ -17,7 +17,7 @@ import yaml
 from arp_lightning.cli import main
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
-from arp_lightning.experiments.plan import budget_arguments
+from arp_lightning.experiments.arguments import budget_arguments
 from arp_lightning.experiments.report import (
     SeedRun,
     check_ordering,
@@ -40,6 +40,7 @@ def _job(tmp_path, name, fn, args, deps=(), record=None):
                log=tmp_path / f"{name}.log", record=record)
 
 
+@pytest.mark.slow
 def test_a_failed_job_stops_what_follows_and_a_rerun_resumes_with_the_unfinished(tmp_path,
                                                                                    capsys):
     a = _job(tmp_path, "a", write_text, (str(tmp_path / "a.txt"), "A"))
@@ -147,11 +148,11 @@ ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
     ({"tasks": {"Maze I": {"finetune": "configs/maze_i/finetune.yaml"}}},
      r"tasks.Maze I.data: missing"),
     ({"tasks": {"Maze I": {"data": "configs/maze_i/nope.yaml"}}},
-     r"tasks.Maze I.data: configs/maze_i/nope.yaml not found"),
+     r"tasks.Maze I.data: config file 'configs/maze_i/nope.yaml' not found"),
     ({"methods": {"ARP-DT": {"config": ARP_DT, "label": "nope"}}},
      r"methods.ARP-DT: trains on label 'nope', which `labels` does not define"),
     ({"methods": {"ARP-DT": "configs/maze_i/missing.yaml"}},
-     r"methods.ARP-DT.config: configs/maze_i/missing.yaml not found"),
+     r"methods.ARP-DT.config: config file 'configs/maze_i/missing.yaml' not found"),
     ({"methods": {"ARP-DT": "BROKEN"}},
      r"methods.ARP-DT.config: .*broken.yaml:3:1: invalid YAML: expected"),
     ({"methods": {"ARP-DT": {"config": ARP_DT, "paper": {"Maze 1": {"test": 1}}}}},
@@ -170,6 +171,9 @@ ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
     ({"orderings": [{"order": "ARP-DT > InstructRL", "tasks": ["Maze IV"]}]},
      r"orderings\[0\].tasks: 'Maze IV' is not a task of this experiment"),
     ({"max_steps": 0}, r"max_steps must be at least 1, got 0"),
+    ({"jobs": 0}, r"jobs must be at least 1, got 0"),
+    ({"reward_map_levels": -1}, r"reward_map_levels must be at least 0, got -1"),
+    ({"seeds": []}, r"seeds: give at least one seed"),
     ({"only_methods": ["ARP-DX"]},
      r"only_methods\[0\]: 'ARP-DX' is not a method of this experiment \(methods: ARP-DT, "
      r"ARP-DT\+, InstructRL\); did you mean 'ARP-DT'\?"),
@@ -178,14 +182,69 @@ ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
      r"mean 'Maze I'\?"),
 ])
 def test_bad_experiment_settings_are_one_line(tmp_path, settings, message):
+    """Each mistake on top of the quickstart's settings (configs/quickstart.yaml)."""
     (tmp_path / "broken.yaml").write_text("model:\n  init: [1\n")
-    args = ["experiment", "--dry_run", "true", "--out_dir", str(tmp_path / "runs")]
+    args = ["quickstart", "--dry_run", "true", "--out_dir", str(tmp_path / "runs")]
     for key, value in settings.items():
         args += [f"--{key}", json.dumps(value).replace("BROKEN", str(tmp_path / "broken.yaml"))]
     with pytest.raises(SystemExit, match=message) as err:
         main(args)
     assert "\n" not in str(err.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]  # nothing written
+
+
+def test_an_experiment_names_its_tasks_and_lists_every_setting_in_its_help(capsys):
+    from dataclasses import fields
+
+    from arp_lightning.experiments.config import ExperimentConfig
+
+    with pytest.raises(SystemExit, match=r"^arp experiment: error: tasks: give at least one "
+                                         r"task, e.g. "):
+        main(["experiment", "--dry_run", "true"])
+    with pytest.raises(SystemExit):
+        main(["experiment", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for setting in fields(ExperimentConfig):
+        assert f"--{setting.name} " in text
+    assert "--eval_episodes EVAL_EPISODES levels per env in the evaluation (the paper: 100)" in text
+
+
+def planned_jobs(monkeypatch, args: list[str]) -> dict[str, str]:
+    """Every job of ``arp <args> --dry_run true``, by name: its key (lineage)."""
+    from arp_lightning.experiments import runner
+    from arp_lightning.pipeline import lineage
+
+    plans, build = [], runner.build_plan
+    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    main([*args, "--dry_run", "true"])
+    (plan,) = plans
+    return {job.name: lineage(job) for job in plan.jobs}
+
+
+def test_a_moved_config_keeps_every_key_and_an_edited_one_redoes_its_jobs(tmp_path, monkeypatch,
+                                                                          capsys):
+    """Jobs' keys hold what the configs say (their digests), not where they are."""
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(ROOT / "configs/maze_i", moved)
+
+    def keys(folder: Path) -> dict[str, str]:
+        tasks = {"Maze I": {"data": str(folder / "data.yaml"),
+                            "finetune": str(folder / "finetune.yaml")}}
+        methods = {name: str(folder / f"{stem}.yaml") for name, stem in
+                   (("ARP-DT", "arp_dt"), ("ARP-DT+", "arp_dt_plus"))}
+        return planned_jobs(monkeypatch, [
+            "quickstart", "--tasks", json.dumps(tasks), "--methods", json.dumps(methods),
+            "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data"])
+
+    here = keys(ROOT / "configs/maze_i")
+    assert keys(moved) == here
+    with open(moved / "arp_dt.yaml", "a") as f:
+        f.write("seed_everything: 1\n")
+    edited = keys(moved)
+    changed = {name for name in here if edited[name] != here[name]}
+    assert changed == {f"{stage} ARP-DT seed {seed} on {where}" for seed in (0, 1)
+                       for stage, where in (("fit", "maze_i"), ("evaluate", "Maze I"))}
+    capsys.readouterr()
 
 
 def canned_runs() -> dict:
@@ -324,8 +383,8 @@ def tiny_experiment(tmp_path: Path) -> dict:
 
     checkpoint = located_weights(tmp_path / "mini_clip.safetensors")
     overlay = tmp_path / "lr.yaml"
-    overlay.write_text("model:\n  init_args:\n    lr: 0.0007\n")
-    tiny = {"model.init_args.width": 16, "model.init_args.obs_encoder": TINY_POLICY,
+    overlay.write_text("model:\n  init_args:\n    optim:\n      lr: 0.0007\n")
+    tiny = {"model.init_args.transformer.width": 16, "model.init_args.obs_encoder": TINY_POLICY,
             "data.init_args.features": "mini_clip"}
     experiment = {
         "title": "Tiny",
@@ -350,7 +409,7 @@ def tiny_experiment(tmp_path: Path) -> dict:
         "ledger_dir": str(tmp_path / "ledger"), "scale": "tiny",
         "episodes": {"train": 4, "val": 2, "test": 2}, "mini_clip_checkpoint": str(checkpoint),
         "seeds": [0], "finetune_epochs": 1, "max_epochs": 1,
-        "fit_overrides": {"model.init_args.weight_decay": 0.0001}, "eval_episodes": 2,
+        "fit_overrides": {"model.init_args.optim.weight_decay": 0.0001}, "eval_episodes": 2,
         "eval_batch_size": 2, "eval_env_kwargs": {"max_episode_steps": 10},
         "cycle": {"levels": 2, "attempts": 2}, "reward_map_levels": 1,
         "cache_dir": str(tmp_path / "cache"), "jobs": 2,
@@ -364,6 +423,7 @@ def write_experiment(path: Path, experiment: dict) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys):
     """Run, cached rerun, per-task method configs, the ledger's records, a rerun on a "new
     machine" (runs, stores and caches deleted) from the ledger alone, a corrupt record
@@ -407,7 +467,7 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
 
     def hparam(dataset: str, method: str, name: str) -> float:
         ckpt = runs / dataset / f"{method}/seed_0/checkpoints/final.ckpt"
-        return read_checkpoint(ckpt, "ckpt")["hyper_parameters"][name]
+        return read_checkpoint(ckpt, "ckpt")["hyper_parameters"]["optim"][name]
 
     assert hparam("maze_ii", "instructrl", "lr") == 0.0007  # Maze III's own configs
     assert hparam("maze_i", "instructrl", "lr") == 0.0005
@@ -464,10 +524,10 @@ def test_a_second_experiment_on_a_busy_out_dir_stops_at_once_and_writes_nothing(
     holder.start()
     try:
         assert held.wait(60)
-        with pytest.raises(SystemExit, match=rf"^arp experiment: error: {re.escape(str(out))}: "
+        with pytest.raises(SystemExit, match=rf"^arp quickstart: error: {re.escape(str(out))}: "
                                              rf"in use by `.+`, pid {holder.pid}; wait for it "
                                              r"to finish, then rerun$"):
-            main(["experiment", "--out_dir", str(out), "--data_dir", str(tmp_path / "data")])
+            main(["quickstart", "--out_dir", str(out), "--data_dir", str(tmp_path / "data")])
     finally:
         release.set()
         holder.join()
@@ -515,9 +575,10 @@ def test_a_step_budget_stops_where_it_says_and_a_stopped_fit_goes_on_from_there(
 def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_own():
     import torch
 
-    from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+    from arp_lightning.encoder import build_encoder
     from arp_lightning.evaluation.evaluate import Deployment
     from arp_lightning.models.arp_dt import ARPDecisionTransformer
+    from arp_lightning.reward import RewardModel, build_reward
 
     encoder = build_encoder({"name": "mini_clip", "checkpoint": None})
     cosine = build_reward({"name": "cosine", "scale": 100.0})
@@ -535,7 +596,7 @@ def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_o
 
     policy = ARPDecisionTransformer(
         obs_encoder=TINY_POLICY, conditioning="text", instruction=task,
-        text_encoder={"name": "mini_clip", "checkpoint": None}, width=16)
+        text_encoder={"name": "mini_clip", "checkpoint": None}, transformer={"width": 16})
     trained = policy.instruction_embedding.clone()
     with deployment.instructed(policy, bluegem):
         assert not torch.equal(policy.instruction_embedding, trained)
@@ -544,7 +605,8 @@ def test_a_test_env_with_its_own_instruction_gets_it_and_random_text_keeps_its_o
 
 
 def test_augmented_cached_tokens_make_the_base_label_cache_their_copies():
-    from arp_lightning.experiments.spec import Method, label_caches
+    from arp_lightning.experiments.labels import label_caches
+    from arp_lightning.experiments.spec import Method
 
     jitter = {"brightness": 0.3, "contrast": 0.3, "saturation": 0.3, "hue": 0.05, "degrees": 5}
     patches = {"obs_encoder": {"name": "frozen_patch_tokens"}}
@@ -575,8 +637,8 @@ def test_coinruns_methods_read_the_augmented_copies_its_label_config_caches(meth
 
     label = yaml.safe_load((ROOT / "configs/coinrun/label.yaml").read_text())
     _, data = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),), "methods.x")
-    assert data["features"] == label["patch_tokens"]
-    assert data["augment"] == label["augment_patch_tokens"]
+    assert data["features"] == label["caches"]["patch_tokens"]
+    assert data["augment"] == label["caches"]["augment_patch_tokens"]
     # the GPU overlay augments the frames themselves instead, with the same augmentation
     _, online = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),
                             str(ROOT / "configs/coinrun/online_augment.yaml")), "methods.x")

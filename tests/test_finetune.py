@@ -6,9 +6,10 @@ import torch
 
 from arp_lightning.cli import main, run
 from arp_lightning.data.finetune_data import FinetuneDataModule, TransitionDataset
-from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import EncoderError, build_encoder
 from arp_lightning.losses import idm_loss, vip_loss
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.store import TrajectoryStore
 from tests.store_fixtures import write_store
 
@@ -49,7 +50,7 @@ def stores(tmp_path_factory):
 
 def _model(**kw):
     torch.manual_seed(0)
-    return AdapterFinetuner(BASE, INSTRUCTION, adapter_hidden=16, idm_hidden=8, **kw)
+    return AdapterFinetuner(BASE, INSTRUCTION, adapter={"hidden": 16}, idm_hidden=8, **kw)
 
 
 def _batch(dataset, n=6):
@@ -141,9 +142,9 @@ def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_p
         "--trainer.enable_progress_bar", "false",
         "--model.init_args.encoder", '{"name": "mini_clip", "checkpoint": null}',
         "--model.init_args.instruction", INSTRUCTION,
-        "--model.init_args.adapter_hidden", "16", "--model.init_args.idm_hidden", "8",
+        "--model.init_args.adapter.hidden", "16", "--model.init_args.idm_hidden", "8",
         "--model.init_args.lr", "0.01",
-        "--model.init_args.centred_widths", "[]",  # random weights have no locating head
+        "--model.init_args.adapter.centred_widths", "[]",  # random weights: no locating head
         "--data.init_args.train_store", str(train), "--data.init_args.val_store", str(val),
         "--data.init_args.batch_size", "4",
     ])
@@ -151,6 +152,10 @@ def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_p
     assert best == f"{tmp_path}/ckpt/best.ckpt"
     ckpt = torch.load(best, weights_only=True)
     assert not any(k.startswith("encoder.base.") for k in ckpt["state_dict"])
+    # the IDM head's outputs are the store's Discrete(15), linked from the data
+    assert ckpt["hyper_parameters"]["action_dim"] == 15 == cli.model.idm_head[-1].out_features
+    assert ckpt["hyper_parameters"]["adapter"] == {"hidden": 16, "ratio": 0.2,
+                                                   "centred_widths": []}
     spec = {"name": "adapter", "checkpoint": best}
     main(["label", "--stores", f"[{train}]", "--name", "plus", "--encoder", str(spec),
           "--instruction", INSTRUCTION])

@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from arp_lightning.data.finetune_data import FinetuneDataModule
-from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import EncoderError, build_encoder
 from arp_lightning.grounding import (
     agent_centred_embedding,
     agent_centred_pool,
@@ -18,6 +18,7 @@ from arp_lightning.grounding import (
 from arp_lightning.losses import patch_grounding_loss
 from arp_lightning.models.adapter_finetuner import AdapterFinetuner
 from arp_lightning.models.clip_pretrain import patch_top_k
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning_plugins.encoders.mini_clip import AGENT_CENTRED
 from tests.store_fixtures import write_store
 from tests.tiny_clip import located_weights
@@ -132,7 +133,8 @@ def test_agent_centred_needs_weights_with_a_locating_head():
         build_encoder({"name": "mini_clip", "checkpoint": None,
                        "agent_centred": {"width": 2, "weight": 0.5}})
     with pytest.raises(EncoderError, match="centred_widths: the base encoder has no agent"):
-        AdapterFinetuner({"name": "mini_clip", "checkpoint": None}, "x", centred_widths=[1])
+        AdapterFinetuner({"name": "mini_clip", "checkpoint": None}, "x",
+                         adapter={"centred_widths": [1]})
 
 
 def test_the_agent_centred_adapter_trains_caches_and_loads_through_the_adapter_plugin(
@@ -141,10 +143,10 @@ def test_the_agent_centred_adapter_trains_caches_and_loads_through_the_adapter_p
     write_store(tmp_path / "val.h5", lengths=(3, 2))
     base = {"name": "mini_clip", "checkpoint": located}
     torch.manual_seed(0)
-    model = AdapterFinetuner(base, "collect the coin", num_actions=15, adapter_hidden=16,
-                             idm_hidden=8, centred_widths=[1, 2, 4])
-    plain = AdapterFinetuner(base, "collect the coin", num_actions=15, adapter_hidden=16,
-                             idm_hidden=8)
+    model = AdapterFinetuner(base, "collect the coin", action_dim=15, idm_hidden=8,
+                             adapter={"hidden": 16, "centred_widths": [1, 2, 4]})
+    plain = AdapterFinetuner(base, "collect the coin", action_dim=15, idm_hidden=8,
+                             adapter={"hidden": 16})
     extra = model.encoder.image_adapter.mlp[0].in_features - plain.encoder.image_adapter.mlp[
         0].in_features
     assert extra == 3 * model.encoder.embed_dim  # one pool of D per width

@@ -26,10 +26,11 @@ import pytest
 import torch
 import yaml
 
+from arp_lightning import atomic as atomic_module
 from arp_lightning.cli import main, run
-from arp_lightning.encoder import RewardModel
 from arp_lightning.errors import ConfigError
 from arp_lightning.lightning_cli import LOGGER_VERSION_KEY
+from arp_lightning.reward import RewardModel
 from arp_lightning.stages import collect as collect_module
 from arp_lightning.stages import label as label_module
 from arp_lightning.store import TrajectoryStore, side_file, write_step_group
@@ -143,7 +144,7 @@ def test_killed_collect_reruns_to_the_same_stores(tmp_path, monkeypatch, capsys)
 
 def label_args(folder: Path, *extra: str) -> list[str]:
     return ["label", "--stores", f"[{folder / 'train.h5'}, {folder / 'val.h5'}]",
-            "--encoder", ENCODER, "--features", "mini_clip", *extra]
+            "--encoder", ENCODER, "--caches.features", "mini_clip", *extra]
 
 
 def write_two_stores(folder: Path) -> None:
@@ -193,7 +194,7 @@ class KillPlan:
 
         real_embed, real_write, real_publish = (RewardModel.embed_with_bases,
                                                 sidefiles_module.write_bytes,
-                                                sidefiles_module.publish)
+                                                atomic_module.publish)
 
         def embed(model, *args, **kwargs):
             if due("compute"):
@@ -207,15 +208,16 @@ class KillPlan:
             real_write(path, data)
 
         def publish(partial, final):
-            if due("rename"):
+            side = final.suffix == ".h5"  # side files only, not the stage's JSON files
+            if side and due("rename"):
                 die()
             real_publish(partial, final)
-            if due("renamed"):
+            if side and due("renamed"):
                 die()
 
         RewardModel.embed_with_bases = embed
         sidefiles_module.write_bytes = write_bytes
-        sidefiles_module.publish = publish
+        atomic_module.publish = publish
 
 
 def _killed_label(args: list[str], plan: KillPlan) -> None:
@@ -238,6 +240,7 @@ def kill_plans(trials: int, passes: int, sizes: list[int], seed: int = 0) -> lis
     return plans
 
 
+@pytest.mark.slow
 def test_a_kill_anywhere_in_label_leaves_every_finished_file_and_the_rerun_finishes(
         tmp_path, monkeypatch, capsys):
     """KILL_TRIALS kills (ARP_KILL_TRIALS; bench/RESULTS.md has 50) at drawn points of ``arp
@@ -245,7 +248,7 @@ def test_a_kill_anywhere_in_label_leaves_every_finished_file_and_the_rerun_finis
     uninterrupted run, and the rerun gives that run's files, byte for byte."""
     work = tmp_path / "data"
     write_two_stores(work)
-    args = label_args(work, "--patch_tokens", "patches")
+    args = label_args(work, "--caches.patch_tokens", "patches")
     pristine = file_digests(work)
     sizes, passes = [], []
     with monkeypatch.context() as m:  # the uninterrupted run: its side files and passes
@@ -285,7 +288,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium import spaces
 from arp_lightning.cli import main
-from arp_lightning.store import sidefiles
+from arp_lightning import atomic
 from arp_lightning.store import StoreError, StoreWriter
 from tests.store_fixtures import write_store
 
@@ -304,10 +307,10 @@ shutil.copy(big / "done.h5", disk / "train.h5")
 label = ["label", "--stores", f"[{disk / 'train.h5'}]", "--encoder", sys.argv[3]]
 assert stage(label) is None
 before = digests()  # the store and its labels
-out["precheck"] = stage([*label, "--features", "f", "--patch_tokens", "patches"])
+out["precheck"] = stage([*label, "--caches.features", "f", "--caches.patch_tokens", "patches"])
 out["kept"] = {k: v == before.get(k) for k, v in digests().items()}
-sidefiles.check_space = lambda path, needed: None  # now the write itself fills the disk
-out["midwrite"] = stage([*label, "--patch_tokens", "patches"])
+atomic.check_space = lambda path, needed: None  # now the write itself fills the disk
+out["midwrite"] = stage([*label, "--caches.patch_tokens", "patches"])
 out["kept_midwrite"] = {k: v == before.get(k) for k, v in digests().items()}
 out["files"] = sorted(digests())
 finished = digests(big)
@@ -324,6 +327,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 def test_a_full_disk_stops_with_one_line_and_leaves_every_finished_file(tmp_path):
     """On a 400 KiB tmpfs (a private mount namespace made by the test): the store and its
     labels fit, the patch tokens do not: ``arp label`` stops before writing, naming the side
@@ -393,8 +397,8 @@ def test_killed_policy_fit_resumes_in_the_same_run(tmp_path):
         "--trainer.logger.init_args.name=dt", f"--data.init_args.train={store}",
         f"--data.init_args.val={store}", "--data.init_args.features=null",
         "--data.init_args.num_workers=0", "--data.init_args.batch_size=4",
-        f"--model.init_args.obs_encoder={TINY_CNN}", "--model.init_args.width=16",
-        "--model.init_args.heads=2",
+        f"--model.init_args.obs_encoder={TINY_CNN}", "--model.init_args.transformer.width=16",
+        "--model.init_args.transformer.heads=2",
     ]
     cli = killed_fit_resumed(args, {}, tmp_path / "paused")
     assert_continued(cli, tmp_path / "runs" / "dt", 2)
@@ -411,8 +415,8 @@ def test_killed_finetuning_resumes_in_the_same_run(tmp_path):
         f"--trainer.default_root_dir={tmp_path}",
         f"--trainer.logger.init_args.save_dir={tmp_path / 'runs'}",
         f"--model.init_args.encoder={ENCODER}", "--model.init_args.instruction=collect the coin",
-        "--model.init_args.adapter_hidden=16", "--model.init_args.idm_hidden=8",
-        "--model.init_args.centred_widths=[]",  # random weights have no locating head
+        "--model.init_args.adapter.hidden=16", "--model.init_args.idm_hidden=8",
+        "--model.init_args.adapter.centred_widths=[]",  # random weights: no locating head
         f"--data.init_args.train_store={tmp_path / 'train.h5'}",
         f"--data.init_args.val_store={tmp_path / 'val.h5'}", "--data.init_args.batch_size=4",
     ]
@@ -469,7 +473,11 @@ MISTAKES = {  # name: (arguments, what the one-line message must say)
     "fit: misspelled option": (
         [*FIT, "--model.init_args.widht=3"],
         r"model\.init_args\.widht: unknown option of ARPDecisionTransformer; "
-        r"did you mean 'width'\?"),
+        r"did you mean 'transformer\.width'\?"),
+    "fit: misspelled field of a group": (
+        [*FIT, "--model.init_args.transformer.heds=3"],
+        r"model\.init_args\.transformer\.heds: unknown option of ARPDecisionTransformer; "
+        r"did you mean 'transformer\.heads'\?"),
     "fit: misspelled key in a config": (
         [*FIT, "--config", "typo.yaml"],
         r"data\.init_args\.batch_sise: unknown option of TrajectoryDataModule; "
@@ -515,8 +523,12 @@ MISTAKES = {  # name: (arguments, what the one-line message must say)
     "label: no stores": (["label"], r"stores: required"),
     "label: misspelled option": (
         [*LABEL, "--nmae", "x"], r"unknown option --nmae; did you mean '--name'\?"),
-    "label: wrong type": ([*LABEL, "--gamma", "abc"], r"gamma: expected a number, got 'abc'"),
-    "label: out of range": ([*LABEL, "--gamma", "2"], r"gamma: expected 0 < gamma <= 1, got 2"),
+    "label: wrong type": (
+        [*LABEL, "--returns.gamma", "abc"], r"returns\.gamma: expected a number, got 'abc'"),
+    "label: out of range": (
+        [*LABEL, "--returns.gamma", "2"], r"returns\.gamma: expected 0 < gamma <= 1, got 2"),
+    "label: option of a group given flat": (
+        [*LABEL, "--gamma", "0.5"], r"unknown option --gamma; did you mean '--returns\.gamma'\?"),
     "label: unknown reward": (
         [*LABEL, "--encoder", ENCODER, "--reward", "{name: cosin}"], r"unknown reward 'cosin'"),
     "label: broken YAML": ([*LABEL, "--config", "broken.yaml"], r"broken\.yaml:\d+:\d+: invalid"),
@@ -550,7 +562,8 @@ MISTAKES = {  # name: (arguments, what the one-line message must say)
     "label: name that is no file name": (
         [*LABEL, "--name", "a/b"], r"name: 'a/b' is not a plain name .*<store>\.labels/"),
     "label: features name that is no file name": (
-        [*LABEL, "--features", "../up"], r"features: '\.\./up' is not a plain name"),
+        [*LABEL, "--caches.features", "../up"],
+        r"caches\.features: '\.\./up' is not a plain name"),
     "label: broken encoder checkpoint": (
         [*LABEL, "--encoder", "{name: mini_clip, checkpoint: corrupt.ckpt}"],
         r"encoder\.checkpoint: corrupt\.ckpt is not a readable checkpoint"),
@@ -654,5 +667,5 @@ def test_arp_debug_keeps_the_full_text(workspace, monkeypatch):
     monkeypatch.setenv("ARP_DEBUG", "1")
     with pytest.raises(ConfigError) as info:
         main([*FIT, "--model.init_args.widht=3"])
-    assert "did you mean 'width'" in str(info.value)
+    assert "did you mean 'transformer.width'" in str(info.value)
     assert "Does not validate against any of the Union subtypes" in str(info.value.__cause__)

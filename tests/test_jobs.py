@@ -40,6 +40,7 @@ def fail(message: str) -> None:
     raise ValueError(message)
 
 
+@pytest.mark.slow
 def test_jobs_run_in_other_processes_with_their_output_in_their_logs(tmp_path, capfd):
     with JobPool(2, torch_threads=1) as pool:
         futures = [pool.submit(tmp_path / f"job{i}" / "out.log", say_and_return, f"job {i}")
@@ -52,6 +53,7 @@ def test_jobs_run_in_other_processes_with_their_output_in_their_logs(tmp_path, c
     assert "job 0" not in capfd.readouterr().out  # nothing reached this terminal
 
 
+@pytest.mark.slow
 def test_a_failing_job_raises_its_error_and_keeps_its_log(tmp_path):
     with JobPool(1) as pool:
         future = pool.submit(tmp_path / "fail.log", fail, "broken input")
@@ -77,6 +79,7 @@ pool.submit(sys.argv[1] + ".log", write_pid_and_wait, sys.argv[1]).result()
 """
 
 
+@pytest.mark.slow
 def test_a_killed_runners_workers_end_with_it_and_leave_nothing_running(tmp_path):
     """A runner stopped by a kill must not leave its workers on with their jobs (and the
     stores' locks they hold): they end once their parent is gone."""
@@ -116,6 +119,7 @@ def test_jobs_must_be_positive():
         JobPool(0)
 
 
+@pytest.mark.slow
 def test_a_job_leaves_no_store_open_in_its_reused_worker(tmp_path):
     """A fine-tune reading a store, then a label writing it from another process: the
     quickstart's relabel failed on HDF5's file lock while the reused worker held the store."""
@@ -132,6 +136,7 @@ def write_text(path: str, text: str) -> dict:
     return {"outputs": [path], "text": text}
 
 
+@pytest.mark.slow
 def test_a_recorded_job_is_done_without_any_output_and_a_stale_record_is_redone(tmp_path,
                                                                                 capsys):
     """``made`` feeds ``scored``, whose result the ledger keeps: with every output and

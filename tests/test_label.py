@@ -8,15 +8,17 @@ import pytest
 import torch
 
 from arp_lightning.cli import main
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import build_encoder
 from arp_lightning.returns import (
     auto_return_scale,
     min_normalized,
     return_decrement,
     returns_to_go,
 )
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.stages import label as label_module
-from arp_lightning.stages.label import label
+from arp_lightning.stages.label import ReturnSettings, label
+from arp_lightning.stages.label_caches import Caches
 from arp_lightning.store import TrajectoryStore
 from tests.store_fixtures import write_store
 
@@ -50,7 +52,7 @@ def test_returns_to_go_for_gamma_one_and_below():
 
 
 def test_labels_equal_a_direct_computation(stores, encoder):
-    label(list(stores), encoder=ENCODER, features="clip")
+    made = label(list(stores), encoder=ENCODER, caches=Caches(features="clip"))
     train = TrajectoryStore(stores[0])
     frames = train.read("frames")
     text_emb = encoder.encode_text([train.instruction])[0]
@@ -73,6 +75,9 @@ def test_labels_equal_a_direct_computation(stores, encoder):
     step = return_decrement(reward[0], attrs)
     assert np.isclose(train.read("labels/arp/return")[0] - step,
                       train.read("labels/arp/return")[1], atol=1e-5)
+    # what the stage returns is what it wrote: the fingerprints and the task's instruction
+    assert made.fingerprints == [attrs["fingerprint"], test.label_attrs("arp")["fingerprint"]]
+    assert made.instruction == train.instruction == "collect the coin"
 
 
 def test_labelling_and_the_online_path_give_the_same_rewards(stores, encoder):
@@ -86,7 +91,8 @@ def test_labelling_and_the_online_path_give_the_same_rewards(stores, encoder):
 
 
 def test_gamma_and_no_min_normalization(stores):
-    label([stores[0]], encoder=ENCODER, gamma=0.9, subtract_min=False, return_scale=10.0)
+    label([stores[0]], encoder=ENCODER,
+          returns=ReturnSettings(gamma=0.9, subtract_min=False, return_scale=10.0))
     store = TrajectoryStore(stores[0])
     r = store.read("labels/arp/reward")
     assert store.label_attrs("arp")["reward_offset"] == 0.0
@@ -104,7 +110,7 @@ def test_caching_skips_and_recomputes_on_any_change(stores, monkeypatch):
     assert calls == ["train.h5"]
     label([stores[0]], encoder=ENCODER)
     assert calls == ["train.h5"], "an unchanged label must not run the encoder"
-    label([stores[0]], encoder=ENCODER, gamma=0.5)
+    label([stores[0]], encoder=ENCODER, returns=ReturnSettings(gamma=0.5))
     assert calls == ["train.h5"], "returns change, rewards are reused"
     assert TrajectoryStore(stores[0]).label_attrs("arp")["gamma"] == 0.5
     for change in ({"encoder": {**ENCODER, "seed": 1}},
@@ -168,7 +174,7 @@ def test_cli_errors_are_one_line(stores, tmp_path, capsys):
 def test_label_from_the_cli_with_a_config(stores, tmp_path):
     config = tmp_path / "label.yaml"
     config.write_text(f"stores: [{stores[0]}]\nname: cli\nencoder: {json.dumps(ENCODER)}\n")
-    main(["label", "--config", str(config), "--gamma", "0.99"])
+    main(["label", "--config", str(config), "--returns.gamma", "0.99"])
     assert TrajectoryStore(stores[0]).label_attrs("cli")["gamma"] == pytest.approx(0.99)
     assert torch.is_tensor(torch.from_numpy(TrajectoryStore(stores[0]).read("labels/cli/return")))
 
@@ -178,11 +184,12 @@ def test_labels_are_the_same_bits_whatever_the_frames_read_at_a_time(stores):
     16 here) however many frames label reads at a time, so the values are bit-identical
     (batches of 7 give other float roundings than one of 15)."""
     encoder = {**ENCODER, "batch_size": 16}
-    label([stores[0]], encoder=encoder, features="clip", batch_size=256)
+    label([stores[0]], encoder=encoder, caches=Caches(features="clip"), batch_size=256)
     store = TrajectoryStore(stores[0])
     first = store.read("labels/arp/reward"), store.read("features/clip")
     for batch_size in (7, 3):
-        label([stores[0]], encoder=encoder, features="clip", batch_size=batch_size, force=True)
+        label([stores[0]], encoder=encoder, caches=Caches(features="clip"), batch_size=batch_size,
+              force=True)
         np.testing.assert_array_equal(store.read("labels/arp/reward"), first[0])
         np.testing.assert_array_equal(store.read("features/clip"), first[1])
 
@@ -193,7 +200,7 @@ def test_label_on_an_older_store_with_labels_inside_writes_side_files(stores):
         f.create_dataset("labels/arp/reward", data=np.zeros(15, np.float32))
         f.create_dataset("labels/arp/return", data=np.zeros(15, np.float32))
     before = hashlib.sha256(path.read_bytes()).hexdigest()
-    label([stores[0]], encoder=ENCODER, features="clip")
+    label([stores[0]], encoder=ENCODER, caches=Caches(features="clip"))
     assert hashlib.sha256(path.read_bytes()).hexdigest() == before
     assert sorted(p.name for p in path.parent.glob("train.*/*.h5")) == ["arp.h5", "clip.h5"]
     store = TrajectoryStore(path)

@@ -27,6 +27,7 @@ def records(ledger: Path) -> dict[str, dict]:
             for p in sorted((ledger / "jobs").rglob("*.json"))}
 
 
+@pytest.mark.slow
 def test_the_submitit_launcher_gives_the_local_ones_ledger_and_report_and_resumes(tmp_path,
                                                                                  capsys):
     """One experiment file (Maze I, InstructRL, seeds 0-2) run here (``jobs: 1``: one torch
@@ -64,10 +65,10 @@ def test_the_submitit_launcher_gives_the_local_ones_ledger_and_report_and_resume
 
 
 def test_a_launcher_in_the_file_or_on_the_command_line_sets_the_jobs_in_flight(capsys):
-    main(["experiment", "--dry_run", "true", "--launcher",
+    main(["quickstart", "--dry_run", "true", "--launcher",
           json.dumps({"name": "submitit", "partition": "gpu", "array_parallelism": 32})])
     assert "; 32 at a time)" in capsys.readouterr().out
-    main(["experiment", "--dry_run", "true", "--launcher", "submitit", "--jobs", "3"])
+    main(["quickstart", "--dry_run", "true", "--launcher", "submitit", "--jobs", "3"])
     assert "; 3 at a time)" in capsys.readouterr().out
 
 
@@ -91,15 +92,15 @@ FIELDS = "cluster, partition, timeout_min, gpus_per_node, cpus_per_task, mem_gb,
                                              r"above 0, got 'lots'$"),
 ])
 def test_bad_launcher_settings_are_one_line(tmp_path, launcher, message):
-    with pytest.raises(SystemExit, match=rf"^arp experiment: error: {message}") as err:
-        main(["experiment", "--dry_run", "true", "--out_dir", str(tmp_path / "runs"),
+    with pytest.raises(SystemExit, match=rf"^arp quickstart: error: {message}") as err:
+        main(["quickstart", "--dry_run", "true", "--out_dir", str(tmp_path / "runs"),
               "--launcher", launcher if isinstance(launcher, str) else json.dumps(launcher)])
     assert "\n" not in str(err.value) and not (tmp_path / "runs").exists()
 
 
 def test_the_submitit_launcher_without_submitit_installed_is_one_line(monkeypatch):
     monkeypatch.setitem(sys.modules, "submitit", None)  # its import fails
-    with pytest.raises(SystemExit, match=r"^arp experiment: error: launcher: the submitit "
+    with pytest.raises(SystemExit, match=r"^arp quickstart: error: launcher: the submitit "
                                          r"launcher needs the submitit package \(pip install "
                                          r"submitit\)$"):
-        main(["experiment", "--dry_run", "true", "--launcher", "submitit"])
+        main(["quickstart", "--dry_run", "true", "--launcher", "submitit"])

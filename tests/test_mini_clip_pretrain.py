@@ -7,10 +7,10 @@ import yaml
 from safetensors.torch import load_file
 
 from arp_lightning.cli import main
+from arp_lightning.data.captioned_scenes import CaptionedScenesDataModule
 from arp_lightning.encoder import build_encoder
 from arp_lightning.losses import agent_locating_loss
 from arp_lightning.models.clip_pretrain import (
-    CaptionedScenesDataModule,
     MiniClipPretrain,
     export_open_clip_weights,
     image_to_text_retrieval,
@@ -46,6 +46,7 @@ def test_pretraining_exports_weights_the_encoder_loads_with_their_record(tmp_pat
     assert {"val/R@1", "val/progress_spearman"} <= set(record["metrics"])
 
 
+@pytest.mark.slow
 def test_a_stopped_pretraining_resumes_from_its_last_checkpoint(tmp_path):
     main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, tmp_path / "a.safetensors", 2)])
     assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
@@ -129,6 +130,7 @@ def test_image_to_text_retrieval_counts_a_caption_by_its_text():
     assert image_to_text_retrieval(emb, emb[[0, 0, 2, 3]], ["a", "a", "c", "d"], 1) == 1.0
 
 
+@pytest.mark.slow
 def test_continued_pretraining_starts_from_exported_weights(tmp_path):
     export = tmp_path / "stage1.safetensors"
     main(["fit", "--config", str(CONFIG), *tiny_args(tmp_path, export)])

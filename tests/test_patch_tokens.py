@@ -8,11 +8,13 @@ import pytest
 import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
-from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward, patch_key
-from arp_lightning.evaluation.rollout import rollout
+from arp_lightning.encoder import EncoderError, build_encoder, patch_key
+from arp_lightning.evaluation.rollout import OnlineReturn, rollout
 from arp_lightning.models.adapter_finetuner import AdaptedEncoder
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.stages.label import label
+from arp_lightning.stages.label_caches import Caches
 from arp_lightning.store import StoreError, TrajectoryStore
 from tests.tiny_store import write_tiny_store
 
@@ -28,7 +30,8 @@ def frames(n=5, seed=0):
 
 def tiny_policy(**kwargs) -> ARPDecisionTransformer:
     torch.manual_seed(0)
-    settings = dict(obs_encoder=POLICY, width=16, heads=2, dropout=0.0, sample_actions=False)
+    settings = dict(obs_encoder=POLICY, transformer={"width": 16, "heads": 2, "dropout": 0.0},
+                    sample_actions=False)
     return ARPDecisionTransformer(**{**settings, **kwargs}).eval()
 
 
@@ -56,8 +59,8 @@ def test_the_reward_pass_gives_the_patch_tokens_of_its_tower():
 
 def test_label_caches_the_tokens_the_policy_computes_on_the_fly(tmp_path):
     store = write_tiny_store(tmp_path / "train.h5", size=64)
-    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP, features="mini_clip",
-          patch_tokens="mini_clip_patches")
+    caches = Caches(features="mini_clip", patch_tokens="mini_clip_patches")
+    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP, caches=caches)
     opened = TrajectoryStore(store)
     attrs = opened.features_attrs("mini_clip_patches")
     assert attrs["kind"] == "patches" and opened.features_attrs("mini_clip")["kind"] == "embedding"
@@ -75,8 +78,8 @@ def test_label_caches_the_tokens_the_policy_computes_on_the_fly(tmp_path):
         b = policy.forward_batch(from_frames)["action_logits"]
     assert torch.allclose(a, b, atol=1e-2)
     opened.close()
-    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP, features="mini_clip",
-          patch_tokens="mini_clip_patches")  # up to date: nothing rewritten
+    label(stores=[str(store)], name="arp", encoder=RANDOM_MINI_CLIP,
+          caches=caches)  # up to date: nothing rewritten
     assert TrajectoryStore(store).features_attrs("mini_clip_patches") == attrs
 
 
@@ -95,7 +98,7 @@ def test_patch_token_policy_shapes_and_causality():
     assert torch.equal(out["action_logits"][:, :2], changed["action_logits"][:, :2])
     assert not torch.allclose(out["action_logits"][:, 2:], changed["action_logits"][:, 2:])
     with pytest.raises(ValueError, match=r"frozen_patch_tokens expects \[N, 1, 8, 8, 128\] "
-                                         r"patch tokens, got \[8, 1, 128\].*--patch_tokens"):
+                                         r"patch tokens, got \[8, 1, 128\].*--caches.patch_tokens"):
         policy(torch.randn(b, k, 1, 128), **args)
 
 
@@ -106,8 +109,8 @@ def test_the_rollout_reads_the_policy_tokens_from_the_reward_pass(monkeypatch):
     reward_model = RewardModel(AdaptedEncoder(RANDOM_MINI_CLIP, hidden=16),
                                build_reward({"name": "cosine", "scale": 100.0}),
                                "collect the yellow cheese")
-    kwargs = dict(reward_model=reward_model, label_attrs=label_attrs, initial_return=1.0,
-                  record=2, env_kwargs={"max_episode_steps": 8})
+    kwargs = dict(online=OnlineReturn(reward_model, label_attrs, 1.0), record=2,
+                  env_kwargs={"max_episode_steps": 8})
     levels = [100003, 100004]
     own_pass = Mock(wraps=policy.obs_encoder.encoder.encode_patch_tokens)
     monkeypatch.setattr(policy.obs_encoder.encoder, "encode_patch_tokens", own_pass)
@@ -135,21 +138,22 @@ def test_an_encoder_without_a_patch_grid_is_one_clear_error():
 
 def test_label_refuses_one_name_for_two_caches(tmp_path):
     store = write_tiny_store(tmp_path / "train.h5", size=64)
-    with pytest.raises(ValueError, match="patch_tokens: 'x' is also the features name"):
-        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, features="x", patch_tokens="x")
+    with pytest.raises(ValueError, match="caches.patch_tokens: 'x' is also the features name"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP,
+              caches=Caches(features="x", patch_tokens="x"))
 
 
 JITTER = {"brightness": 0.3, "contrast": 0.3, "saturation": 0.3, "hue": 0.05, "degrees": 5.0}
+AUGMENTED = Caches(patch_tokens="mini_clip_patches", augment_patch_tokens=JITTER, augment_copies=3)
 
 
 def test_label_caches_augmented_copies_that_training_windows_draw_from(tmp_path):
     from arp_lightning.data.datamodule import Augmentation
-    from arp_lightning.stages.label import augmentation_generator
+    from arp_lightning.stages.label_caches import augmentation_generator
 
     store = write_tiny_store(tmp_path / "train.h5", size=64)
     val = write_tiny_store(tmp_path / "val.h5", size=64, seed=1)
-    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP,
-          patch_tokens="mini_clip_patches", augment_patch_tokens=JITTER, augment_copies=3)
+    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP, caches=AUGMENTED)
     opened = TrajectoryStore(store)
     copies = opened.read("features/mini_clip_patches_augmented")
     plain = opened.read("features/mini_clip_patches")
@@ -177,22 +181,23 @@ def test_label_caches_augmented_copies_that_training_windows_draw_from(tmp_path)
     # up to date: not drawn again; another augmentation than the cache's: one clear line
     before = opened.features_attrs("mini_clip_patches_augmented")
     opened.close()
-    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP,
-          patch_tokens="mini_clip_patches", augment_patch_tokens=JITTER, augment_copies=3)
+    label(stores=[str(store), str(val)], name="arp", encoder=RANDOM_MINI_CLIP, caches=AUGMENTED)
     assert TrajectoryStore(store).features_attrs("mini_clip_patches_augmented") == before
     with pytest.raises(StoreError, match=r"train.h5: features 'mini_clip_patches_augmented' "
                                          r"were drawn with augment .*not data.augment's"):
         TrajectoryWindows(store, "arp", "mini_clip_patches",
                           augment=Augmentation(**{**JITTER, "degrees": 0.0}))
     with pytest.raises(StoreError, match=r"val.h5: no cached features "
-                                         r"'mini_clip_patches_augmented'.*augment_patch_tokens"):
+                                         r"'mini_clip_patches_augmented'.*caches.augment_patch_tokens"):
         TrajectoryWindows(val, "arp", "mini_clip_patches", augment=Augmentation(**JITTER))
 
 
 def test_augmented_copies_need_their_patch_tokens(tmp_path):
     store = write_tiny_store(tmp_path / "train.h5", size=64)
-    with pytest.raises(ValueError, match="augment_patch_tokens: give patch_tokens too"):
-        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, augment_patch_tokens=JITTER)
-    with pytest.raises(ValueError, match="augment_patch_tokens: .*unexpected keyword"):
-        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP, patch_tokens="p",
-              augment_patch_tokens={"blur": 1.0})
+    with pytest.raises(ValueError,
+                       match="caches.augment_patch_tokens: give caches.patch_tokens too"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP,
+              caches=Caches(augment_patch_tokens=JITTER))
+    with pytest.raises(ValueError, match="caches.augment_patch_tokens: .*unexpected keyword"):
+        label(stores=[str(store)], encoder=RANDOM_MINI_CLIP,
+              caches=Caches(patch_tokens="p", augment_patch_tokens={"blur": 1.0}))

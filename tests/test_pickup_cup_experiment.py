@@ -6,24 +6,30 @@ from pathlib import Path
 
 import pytest
 
-import arp_lightning.experiments.plan as plan_module
+import arp_lightning.experiments.runner as runner
 from arp_lightning.cli import main
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments.spec import parse_tasks
+from arp_lightning.fingerprint import file_digest
 
 ROOT = Path(__file__).parent.parent
 
 
 def planned(monkeypatch, name: str, scale: str = "cpu"):
     """The plan of ``configs/experiments/<name>.yaml`` at ``scale`` (a dry run)."""
-    plans, build = [], plan_module.build_plan
-    monkeypatch.setattr(plan_module, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    plans, build = [], runner.build_plan
+    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
     main(["experiment", "--config", str(ROOT / f"configs/experiments/{name}.yaml"), "--config",
           str(ROOT / f"configs/experiments/scales/{scale}.yaml"), "--dry_run", "true",
           "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data",
           "--ledger_dir", "/nonexistent/ledger"])
     (plan,) = plans
     return plan
+
+
+def run_arguments(fit) -> list[str]:
+    """The ``arp fit`` arguments a fit job runs with (its key holds the configs' digests)."""
+    return fit.args([{"instruction": None}])[0]
 
 
 def test_pickup_cup_runs_four_seeds_and_deploys_from_the_median_return(monkeypatch, capsys):
@@ -33,27 +39,27 @@ def test_pickup_cup_runs_four_seeds_and_deploys_from_the_median_return(monkeypat
         assert run.evaluate.settings[0]["quantile"] == 0.5
         assert run.cycle is None or run.cycle.settings[0]["quantile"] == 0.5
     maze = planned(monkeypatch, "paper_main")
-    assert all("quantile" not in run.evaluate.settings[0] for run in maze.runs)
+    assert all(run.evaluate.settings[0]["quantile"] == 0.9 for run in maze.runs)
 
 
 def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_others(
         monkeypatch):
     """The collections of an expert that records its intended moves carry them in their
-    fingerprints (stores collected before lack them); the Procgen-like tasks' keep theirs."""
+    fingerprints (stores collected before lack them); the Procgen-like tasks' experts record
+    nothing of the kind."""
     def collects(name):
         phases = dict(planned(monkeypatch, name).phases)
         return phases["collect expert demonstrations"]
 
     for job in collects("pickup_cup"):
-        assert job.settings[-1] == {"intended_actions": True}
+        assert job.settings[-1] == {"intended_actions": True, "keep_failures": False}
     for job in collects("paper_main"):
-        assert {"intended_actions": True} not in job.settings
-        assert isinstance(job.settings[-1], int)  # the stage's version closes them, as before
+        assert job.settings[-1] == {"keep_failures": False}
 
 
 def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch, tmp_path):
     """A collect config's keep_failures reaches the experiment's collections (and their
-    fingerprints) where it is set; the datasets that do not set it keep their settings."""
+    fingerprints)."""
     from arp_lightning.experiments.steps import collect_split
     from arp_lightning.store import TrajectoryStore
 
@@ -61,7 +67,7 @@ def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch
     jobs = {job.name: job for job in phases["collect expert demonstrations"]}
     mixed, clean = jobs["collect pickup_cup_dev_mixed/train"], jobs["collect pickup_cup_dev/train"]
     assert mixed.settings[-1] == {"intended_actions": True, "keep_failures": True}
-    assert clean.settings[-1] == {"intended_actions": True}
+    assert clean.settings[-1] == {"intended_actions": True, "keep_failures": False}
     assert mixed.args(None)[-1] is True and clean.args(None)[-1] is False
     always = {"name": "pickup_cup_script", "distractor_fraction": 1.0}
     collect_split(str(tmp_path), "arp/PickUpCup-dev-near-v0", always, {}, "train",
@@ -74,7 +80,7 @@ def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch
 def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(monkeypatch):
     def budgets(name, scale):
         fits = {job for run in planned(monkeypatch, name, scale).runs for job in run.evaluate.deps}
-        return {arg for fit in fits for arg in fit.settings[1]
+        return {arg for fit in fits for arg in fit.settings[0]
                 if arg.startswith(("--trainer.max_steps", "--trainer.max_epochs"))}
 
     assert budgets("pickup_cup", "learn") == {"--trainer.max_steps=2400",
@@ -113,9 +119,9 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
     assert len(fits) == 12  # 3 methods x 4 seeds, one autoencoder for all
     for fit in fits:
         assert pretrain in fit.deps
-        static = fit.settings[1]
-        assert f"--model.init_args.mvmae_checkpoint={final}" in static
-        assert "configs/pickup_cup/mvmae_encoder.yaml" in static
+        assert f"--model.init_args.vision.mvmae_checkpoint={final}" in fit.settings[0]
+        assert "configs/pickup_cup/mvmae_encoder.yaml" in run_arguments(fit)
+        assert file_digest("configs/pickup_cup/mvmae_encoder.yaml") in fit.settings[0]
 
 
 def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(monkeypatch):
@@ -129,10 +135,11 @@ def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(m
     assert not any(job.name.startswith("pretrain") for _, jobs in keypoints.phases
                    for job in jobs)
     for fit in {job for run in keypoints.runs for job in run.evaluate.deps}:
-        static = fit.settings[1]
+        static = run_arguments(fit)
         assert "configs/pickup_cup/keypoints_encoder.yaml" in static
         assert "configs/pickup_cup/mvmae_encoder.yaml" not in static
-        assert not any(a.startswith("--model.init_args.mvmae_checkpoint") for a in static)
+        assert not any(a.startswith("--model.init_args.vision.mvmae_checkpoint")
+                       for a in static)
 
 
 @pytest.mark.parametrize("pretrain, message", [
@@ -140,7 +147,8 @@ def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(m
     ({"config": "configs/pickup_cup/mvmae.yaml", "into": "mvmae_checkpoint"},
      r"tasks.Pick Up Cup.pretrain.into: expected a key of the fits' model, model.init_args"),
     ({"config": "configs/pickup_cup/nowhere.yaml", "into": "model.init_args.x"},
-     r"tasks.Pick Up Cup.pretrain.config: configs/pickup_cup/nowhere.yaml not found"),
+     r"tasks.Pick Up Cup.pretrain.config: config file 'configs/pickup_cup/nowhere.yaml' not "
+     r"found"),
     ({"configs": "configs/pickup_cup/mvmae.yaml", "into": "model.init_args.x"},
      r"tasks.Pick Up Cup.pretrain: unknown field 'configs'; expected one of config, into; did"),
 ])
@@ -151,6 +159,7 @@ def test_a_bad_pretrain_entry_is_one_line(tmp_path, monkeypatch, pretrain, messa
         parse_tasks({"Pick Up Cup": task}, tmp_path, None)
 
 
+@pytest.mark.slow
 def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, capsys):
     """Recovery demos with both cameras, the autoencoder pretrained through its own config,
     the world model fit on its checkpoint and evaluated, then all of it cached."""
@@ -169,8 +178,8 @@ def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, ca
     tiny_rssm = tmp_path / "tiny_rssm.yaml"
     tiny_rssm.write_text(yaml.safe_dump({
         "trainer": {"enable_progress_bar": False, "callbacks": []},
-        "model": {"init_args": {"deter": 16, "groups": 4, "classes": 4, "hidden": 16,
-                                "return_embed": 4}},
+        "model": {"init_args": {"rssm": {"deter": 16, "groups": 4, "classes": 4, "hidden": 16,
+                                         "return_embed": 4}}},
         "data": {"init_args": {"batch_size": 4}}}))
     experiment = {
         "title": "Tiny Pick Up Cup",
@@ -179,7 +188,7 @@ def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, ca
             "envs": {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"},
             "quantile": 0.5,
             "pretrain": {"config": [str(ROOT / "configs/pickup_cup/mvmae.yaml"), str(tiny_mae)],
-                         "into": "model.init_args.mvmae_checkpoint"}}},
+                         "into": "model.init_args.vision.mvmae_checkpoint"}}},
         "methods": {"RSSM": {"config": [str(ROOT / "configs/pickup_cup/rssm.yaml"),
                                         str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
                                         str(tiny_rssm)]}},
@@ -198,7 +207,7 @@ def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, ca
     final = runs / "pretrain/checkpoints/final.ckpt"
     assert read_checkpoint(final, "ckpt")["global_step"] == 2
     fitted = read_checkpoint(runs / "rssm/seed_0/checkpoints/final.ckpt", "ckpt")
-    assert fitted["hyper_parameters"]["mvmae_checkpoint"] == str(final)
+    assert fitted["hyper_parameters"]["vision"]["mvmae_checkpoint"] == str(final)
     scores = (runs / "rssm/seed_0/pick_up_cup/evaluation.json").read_text()
     assert '"test/success_rate"' in scores and '"test/outcome/distractor_lifted"' in scores
     assert "; ended: success " in (runs / "rssm/seed_0/pick_up_cup/evaluate.log").read_text()

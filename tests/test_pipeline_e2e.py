@@ -3,15 +3,17 @@
 import json
 from pathlib import Path
 
+import pytest
 import yaml
 
-from arp_lightning.cli import main
+from arp_lightning.cli import main, run
 
 ROOT = Path(__file__).parent.parent
 TINY_POLICY = {"name": "frozen_patch_tokens",
                "encoder": {"name": "mini_clip", "checkpoint": None}, "channels": 4, "out_dim": 16}
 
 
+@pytest.mark.slow
 def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "collect.yaml").write_text(yaml.safe_dump({
@@ -22,28 +24,31 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
     main(["collect", "--config", "collect.yaml"])
     main(["label", "--stores", "[data/train.h5, data/val.h5]",
           "--encoder", "{name: mini_clip, checkpoint: null}",
-          "--patch_tokens", "mini_clip_patches"])
+          "--caches.patch_tokens", "mini_clip_patches"])
     main([
         "fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
         "--trainer.max_epochs=1", "--trainer.callbacks=[]", "--trainer.enable_progress_bar=false",
         "--trainer.logger.init_args.save_dir=runs", "--trainer.logger.init_args.version=tiny",
         "--data.init_args.train=data/train.h5", "--data.init_args.val=data/val.h5",
-        "--data.init_args.num_workers=0", "--model.init_args.width=16",
+        "--data.init_args.num_workers=0", "--model.init_args.transformer.width=16",
         f"--model.init_args.obs_encoder={json.dumps(TINY_POLICY)}",
     ])
     (ckpt,) = (tmp_path / "runs/tensorboard/tiny/checkpoints").glob("*.ckpt")
-    common = ["--ckpt", str(ckpt), "--env_kwargs", "{max_episode_steps: 10}",
-              "--cache_dir", "cache"]
-    main(["evaluate", *common, "--episodes", "2", "--out", "runs/eval/evaluation.json"])
+    common = ["--ckpt", str(ckpt), "--rollout.env_kwargs", "{max_episode_steps: 10}",
+              "--rollout.cache_dir", "cache"]
+    scores = run(["evaluate", *common, "--episodes", "2", "--out", "runs/eval/evaluation.json"])
     result = json.loads((tmp_path / "runs/eval/evaluation.json").read_text())
-    for env in ("train", "test"):
-        assert 0.0 <= result[f"{env}/success_rate"] <= 1.0
-        assert result[f"{env}/episode_length"] <= 10
+    assert scores == result  # the stage returns the scores it wrote
+    for env in ("train", "test"):  # the cheese, Maze I's one object, ends an episode early
+        failed = 1.0 - result[f"{env}/success_rate"]
+        assert 0.0 <= failed <= 1.0 and failed * 10 <= result[f"{env}/episode_length"] <= 10
         assert (tmp_path / f"runs/eval/reward_curves_{env}.png").is_file()
     assert result["train/goal_misgeneralization"] is None  # Maze I train declares none
     assert 0.0 <= result["test/goal_misgeneralization"] <= 1.0
-    main(["cycle", *common, "--levels", "2", "--attempts", "2", "--out", "runs/eval/cycle.json"])
-    assert "succ_fail_within_level" in json.loads((tmp_path / "runs/eval/cycle.json").read_text())
+    table = run(["cycle", *common, "--levels", "2", "--attempts", "2",
+                 "--out", "runs/eval/cycle.json"])
+    assert table == json.loads((tmp_path / "runs/eval/cycle.json").read_text())
+    assert "succ_fail_within_level" in table
     main(["report", "--evaluations", "{ARP-DT: [runs/eval/evaluation.json]}",
           "--out", "runs/report.md"])
     text = (tmp_path / "runs/report.md").read_text()
@@ -51,37 +56,43 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
     assert "test goal misgeneralization" in text
 
 
-def test_quickstart_yaml_is_the_stage_default():
-    import inspect
+def test_the_quickstart_plans_its_shipped_config_which_sets_every_setting(tmp_path, monkeypatch,
+                                                                          capsys):
+    """`arp quickstart`'s settings are configs/quickstart.yaml (the shipped copy from a folder
+    without one), which writes out every field of the experiment's config."""
+    from dataclasses import fields
 
-    from arp_lightning.experiments.runner import (
-        DEFAULT_EPISODES,
-        DEFAULT_METHODS,
-        DEFAULT_TASKS,
-        experiment,
-    )
+    from arp_lightning.experiments.config import ExperimentConfig
 
     shipped = yaml.safe_load((ROOT / "configs/quickstart.yaml").read_text())
-    defaults = {k: p.default for k, p in inspect.signature(experiment).parameters.items()}
-    defaults.update(tasks=DEFAULT_TASKS, methods=DEFAULT_METHODS, episodes=DEFAULT_EPISODES,
-                    seeds=[0, 1])
-    assert shipped == defaults
+    assert list(shipped) == [setting.name for setting in fields(ExperimentConfig)]
+    monkeypatch.chdir(tmp_path)
+    main(["quickstart", "--dry_run", "true"])
+    out = capsys.readouterr().out
+    assert ("fit and evaluate ARP-DT, ARP-DT+, InstructRL on Maze I (seeds 0, 1; 2 at a time)"
+            in out)
+    assert out.endswith("18 jobs, 0 cached, recorded or not needed, 18 to run; report "
+                        "runs/quickstart/report.md\n")
+    assert list(tmp_path.iterdir()) == []  # a dry run writes nothing
 
 
 def test_quickstart_refuses_an_arp_dt_plus_method_without_fine_tuning(tmp_path):
     import pytest
 
     from arp_lightning.errors import ConfigError
+    from arp_lightning.experiments.config import ExperimentConfig
     from arp_lightning.experiments.runner import experiment
 
     with pytest.raises(ConfigError, match=r"methods.ARP-DT\+: trains on label 'arp_plus', made "
                                           r"by fine-tuning, but tasks.Maze I has no `finetune`"):
-        experiment(out_dir=str(tmp_path), data_dir=str(tmp_path / "data"),
-                   tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml")}},
-                   methods={"ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml")})
+        experiment(ExperimentConfig(
+            out_dir=str(tmp_path), data_dir=str(tmp_path / "data"),
+            tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml")}},
+            methods={"ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml")}))
     assert not (tmp_path / "data").exists()  # refused before any work
 
 
+@pytest.mark.slow
 def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cached(
         tmp_path, capsys):
     import pytest
@@ -94,7 +105,7 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
                "InstructRL": str(ROOT / "configs/maze_i/instructrl.yaml")}
     broken = yaml.safe_load(Path(methods["ARP-DT"]).read_text())
     broken["trainer"] = str(ROOT / "configs/maze_i/trainer.yaml")
-    broken["model"]["init_args"]["heads"] = 5  # width 128 is not divisible by 5
+    broken["model"]["init_args"]["transformer"]["heads"] = 5  # width 128 is not divisible by 5
     settings = dict(
         out_dir=str(tmp_path / "runs"), data_dir=str(tmp_path / "data"),
         tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"),
@@ -111,7 +122,8 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
                                            r"\(all of it in .*broken/seed_0/fit.log\)$"):
         main(["quickstart", "--config", _yaml(tmp_path / "qs.yaml", settings)])
     log = (runs / "broken/seed_0/fit.log").read_text()
-    assert "Traceback" in log and "model.width (128) must be divisible by model.heads (5)" in log
+    assert "Traceback" in log and ("model.transformer.width (128) must be divisible by "
+                                   "model.transformer.heads (5)") in log
     assert (runs / "arp_dt/seed_0/fit.marker.json").is_file()  # it was running: kept
     capsys.readouterr()
     stale = runs / "arp_dt_plus/seed_0/checkpoints/epoch=3-step=9.ckpt"  # an unfinished attempt

@@ -15,6 +15,7 @@ from arp_lightning.stages.reward_map import (
     goal_vs_distractor_auc,
     heat_grid,
     reward_auc,
+    reward_map,
     training_place_distances,
 )
 
@@ -143,11 +144,17 @@ def test_reward_map_needs_an_expert_where_the_env_has_no_placements(tmp_path):
 
 def test_reward_map_takes_an_image_reward_with_the_experts_goal_frames(tmp_path):
     out = tmp_path / "gc"
-    main(["reward-map", "--envs", "[arp/MazeI-test-v0]", "--levels", "1",
-          "--encoder", "{name: mini_clip, checkpoint: null}",
-          "--reward", "{name: goal_image}", "--expert", "maze_bfs", "--out_dir", str(out)])
-    written = json.loads((out / "reward_map.json").read_text())["arp/MazeI-test-v0"]
-    assert written["kind"] == "placements" and -1 <= written["spearman"] <= 1
+    maps = reward_map(envs=["arp/MazeI-test-v0"], levels=1,
+                      encoder={"name": "mini_clip", "checkpoint": None},
+                      reward={"name": "goal_image"}, expert="maze_bfs", out_dir=str(out))
+    written = json.loads((out / "reward_map.json").read_text())
+    assert written["arp/MazeI-test-v0"]["kind"] == "placements"
+    assert -1 <= written["arp/MazeI-test-v0"]["spearman"] <= 1
+    # the stage returns what it wrote (NaN as null: a level without distractors has no AUC)
+    assert maps.path == out / "reward_map.json" and maps.figures == written
+    assert maps.figures["arp/MazeI-test-v0"]["auc_per_level"] == [None]
+    assert maps.images == {"arp/MazeI-test-v0": out / "reward_map_arp_MazeI-test-v0.png"}
+    assert maps.images["arp/MazeI-test-v0"].is_file()
 
 
 @pytest.mark.parametrize("task", ["maze_i", "maze_ii", "maze_iii", "coinrun", "pickup_cup"])

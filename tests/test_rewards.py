@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 import torch
 
-from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import EncoderError, build_encoder
 from arp_lightning.registry import REWARDS
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning_plugins.rewards.cosine import CosineReward
 from arp_lightning_plugins.rewards.goal_image import GoalImageReward
 

@@ -1,6 +1,7 @@
 """The shipped mini-CLIP: small, safe to load, the default, and the weights the bench measured."""
 
 import json
+import logging
 
 import gymnasium
 import numpy as np
@@ -12,7 +13,8 @@ from torchmetrics.functional import spearman_corrcoef
 from arp_lightning import assets
 from arp_lightning.corpus import topdown
 from arp_lightning.corpus.scene import SceneObject
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward
+from arp_lightning.encoder import build_encoder
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning_plugins.encoders.mini_clip import SHIPPED_CHECKPOINT, SHIPPED_RECORD
 
 # bench/bench_reward_map.py: the reward of arp/MazeI-test-v0 level 100000's first frame
@@ -39,6 +41,19 @@ def test_the_default_encoder_is_the_shipped_one_with_its_recorded_fingerprint():
     assert record["config"]["encoder"]["name"] == "mini_clip" and record["steps"] > 1000
     random = build_encoder({"name": "mini_clip", "checkpoint": None})
     assert random.fingerprint != encoder.fingerprint
+
+
+def test_building_the_shipped_encoder_logs_its_weights_and_claims_no_random_ones(caplog):
+    with caplog.at_level(logging.INFO):
+        encoder = build_encoder({"name": "mini_clip"})
+    lines = [r.getMessage() for r in caplog.records]
+    assert not [line for line in lines if "random" in line], lines
+    weights = [line for line in lines if str(SHIPPED_CHECKPOINT) in line]
+    assert len(weights) == 1 and f"fingerprint {encoder.fingerprint}" in weights[0], lines
+    caplog.clear()
+    with caplog.at_level(logging.INFO):
+        build_encoder({"name": "mini_clip", "checkpoint": None, "seed": 3})
+    assert any("random weights (seed 3)" in r.getMessage() for r in caplog.records)
 
 
 def test_the_shipped_weights_give_the_reward_the_bench_reports():

@@ -8,6 +8,7 @@ import pytest
 from arp_lightning.data.datamodule import TrajectoryWindows
 from arp_lightning.data.finetune_data import TransitionDataset
 from arp_lightning.stages.label import label
+from arp_lightning.stages.label_caches import Caches
 from arp_lightning.store import TrajectoryStore
 from arp_lightning.views import view_frames, view_key
 from tests.store_fixtures import write_store
@@ -25,7 +26,8 @@ def stores(tmp_path):
 
 
 def test_labels_of_a_two_view_store_are_those_of_its_front_frames(stores):
-    label([str(p) for p in stores], encoder=ENCODER, features="clip")  # the same min and scale
+    # the same min and scale
+    label([str(p) for p in stores], encoder=ENCODER, caches=Caches(features="clip"))
     one, two = (TrajectoryStore(p) for p in stores)
     assert two.views == ("wrist",)
     for key in ("labels/arp/reward", "labels/arp/return", "features/clip"):

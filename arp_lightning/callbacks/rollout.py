@@ -9,6 +9,7 @@ import lightning.pytorch as pl
 
 from arp_lightning.evaluation.evaluate import (
     Deployment,
+    RolloutSettings,
     evaluate_policy,
     policy_cycle_consistency,
 )
@@ -53,9 +54,8 @@ class RolloutEvaluation(pl.Callback):
         env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         self.envs, self.episodes, self.every_n_epochs = dict(envs), episodes, every_n_epochs
-        self.quantile, self.expert, self.batch_size = quantile, expert, batch_size
-        self.videos, self.seed, self.cache_dir = videos, seed, cache_dir
-        self.env_kwargs = env_kwargs
+        self.quantile, self.videos = quantile, videos
+        self.settings = RolloutSettings(expert, batch_size, seed, cache_dir, env_kwargs)
         self.last_metrics: dict[str, float] = {}
 
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -65,8 +65,7 @@ class RolloutEvaluation(pl.Callback):
         pl_module.eval()
         metrics, played = evaluate_policy(
             pl_module, _deployment(trainer, pl_module, self.quantile), self.envs, self.episodes,
-            self.expert, self.batch_size, self.videos, self.seed, self.cache_dir,
-            trainer.global_rank, trainer.world_size, self.env_kwargs,
+            self.settings, self.videos, trainer.global_rank, trainer.world_size,
         )
         pl_module.train(was_training)
         self.last_metrics = metrics
@@ -95,9 +94,8 @@ class CycleConsistencyEvaluation(pl.Callback):
         env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         self.env, self.levels, self.attempts, self.last_steps = env, levels, attempts, last_steps
-        self.every_n_epochs, self.quantile, self.expert = every_n_epochs, quantile, expert
-        self.batch_size, self.seed, self.cache_dir = batch_size, seed, cache_dir
-        self.env_kwargs = env_kwargs
+        self.every_n_epochs, self.quantile = every_n_epochs, quantile
+        self.settings = RolloutSettings(expert, batch_size, seed, cache_dir, env_kwargs)
         self.last_table: dict[str, float] = {}
 
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -107,8 +105,7 @@ class CycleConsistencyEvaluation(pl.Callback):
         pl_module.eval()
         self.last_table = policy_cycle_consistency(
             pl_module, _deployment(trainer, pl_module, self.quantile), self.env, self.levels,
-            self.attempts, self.last_steps, self.expert, self.batch_size, self.seed,
-            self.cache_dir, self.env_kwargs,
+            self.attempts, self.last_steps, self.settings,
         )
         pl_module.train(was_training)
         pl_module.log_dict({f"cycle/{k}": v for k, v in self.last_table.items()},

@@ -3,7 +3,7 @@
 Scenes in three visual domains, by generators of the corpus's own, never from a task's levels
 or demonstrations: top-down mazes with a mouse (:mod:`.topdown`) and side-view platformer
 windows with a runner (:mod:`.platformer`), drawn with the shared asset module
-(``arp_lightning/assets.py``) with objects of every shape and colour it knows, and tabletop
+(:mod:`arp_lightning.assets`) with objects of every shape and colour it knows, and tabletop
 scenes with a Panda gripper, cups, blocks and balls of every colour, rendered by pybullet
 (:mod:`.tabletop`); all captioned by the grammar of :mod:`.captions`.
 

@@ -13,10 +13,12 @@ augmented copies ``arp label`` cached (``augment_patch_tokens``), one draw per w
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import gymnasium
 import lightning.pytorch as pl
 import numpy as np
 import torch
@@ -61,8 +63,9 @@ class Augmentation:
         x = TF.adjust_hue(x, draw(-self.hue, self.hue))
         x = TF.rotate(x, draw(-self.degrees, self.degrees))
         if self.shift:
-            x = shifted(x, *(int(torch.randint(-self.shift, self.shift + 1, (), generator=generator))
-                             for _ in range(2)), self.shift)
+            dx, dy = (int(torch.randint(-self.shift, self.shift + 1, (), generator=generator))
+                      for _ in range(2))
+            x = shifted(x, dx, dy, self.shift)
         return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1)
 
 
@@ -109,15 +112,15 @@ class TrajectoryWindows(Dataset):
         if features is not None and (attrs := self.store.features_attrs(cached)) is None:
             raise StoreError(
                 f"{self.store.path}: no cached features '{cached}' (run `arp label` with "
-                + ("augment_patch_tokens equal to data.augment" if augment else
-                   "features enabled") + ", or set data.features to null to compute them)"
+                + ("caches.augment_patch_tokens equal to data.augment" if augment else
+                   "caches enabled") + ", or set data.features to null to compute them)"
             )
         self.copies = int(attrs["copies"]) if features and augment else None
         if self.copies is not None and json.loads(attrs["augment"]) != augment.record():
             raise StoreError(
                 f"{self.store.path}: features '{cached}' were drawn with augment "
                 f"{attrs['augment']}, not data.augment's {json.dumps(augment.record())}; run "
-                "`arp label` with augment_patch_tokens equal to data.augment"
+                "`arp label` with caches.augment_patch_tokens equal to data.augment"
             )
         # per-step scalars are small (bytes per step); only frames / features are streamed
         self.actions = self.store.read("actions")
@@ -185,6 +188,15 @@ class TrajectoryWindows(Dataset):
         return batch
 
 
+def action_space_of(path: str | Path) -> gymnasium.Space:
+    """The action space a store records, the store closed again."""
+    store = TrajectoryStore(path)
+    try:
+        return store.action_space
+    finally:
+        store.close()
+
+
 def already_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """The DataLoader's collate step: :meth:`TrajectoryWindows.__getitems__` built the batch."""
     return batch
@@ -228,6 +240,13 @@ class StoreDataModule(pl.LightningDataModule):
     def train_store(self) -> TrajectoryStore:
         self.setup()
         return self.train_set.store
+
+    @functools.cached_property
+    def action_space(self) -> gymnasium.Space:
+        """The training store's action space, which the model predicts: ``arp fit`` links
+        it into the model as it builds them (:mod:`arp_lightning.lightning_cli`), so it is
+        read without locking the stores, which :meth:`open_stores` does later."""
+        return action_space_of(self.hparams.train)
 
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
         workers = self.hparams.num_workers

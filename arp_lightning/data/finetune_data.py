@@ -12,14 +12,16 @@ multi-scale features computed once per frame at setup and reused every epoch.
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING
 
+import gymnasium
 import lightning.pytorch as pl
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from arp_lightning.data.datamodule import Augmentation
+from arp_lightning.data.datamodule import Augmentation, action_space_of
 from arp_lightning.store import StoreLock, TrajectoryStore
 
 if TYPE_CHECKING:
@@ -140,6 +142,12 @@ class FinetuneDataModule(pl.LightningDataModule):
 
     def teardown(self, stage: str | None = None) -> None:
         self.lock.release()
+
+    @functools.cached_property
+    def action_space(self) -> gymnasium.Space:
+        """The training store's action space, whose actions the IDM head predicts (read as
+        :attr:`~arp_lightning.data.datamodule.StoreDataModule.action_space` is)."""
+        return action_space_of(self.train_path)
 
     def use_feature_cache(self, encoder: AdaptedEncoder) -> None:
         """Serve what ``encoder``'s image adapter reads, computed once, instead of frames."""

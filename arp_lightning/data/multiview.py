@@ -16,9 +16,9 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from arp_lightning.store.codecs import view_keys
 from arp_lightning.data.datamodule import StoreDataModule
 from arp_lightning.store import StoreError, TrajectoryStore
+from arp_lightning.store.codecs import view_keys
 from arp_lightning.views import FRONT_VIEW
 
 

@@ -15,10 +15,11 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.encoder import RewardModel, build_encoder
+from arp_lightning.encoder import build_encoder
 from arp_lightning.evaluation.cycle_consistency import Trajectory, cycle_consistency_table
 from arp_lightning.evaluation.rollout import (
     EpisodeRecord,
+    OnlineReturn,
     decoded_attrs,
     evaluation_levels,
     reward_model_from_label,
@@ -26,19 +27,47 @@ from arp_lightning.evaluation.rollout import (
 )
 from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
 from arp_lightning.returns import target_return
+from arp_lightning.reward import RewardModel
 from arp_lightning.store import TrajectoryStore
 
 
-@dataclass
-class Deployment:
-    """What a rollout needs beyond the policy: the online reward, the target return and
-    the ``env_kwargs`` the training store was collected with."""
+@dataclass(frozen=True)
+class RolloutSettings:
+    """How a policy is played for its scores (``arp evaluate``, ``arp cycle`` and the
+    training callbacks).
 
-    reward_model: RewardModel | None
-    label_attrs: dict[str, Any] | None
-    initial_return: float
+    Args:
+        expert: the expert whose success on the same levels normalizes the score; its last
+            frames are the goals of goal-conditioned policies and image rewards.
+        batch_size: envs stepped together (one policy and one reward call per step).
+        seed: seeds the levels (``reset(seed=seed + i)``) and the sampled actions.
+        cache_dir: where the expert's results per level set are cached.
+        env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke
+            runs), over those the training store was collected with (its ``provenance``),
+            which apply otherwise.
+        env_instruction: online rewards and text conditioning use each env's own
+            instruction (a test env with a new one: CoinRun-bluegem, Maze III, section 4.3);
+            false: the training label's.
+    """
+
+    expert: str | dict[str, Any] = "maze_bfs"
+    batch_size: int = 64
+    seed: int = 0
+    cache_dir: str | None = "runs/cache/expert"
+    env_kwargs: dict[str, Any] | None = None
+    env_instruction: bool = False
+
+
+DEFAULT_ROLLOUT = RolloutSettings()
+
+
+@dataclass(frozen=True)
+class Deployment(OnlineReturn):
+    """The online return a rollout conditions on, and the ``env_kwargs`` and instruction of
+    the training store (the task's)."""
+
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    instruction: str | None = None  # the training store's (the task's) instruction
+    instruction: str | None = None
 
     @classmethod
     def from_store(cls, policy: Any, train_store: str, label: str | None,
@@ -98,11 +127,16 @@ class Deployment:
         image_reward = self.reward_model is not None and self.reward_model.reward.target == "image"
         return bool(policy.hparams.get("goal_conditioned")) or image_reward
 
-    def play(self, policy: Any, env_id: str, levels, goal_frames, **kwargs) -> list[EpisodeRecord]:
-        return rollout(
-            policy, env_id, levels, self.reward_model, self.label_attrs, self.initial_return,
-            goal_frames if self.needs_goals(policy) else None, **kwargs,
-        )
+    def play(self, policy: Any, env_id: str, levels, goal_frames, env_instruction: bool = False,
+             **kwargs) -> list[EpisodeRecord]:
+        """:func:`rollout` of ``levels``; with ``env_instruction``, against the env's own
+        instruction where it has a new one (:meth:`new_instruction`)."""
+        text = (self.new_instruction(env_id, kwargs.get("env_kwargs")) if env_instruction
+                else None)
+        deployed = self.with_instruction(text)
+        with self.instructed(policy, text):
+            return rollout(policy, env_id, levels, deployed,
+                           goal_frames if deployed.needs_goals(policy) else None, **kwargs)
 
 
 def env_attribute(env_id: str, name: str, env_kwargs: Mapping[str, Any] | None = None,
@@ -126,37 +160,28 @@ def evaluate_policy(
     deployment: Deployment,
     envs: Mapping[str, str],
     episodes: int = 100,
-    expert: str | Mapping[str, Any] = "maze_bfs",
-    batch_size: int = 64,
+    settings: RolloutSettings = DEFAULT_ROLLOUT,
     record: int = 2,
-    seed: int = 0,
-    cache_dir: str | None = None,
     rank: int = 0,
     world_size: int = 1,
-    env_kwargs: Mapping[str, Any] | None = None,
-    use_env_instruction: bool = False,
 ) -> tuple[dict[str, float], dict[str, list[EpisodeRecord]]]:
-    """``episodes`` levels per env (this rank plays every ``world_size``-th one); returns
-    ``{"<env>/success_rate", "<env>/expert_normalized_score", "<env>/goal_misgeneralization",
-    "<env>/outcome/<name>" (where the env declares ``outcomes``), ...}`` and the episodes.
-    The envs get the training store's ``env_kwargs`` updated with ``env_kwargs``.
-    ``use_env_instruction``: online rewards and text conditioning use each
-    env's own instruction (the training label's otherwise)."""
+    """``episodes`` levels per env (this rank plays every ``world_size``-th one), the first
+    ``record`` of them recorded; returns ``{"<env>/success_rate",
+    "<env>/expert_normalized_score", "<env>/goal_misgeneralization", "<env>/outcome/<name>"
+    (where the env declares ``outcomes``), ...}`` and the episodes."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    env_kwargs = deployment.env_kwargs_with(env_kwargs)
+    env_kwargs = deployment.env_kwargs_with(settings.env_kwargs)
     metrics, played = {}, {}
     for name, env_id in envs.items():
-        levels = evaluation_levels(env_id, episodes, seed, env_kwargs)
-        ref = expert_reference(env_id, levels, expert, cache_dir, env_kwargs)
+        levels = evaluation_levels(env_id, episodes, settings.seed, env_kwargs)
+        ref = expert_reference(env_id, levels, settings.expert, settings.cache_dir, env_kwargs)
         mine = np.arange(rank, len(levels), world_size)
-        text = deployment.new_instruction(env_id, env_kwargs) if use_env_instruction else None
-        with deployment.instructed(policy, text):
-            records = deployment.with_instruction(text).play(
-                policy, env_id, [levels[i] for i in mine], ref.goal_frames[mine],
-                batch_size=batch_size, record=record if rank == 0 else 0, seed=seed + rank,
-                env_kwargs=env_kwargs,
-            )
+        records = deployment.play(
+            policy, env_id, [levels[i] for i in mine], ref.goal_frames[mine],
+            settings.env_instruction, batch_size=settings.batch_size,
+            record=record if rank == 0 else 0, seed=settings.seed + rank, env_kwargs=env_kwargs,
+        )
         scores = aggregate(records, policy.device,
                            env_attribute(env_id, "outcomes", env_kwargs, ()))
         metrics.update({f"{name}/{k}": v for k, v in scores.items()})
@@ -175,29 +200,22 @@ def policy_cycle_consistency(
     levels: int = 10,
     attempts: int = 8,
     last_steps: int = 10,
-    expert: str | Mapping[str, Any] = "maze_bfs",
-    batch_size: int = 64,
-    seed: int = 0,
-    cache_dir: str | None = None,
-    env_kwargs: Mapping[str, Any] | None = None,
-    use_env_instruction: bool = False,
+    settings: RolloutSettings = DEFAULT_ROLLOUT,
 ) -> dict[str, float]:
     """Cycle-consistency of the policy's hidden states on ``levels`` test levels (appendix D).
 
     Each level is played ``attempts`` times with sampled actions; its first success and
     first failure (where they exist) enter the three pair types of the paper's Table 5.
-    The env kwargs and ``use_env_instruction`` are as in :func:`evaluate_policy`.
     """
-    env_kwargs = deployment.env_kwargs_with(env_kwargs)
-    level_ids = evaluation_levels(env_id, levels, seed, env_kwargs)
-    ref = expert_reference(env_id, level_ids, expert, cache_dir, env_kwargs)
+    env_kwargs = deployment.env_kwargs_with(settings.env_kwargs)
+    level_ids = evaluation_levels(env_id, levels, settings.seed, env_kwargs)
+    ref = expert_reference(env_id, level_ids, settings.expert, settings.cache_dir, env_kwargs)
     repeated = [lv for lv in level_ids for _ in range(attempts)]
     goals = np.repeat(ref.goal_frames, attempts, axis=0)
-    text = deployment.new_instruction(env_id, env_kwargs) if use_env_instruction else None
-    with deployment.instructed(policy, text):
-        records = deployment.with_instruction(text).play(
-            policy, env_id, repeated, goals, batch_size=batch_size, keep_hidden=True, seed=seed,
-            env_kwargs=env_kwargs)
+    records = deployment.play(
+        policy, env_id, repeated, goals, settings.env_instruction,
+        batch_size=settings.batch_size, keep_hidden=True, seed=settings.seed,
+        env_kwargs=env_kwargs)
     chosen: dict[tuple[int, bool], Trajectory] = {}
     for r in records:
         chosen.setdefault((r.level, r.success), Trajectory(torch.stack(r.hidden), r.level,

@@ -4,7 +4,7 @@ The policy starts from a target return, a quantile of the dataset's returns (0.9
 paper for Procgen), and after acting on o_t subtracts the reward measured online on that
 frame: R_{t+1} = R_t - r_t, with r_t normalized exactly as the labels were (the label's
 ``reward_offset`` and ``return_scale``). Rewards come from the same
-:class:`~arp_lightning.encoder.RewardModel` path as ``arp label``, one batched call per
+:class:`~arp_lightning.reward.RewardModel` path as ``arp label``, one batched call per
 step for all running envs (and once per distinct frame: :mod:`.frame_memo`); the policy is
 called once per step for all of them too.
 When the policy's frozen encoder is the reward encoder or the base it is built on (ARP-DT+'s
@@ -15,7 +15,7 @@ image embeddings, or the patch tokens of the same pass).
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,10 +23,11 @@ import gymnasium
 import numpy as np
 import torch
 
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
+from arp_lightning.encoder import build_encoder, patch_key
 from arp_lightning.evaluation.frame_memo import FrameMemo
 from arp_lightning.models.policy import RolloutContext
 from arp_lightning.returns import next_return
+from arp_lightning.reward import RewardModel, build_reward
 
 
 @dataclass
@@ -86,14 +87,38 @@ def evaluation_levels(
         env.close()
 
 
+@dataclass(frozen=True)
+class OnlineReturn:
+    """The return a policy is conditioned on at deployment (section 3.2): R_0 =
+    ``initial_return``, then R_{t+1} = R_t - (r_t - m) / scale after acting on o_t, with r_t
+    measured on o_t by ``reward_model`` and m, scale the label's (``label_attrs``:
+    ``reward_offset``, ``return_scale``). Without a reward model the return stays R_0."""
+
+    reward_model: RewardModel | None
+    label_attrs: Mapping[str, Any] | None
+    initial_return: float
+
+
+NO_RETURN = OnlineReturn(None, None, 0.0)
+
+
+@dataclass(frozen=True)
+class Keep:
+    """What a rollout keeps of its episodes besides how they ended: the frames, rewards and
+    returns of the first ``record`` episodes, every step's hidden state (``hidden``) and the
+    env's ``info`` entries named in ``info``."""
+
+    record: int = 0
+    hidden: bool = False
+    info: tuple[str, ...] = ()
+
+
 @torch.no_grad()
 def rollout(
     policy: Any,
     env_id: str,
     levels: Sequence[int],
-    reward_model: RewardModel | None = None,
-    label_attrs: Mapping[str, Any] | None = None,
-    initial_return: float = 0.0,
+    online: OnlineReturn = NO_RETURN,
     goal_frames: np.ndarray | None = None,
     batch_size: int = 64,
     record: int = 0,
@@ -106,65 +131,52 @@ def rollout(
 
     ``policy`` is an :class:`~arp_lightning.models.arp_dt.ARPDecisionTransformer` (its
     ``act``, ``obs_encoder`` and hyperparameters) or a policy with its own
-    ``rollout_context`` (:meth:`RolloutContext.act`). ``reward_model`` and ``label_attrs``
-    give the online rewards and the return update; ``goal_frames`` [len(levels), H, W, 3]
-    are the goals of goal-conditioned policies and image rewards. The first ``record``
-    episodes keep their frames and reward curves; ``keep_hidden`` keeps hidden states;
-    ``keep_info`` names the env's ``info`` entries every episode keeps (e.g. the gripper's
-    position, for what an agent did: ``bench/bench_after_miss.py``).
+    ``rollout_context`` (:meth:`RolloutContext.act`). ``online`` gives the online rewards
+    and the return update; ``goal_frames`` [len(levels), H, W, 3] are the goals of
+    goal-conditioned policies and image rewards. The first ``record`` episodes keep their
+    frames and reward curves; ``keep_hidden`` keeps hidden states; ``keep_info`` names the
+    env's ``info`` entries every episode keeps (e.g. the gripper's position, for what an
+    agent did: ``bench/bench_after_miss.py``).
     """
-    h = policy.hparams
-    device = policy.device
+    keep = Keep(record, keep_hidden, tuple(keep_info))
     generator = torch.Generator().manual_seed(seed)
     records = [EpisodeRecord(level=int(lv)) for lv in levels]
     for start in range(0, len(levels), batch_size):
         chunk = records[start : start + batch_size]
         goals = None if goal_frames is None else torch.as_tensor(
-            goal_frames[start : start + len(chunk)], device=device)
-        _rollout_batch(policy, env_id, chunk, start, reward_model, label_attrs,
-                       initial_return, goals, record, keep_hidden, generator, device,
-                       h.context_length, h.frame_stack, dict(env_kwargs or {}), keep_info)
+            goal_frames[start : start + len(chunk)], device=policy.device)
+        _rollout_batch(policy, env_id, dict(env_kwargs or {}), chunk, start, online, goals,
+                       keep, generator)
     return records
 
 
-def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs,
-                   initial_return, goals, record, keep_hidden, generator, device,
-                   context_length, frame_stack, env_kwargs, keep_info) -> None:
-    b = len(chunk)
+def _rollout_batch(policy: Any, env_id: str, env_kwargs: dict[str, Any],
+                   chunk: list[EpisodeRecord], first_index: int, online: OnlineReturn,
+                   goals: torch.Tensor | None, keep: Keep, generator: torch.Generator) -> None:
+    """Play the levels of ``chunk`` (episodes ``first_index`` on) together in one vector env
+    until every episode has ended."""
+    b, device, reward_model = len(chunk), policy.device, online.reward_model
     envs = gymnasium.make_vec(env_id, num_envs=b, vectorization_mode="vector_entry_point",
                               **env_kwargs)
     try:
         obs, info = envs.reset(seed=first_index, options={"level": [r.level for r in chunk]})
-        _keep_info(chunk, info, keep_info, np.arange(b))
+        _keep_info(chunk, info, keep.info, np.arange(b))
         context = (policy.rollout_context(b) if hasattr(policy, "rollout_context")
-                   else RolloutContext(b, context_length, frame_stack, device))
+                   else RolloutContext(b, policy.hparams.context_length,
+                                       policy.hparams.frame_stack, device))
         goal_embedding = (
             policy.embed_goal(policy.goal_inputs(goals)) if policy.hparams.get("goal_conditioned")
             else None
         )
-        reward_targets = None
-        if reward_model is not None and reward_model.reward.target == "image":
-            if goals is None:
-                raise ValueError(f"{env_id}: an image reward needs goal frames for its levels")
-            reward_targets = reward_model.embed(goals)
-        shared_key = _shared_input_key(policy)
-        wants_patches = reward_model is not None and shared_key == patch_key(
-            reward_model.encoder.patch_encoder.fingerprint)
-        embed = (FrameMemo(lambda f: reward_model.embed_with_bases(f, wants_patches))
-                 if reward_model is not None else lambda f: {})
-        frame_inputs = (FrameMemo(policy.obs_encoder.frame_inputs)
-                        if getattr(policy.obs_encoder, "encoder", None) is not None
-                        else policy.obs_encoder.frame_inputs)  # a frozen encoder's pass
-        current = torch.full((b,), float(initial_return), device=device)
+        reward_targets = _reward_targets(reward_model, goals, env_id)
+        encode = _frame_encoders(policy, reward_model)
+        current = torch.full((b,), float(online.initial_return), device=device)
         done = np.zeros(b, bool)
         t = 0
         while not done.all():
             active = torch.from_numpy(~done).to(device)
             frames = torch.from_numpy(np.asarray(obs)).to(device)[active]
-            embeddings = embed(frames)
-            inputs = embeddings.get(shared_key)
-            if inputs is None:
-                inputs = frame_inputs(frames)
+            inputs, image_embeddings = encode(frames)
             stacked = context.push_frame(_scatter(inputs, active))[active]
             goal = goal_embedding[active] if goal_embedding is not None else None
             embedding = policy.embed_observations(stacked[:, None], goal)[:, 0]
@@ -174,29 +186,75 @@ def _rollout_batch(policy, env_id, chunk, first_index, reward_model, label_attrs
             rewards = None
             if reward_model is not None:
                 targets = None if reward_targets is None else reward_targets[active]
-                image_emb = embeddings[reward_model.encoder.fingerprint]
-                rewards = _scatter(reward_model.rewards_from_embeddings(image_emb, targets), active)
-                current = next_return(current, rewards, label_attrs)
-            for i in np.flatnonzero(~done):
-                r = chunk[i]
-                if first_index + i < record:
-                    r.frames.append(np.asarray(obs[i]).copy())
-                    if rewards is not None:
-                        r.rewards.append(float(rewards[i]))
-                    r.returns.append(float(context.returns[i, -1]))
-                if keep_hidden:
-                    r.hidden.append(hidden[i].cpu())
+                rewards = _scatter(reward_model.rewards_from_embeddings(image_embeddings, targets),
+                                   active)
+                current = next_return(current, rewards, online.label_attrs)
+            _keep_step(chunk, first_index, keep, obs, rewards, context, hidden, done)
             obs, _, terminated, truncated, info = envs.step(actions.numpy())
-            _keep_info(chunk, info, keep_info, np.flatnonzero(~done))
+            _keep_info(chunk, info, keep.info, np.flatnonzero(~done))
             t += 1
             finished = (terminated | truncated) & ~done
             for i in np.flatnonzero(finished):
                 finish_episode(chunk[i], info, i, t)
-                if first_index + i < record:
+                if first_index + i < keep.record:
                     chunk[i].frames.append(np.asarray(obs[i]).copy())
             done |= finished
     finally:
         envs.close()
+
+
+def _reward_targets(reward_model: RewardModel | None, goals: torch.Tensor | None,
+                    env_id: str) -> torch.Tensor | None:
+    """The goal frames' embeddings, the targets of an image reward (None for a text one)."""
+    if reward_model is None or reward_model.reward.target != "image":
+        return None
+    if goals is None:
+        raise ValueError(f"{env_id}: an image reward needs goal frames for its levels")
+    return reward_model.embed(goals)
+
+
+def _frame_encoders(policy: Any, reward_model: RewardModel | None) -> Callable[
+        [torch.Tensor], tuple[torch.Tensor, torch.Tensor | None]]:
+    """``encode(frames)`` -> (the policy's inputs, the reward model's image embeddings).
+
+    One reward pass per distinct frame (:class:`FrameMemo`), whose outputs are the policy's
+    inputs too where it reads the same frozen encoder's (:func:`_shared_input_key`); the
+    policy's own pass otherwise.
+    """
+    shared_key = _shared_input_key(policy)
+    embed = None
+    if reward_model is not None:
+        wants_patches = shared_key == patch_key(reward_model.encoder.patch_encoder.fingerprint)
+        embed = FrameMemo(lambda f: reward_model.embed_with_bases(f, wants_patches))
+    frame_inputs = (FrameMemo(policy.obs_encoder.frame_inputs)
+                    if getattr(policy.obs_encoder, "encoder", None) is not None
+                    else policy.obs_encoder.frame_inputs)  # a frozen encoder's pass
+
+    def encode(frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        embeddings = embed(frames) if embed is not None else {}
+        inputs = embeddings.get(shared_key)
+        if inputs is None:
+            inputs = frame_inputs(frames)
+        return inputs, (None if reward_model is None
+                        else embeddings[reward_model.encoder.fingerprint])
+
+    return encode
+
+
+def _keep_step(chunk: list[EpisodeRecord], first_index: int, keep: Keep, obs: np.ndarray,
+               rewards: torch.Tensor | None, context: RolloutContext, hidden: torch.Tensor,
+               done: np.ndarray) -> None:
+    """Add one step to the running episodes: frame, reward and return where recorded, the
+    hidden state where kept."""
+    for i in np.flatnonzero(~done):
+        r = chunk[i]
+        if first_index + i < keep.record:
+            r.frames.append(np.asarray(obs[i]).copy())
+            if rewards is not None:
+                r.rewards.append(float(rewards[i]))
+            r.returns.append(float(context.returns[i, -1]))
+        if keep.hidden:
+            r.hidden.append(hidden[i].cpu())
 
 
 def _keep_info(chunk: list[EpisodeRecord], info: Mapping[str, np.ndarray],

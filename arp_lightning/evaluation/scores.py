@@ -12,7 +12,6 @@ of the goal-conditioned baselines ("the last frame of a demonstration of the sam
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import math
@@ -27,8 +26,10 @@ import numpy as np
 import torch
 from torchmetrics import MeanMetric
 
+from arp_lightning.atomic import atomic_path
 from arp_lightning.evaluation.rollout import EpisodeRecord
 from arp_lightning.expert import run_episode
+from arp_lightning.fingerprint import fingerprint
 from arp_lightning.registry import EXPERTS
 
 
@@ -52,12 +53,10 @@ def expert_reference(
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> ExpertReference:
     """Run the expert once per level (``reset(options={"level": ...})``), cached by inputs."""
-    key = json.dumps([env_id, [int(x) for x in levels], expert, dict(env_kwargs or {})],
-                     sort_keys=True)
     path = None
     if cache_dir is not None:
-        digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-        path = Path(cache_dir) / f"expert_{digest}.npz"
+        key = fingerprint([env_id, [int(x) for x in levels], expert, dict(env_kwargs or {})])
+        path = Path(cache_dir) / f"expert_{key}.npz"
         if path.exists():
             cached = np.load(path)
             return ExpertReference(cached["success"], cached["goal_frames"])
@@ -71,10 +70,8 @@ def expert_reference(
         np.array([e.success for e in episodes]), np.stack([e.frames[-1] for e in episodes])
     )
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f"{path.stem}.{os.getpid()}.partial.npz")  # ranks may race
-        np.savez_compressed(partial, success=ref.success, goal_frames=ref.goal_frames)
-        os.replace(partial, path)
+        with atomic_path(path, per_process=True) as partial, open(partial, "wb") as out:
+            np.savez_compressed(out, success=ref.success, goal_frames=ref.goal_frames)
     return ref
 
 

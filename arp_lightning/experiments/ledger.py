@@ -25,13 +25,13 @@ import functools
 import json
 import os
 import platform
-import shutil
 import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.atomic import copy_atomic, write_json_atomic
 from arp_lightning.errors import ConfigError, one_line
 from arp_lightning.experiments.spec import Method, Task, slug
 
@@ -85,17 +85,12 @@ class Record:
     def save(self, fingerprint: str, result: dict[str, Any], seconds: float) -> None:
         """Record a finished job's result: everything but its ``outputs`` (files of this
         machine), with its ``images`` copied beside the record."""
-        from arp_lightning.stages.evaluate import write_json
-
         kept = {k: v for k, v in result.items() if k != "outputs"}
         if "images" in kept:
-            self.folder.mkdir(parents=True, exist_ok=True)
             for image in map(Path, kept["images"]):
-                partial = self.folder / f"{image.name}.partial"
-                shutil.copyfile(image, partial)
-                os.replace(partial, self.folder / image.name)
+                copy_atomic(image, self.folder / image.name)
             kept["images"] = [Path(p).name for p in kept["images"]]
-        write_json(self.path, {
+        write_json_atomic(self.path, {
             "job": self.job, "fingerprint": fingerprint, "result": kept, "commit": commit(),
             "wall_s": round(seconds, 1), "machine": machine(),
             "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})

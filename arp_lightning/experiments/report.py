@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from arp_lightning.atomic import write_text_atomic
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
 from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
 
@@ -305,7 +306,7 @@ def experiment_report(
     paper, reward_maps = paper or {}, reward_maps or {}
     fig = scores_figure(scores, tasks)
     fig.savefig(folder / "scores.png")
-    (folder / "results.csv").write_text("\n".join(csv_rows(scores)) + "\n")
+    write_text_atomic(folder / "results.csv", "\n".join(csv_rows(scores)) + "\n")
     per_task = "\n\n".join(f"### {task}\n\n{results_table(scores[task])}" for task in tasks)
     episodes = sorted({r.get("episodes") for by in scores.values() for rs in by.values()
                        for r in rs} - {None})
@@ -332,7 +333,5 @@ def experiment_report(
         per_task,
     ]
     text = "\n\n".join(s for s in sections if s) + "\n"
-    partial = folder / "report.md.partial"
-    partial.write_text(text)
-    os.replace(partial, folder / "report.md")
+    write_text_atomic(folder / "report.md", text)
     return per_task

@@ -13,24 +13,21 @@ or text. Every mistake is one line naming the field.
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from arp_lightning.configs import resolve_config
 from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error, did_you_mean
 
-DEFAULT_LABELS: dict[str, dict[str, Any]] = {"arp": {}, "arp_plus": {"finetune": {}}}
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
+TARGET_QUANTILE = 0.9  # the target return at deployment: this quantile of the training returns
 TASK_FIELDS = ("data", "dataset", "envs", "finetune", "pretrain", "return_weight", "quantile",
                "methods", "overrides", "step_budget")
 PRETRAIN_FIELDS = ("config", "into")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
-# What a policy's frozen-encoder inputs are (its ``encoder_output``) -> the ``arp label``
-# option that caches them under the name the DataModule's ``features`` gives.
-LABEL_CACHES = {"embedding": "features", "patches": "patch_tokens"}
 
 
 def slug(name: str) -> str:
@@ -39,9 +36,16 @@ def slug(name: str) -> str:
     return "_".join(part for part in out.replace("-", "_").replace(" ", "_").split("_") if part)
 
 
+def _resolved(path: str, field_name: str) -> str:
+    """The config file ``path`` as given, else the shipped copy (:func:`resolve_config`)."""
+    try:
+        return str(resolve_config(path))
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"{field_name}: {exc}") from None
+
+
 def _read_yaml(path: str, field_name: str) -> dict[str, Any]:
-    if not Path(path).is_file():
-        raise FileNotFoundError(f"{field_name}: {path} not found")
+    path = _resolved(path, field_name)
     try:
         loaded = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:
@@ -63,6 +67,11 @@ class Dataset:
     env_kwargs: dict[str, Any]
     splits: dict[str, dict[str, Any]]
     keep_failures: bool = False
+
+    @property
+    def slug(self) -> str:
+        """The dataset's folder name, under the stores' and the runs' folders."""
+        return self.dir.name
 
     def store(self, split: str) -> str:
         return str(self.dir / f"{split}.h5")
@@ -86,8 +95,8 @@ class Pretrain:
 
 @dataclass(frozen=True)
 class Task:
-    """``quantile``: the target return's quantile at deployment (None: the evaluation's
-    default, the paper's 0.9; 0.5 on RLBench, appendix D)."""
+    """``quantile``: the target return's quantile at deployment (the paper's 0.9; 0.5 on
+    RLBench, appendix D)."""
 
     name: str
     dataset: Dataset
@@ -96,7 +105,7 @@ class Task:
     return_weight: float | None
     overrides: dict[str, Any]
     methods: dict[str, tuple[str, ...]] = field(default_factory=dict)  # its own configs
-    quantile: float | None = None
+    quantile: float = TARGET_QUANTILE
     pretrain: Pretrain | None = None
     step_budget: float = 1.0
 
@@ -174,13 +183,12 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
             if not env_id:
                 raise ConfigError(f"{where}.envs.{env_name}: no env id (give envs)")
         finetune = entry.get("finetune")
-        if finetune is not None and not Path(finetune).is_file():
-            raise FileNotFoundError(f"{where}.finetune: {finetune} not found")
+        if finetune is not None:
+            finetune = _resolved(finetune, f"{where}.finetune")
         methods = {method: _configs(configs, f"{where}.methods.{method}")
                    for method, configs in (entry.get("methods") or {}).items()}
-        quantile = entry.get("quantile")
-        if quantile is not None and not (isinstance(quantile, (int, float))
-                                         and 0.0 <= quantile <= 1.0):
+        quantile = entry.get("quantile", TARGET_QUANTILE)
+        if not (isinstance(quantile, (int, float)) and 0.0 <= quantile <= 1.0):
             raise ConfigError(f"{where}.quantile: expected a number in [0, 1], got {quantile!r}")
         budget = entry.get("step_budget", 1.0)
         if isinstance(budget, bool) or not (isinstance(budget, (int, float)) and budget > 0):
@@ -213,12 +221,13 @@ def _pretrain(entry: Any, where: str) -> Pretrain | None:
 
 
 def _configs(given: Any, where: str) -> tuple[str, ...]:
-    """An ``arp fit`` config file, or a list of them (a config, then overlays)."""
+    """An ``arp fit`` config file, or a list of them (a config, then overlays), each where
+    :func:`resolve_config` finds it."""
     files = [given] if isinstance(given, str) else given
     if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
         raise ConfigError(f"{where}: expected an `arp fit` config file or a list of them (a "
                           f"config, then overlays), got {given!r}")
-    return tuple(files)
+    return tuple(_resolved(f, where) for f in files)
 
 
 def _init_args(configs: tuple[str, ...], where: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -325,75 +334,3 @@ def check_orderings(orderings: list[dict[str, Any]] | None, methods: list[str],
 def _section(overrides: dict[str, Any], prefix: str) -> dict[str, Any]:
     return {k[len(prefix):]: v for k, v in overrides.items()
             if k.startswith(prefix) and "." not in k[len(prefix):]}
-
-
-def parse_labels(labels: dict[str, dict[str, Any]] | None, methods: list[Method],
-                 tasks: list[Task]) -> list[Label]:
-    """The labels the methods train on (and the base label), checked against ``arp label``."""
-    from arp_lightning.stages.label import label as label_stage
-
-    allowed = tuple(p for p in inspect.signature(label_stage).parameters
-                    if p not in ("stores", "name", "encoder", "report_dir", *LABEL_CACHES.values()))
-    specs = {**DEFAULT_LABELS, **(labels or {})}
-    if "finetune" in (specs[BASE_LABEL] or {}):
-        raise ConfigError(f"labels.{BASE_LABEL}: the base label uses the frozen encoder (it "
-                          "writes the policy's feature caches); name a fine-tuned label otherwise")
-    wanted = [BASE_LABEL] + [m.label for m in methods if m.label != BASE_LABEL]
-    out = []
-    for name in dict.fromkeys(wanted):
-        users = [m.name for m in methods if m.label == name]
-        if name not in specs:
-            raise ConfigError(f"methods.{users[0]}: trains on label '{name}', which `labels` "
-                              f"does not define (defined: {', '.join(specs)})")
-        spec = dict(specs[name] or {})
-        finetune = spec.pop("finetune", None)
-        for key in spec:
-            if key not in allowed:
-                raise ConfigError(f"labels.{name}: unknown field '{key}'; expected finetune or "
-                                  f"an `arp label` option ({', '.join(allowed)})")
-        if finetune is not None:
-            for task in tasks:
-                if task.finetune is None:
-                    raise ConfigError(f"methods.{users[0]}: trains on label '{name}', made by "
-                                      f"fine-tuning, but tasks.{task.name} has no `finetune` "
-                                      "config")
-        out.append(Label(name, None if finetune is None else dict(finetune), spec))
-    return out
-
-
-def label_caches(methods: list[Method]) -> dict[str, Any]:
-    """The ``arp label`` cache options (``features: mini_clip``, ``patch_tokens: ...``) that
-    the methods' DataModules read (``data.init_args.features``), each written by the option
-    for what the method's policy reads (its ``encoder_output``), and with a DataModule's
-    ``augment`` its ``augment_patch_tokens``; the base label writes them."""
-    from arp_lightning.registry import POLICIES
-
-    caches: dict[str, Any] = {}
-    for method in methods:
-        name = method.data.get("features")
-        if name is None:
-            continue
-        spec = method.model.get("obs_encoder") or {}
-        policy = POLICIES.get(spec if isinstance(spec, str) else spec.get("name"))
-        output = getattr(policy, "encoder_output", "embedding")
-        if output not in LABEL_CACHES:
-            raise ConfigError(f"methods.{method.name}: its policy reads '{output}' encoder "
-                              f"outputs, which `arp label` does not cache (it caches "
-                              f"{', '.join(LABEL_CACHES)})")
-        option = LABEL_CACHES[output]
-        if caches.setdefault(option, name) != name:
-            raise ConfigError(f"methods.{method.name}: data.init_args.features is '{name}' but "
-                              f"another method reads '{caches[option]}' from the same kind of "
-                              "cache; the methods of one experiment share one")
-        augment = method.data.get("augment")
-        if augment:  # the paper's CoinRun augmentation, as copies of the cached patch tokens
-            if option != "patch_tokens":
-                raise ConfigError(f"methods.{method.name}: data.init_args.augment on cached "
-                                  f"'{output}' features; `arp label` caches augmented copies "
-                                  "of patch tokens only (set data.init_args.features to null "
-                                  "to augment the frames)")
-            if caches.setdefault("augment_patch_tokens", augment) != augment:
-                raise ConfigError(f"methods.{method.name}: data.init_args.augment differs from "
-                                  "another method's on the same cached patch tokens; the "
-                                  "methods of one experiment share one augmentation")
-    return caches

@@ -2,16 +2,22 @@
 its marker records (``outputs`` that must exist for it to stay up to date).
 
 Module-level functions with plain arguments, so :class:`~arp_lightning.jobs.JobPool` can
-run them; the runner (:mod:`arp_lightning.experiments.plan`) decides their arguments.
+run them; the plan (:mod:`arp_lightning.experiments.stage_jobs`) decides their arguments. A job
+takes its stage's options flat, as an experiment file writes them and its key records them
+(:func:`stage_arguments` groups them as the stage takes them), and builds its result from
+what the stage returns.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import typing
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from arp_lightning.pipeline import file_digest
+from arp_lightning.fingerprint import file_digest
 
 # Each stage's version: raise one when a change of the code changes what the stage makes, so
 # the jobs it affects are redone (it is part of every job's settings, and so of the results
@@ -20,35 +26,52 @@ VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "pretrain": 1, "fit": 1, "e
             "cycle": 1, "reward_map": 1}
 
 
+def stage_arguments(stage_fn: Callable[..., Any], options: dict[str, Any]) -> dict[str, Any]:
+    """A stage's keyword arguments from the flat options an experiment records
+    (``batch_size: 32``): the fields of each of its dataclass-typed parameters (``rollout:
+    RolloutSettings``) gathered into one."""
+    arguments = dict(options)
+    for name, kind in _groups(stage_fn).items():
+        fields = {f.name for f in dataclasses.fields(kind)}
+        arguments[name] = kind(**{k: arguments.pop(k) for k in list(arguments) if k in fields})
+    return arguments
+
+
+def flat_options(stage_fn: Callable[..., Any]) -> list[str]:
+    """The flat option names :func:`stage_arguments` takes for ``stage_fn``: its parameters,
+    with the fields of a dataclass-typed one in its place."""
+    groups = _groups(stage_fn)
+    return [option for name in typing.get_type_hints(stage_fn) if name != "return"
+            for option in ([f.name for f in dataclasses.fields(groups[name])]
+                           if name in groups else [name])]
+
+
+def _groups(stage_fn: Callable[..., Any]) -> dict[str, type]:
+    return {name: kind for name, kind in typing.get_type_hints(stage_fn).items()
+            if name != "return" and dataclasses.is_dataclass(kind)}
+
+
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,
                   settings: dict[str, Any], keep_failures: bool = False) -> dict[str, Any]:
     """One split's expert demonstrations (``arp collect``), ``<out_dir>/<split>.h5``."""
     from arp_lightning.stages.collect import Split, collect
-    from arp_lightning.store import TrajectoryStore
 
-    collect(env=env, expert=expert, out_dir=out_dir, splits={split: Split(**settings)},
-            env_kwargs=env_kwargs, keep_failures=keep_failures, overwrite=True)
-    path = Path(out_dir) / f"{split}.h5"
-    store = TrajectoryStore(path)
-    result = {"outputs": [str(path)], "instruction": store.instruction,
-              "provenance": store.provenance.get("fingerprint")}
-    store.close()
-    return result
+    store = collect(env=env, expert=expert, out_dir=out_dir, splits={split: Split(**settings)},
+                    env_kwargs=env_kwargs, keep_failures=keep_failures, overwrite=True)[split]
+    return {"outputs": [str(store.path)], "instruction": store.instruction,
+            "provenance": store.fingerprint}
 
 
 def label_stores(stores: list[str], name: str, encoder: dict[str, Any],
                  options: dict[str, Any], report_dir: str) -> dict[str, Any]:
-    """``arp label`` on a dataset's stores; the result holds the label's fingerprint."""
+    """``arp label`` on a dataset's stores with the flat ``arp label`` options of an
+    experiment's ``labels`` entry; the result holds the label's fingerprint."""
     from arp_lightning.stages.label import label
-    from arp_lightning.store import TrajectoryStore
 
-    label(stores=stores, name=name, encoder=encoder, report_dir=report_dir, **options)
-    store = TrajectoryStore(stores[0])
-    attrs = store.label_attrs(name)
-    result = {"outputs": list(stores), "label": name, "fingerprint": attrs["fingerprint"],
-              "instruction": store.instruction}
-    store.close()
-    return result
+    made = label(stores=stores, name=name, encoder=encoder, report_dir=report_dir,
+                 **stage_arguments(label, options))
+    return {"outputs": list(stores), "label": name, "fingerprint": made.fingerprints[0],
+            "instruction": made.instruction}
 
 
 def finetune(config: str, run_dir: str, train: str, val: str, args: list[str]) -> dict[str, Any]:
@@ -94,19 +117,20 @@ def _checkpoint_result(ckpt: str) -> dict[str, Any]:
 
 
 def evaluate(out: str, **kwargs: Any) -> dict[str, Any]:
-    """``arp evaluate``: scores on the task's train and test envs."""
+    """``arp evaluate`` with flat options: scores on the task's train and test envs."""
     from arp_lightning.stages.evaluate import evaluate as evaluate_stage
 
-    evaluate_stage(out=out, **kwargs)
-    return {"outputs": [out], "scores": json.loads(Path(out).read_text())}
+    scores = evaluate_stage(out=out, **stage_arguments(evaluate_stage, kwargs))
+    return {"outputs": [out], "scores": scores}
 
 
 def cycle(out: str, **kwargs: Any) -> dict[str, Any]:
-    """``arp cycle``: cycle-consistency of the hidden states on the task's test env."""
+    """``arp cycle`` with flat options: cycle-consistency of the hidden states on the task's
+    test env."""
     from arp_lightning.stages.evaluate import cycle as cycle_stage
 
-    cycle_stage(out=out, **kwargs)
-    return {"outputs": [out], "table": json.loads(Path(out).read_text())}
+    table = cycle_stage(out=out, **stage_arguments(cycle_stage, kwargs))
+    return {"outputs": [out], "table": table}
 
 
 def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:
@@ -114,12 +138,9 @@ def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:
     its plots (``images``)."""
     from arp_lightning.stages.reward_map import reward_map as reward_map_stage
 
-    reward_map_stage(out_dir=out_dir, **kwargs)
-    out = Path(out_dir)
-    figures = json.loads((out / "reward_map.json").read_text())
-    images = [out / f"reward_map_{env_id.replace('/', '_')}.png" for env_id in figures]
-    return {"outputs": [str(out / "reward_map.json")], "figures": figures,
-            "images": [str(p) for p in images if p.is_file()]}
+    maps = reward_map_stage(out_dir=out_dir, **kwargs)
+    return {"outputs": [str(maps.path)], "figures": maps.figures,
+            "images": [str(p) for p in maps.images.values()]}
 
 
 def evaluation_summary(result: dict[str, Any]) -> str:

@@ -21,11 +21,11 @@ The fine-tuned checkpoint is itself an encoder: the ``adapter`` plugin loads it 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
-import numpy as np
 import torch
 import torch.nn.functional as F
 import torchmetrics
@@ -38,8 +38,25 @@ from arp_lightning.encoder import (
     patch_key,
 )
 from arp_lightning.losses import idm_loss, vip_loss
+from arp_lightning.models.hyperparameters import as_group, save_plain_hyperparameters
 
 BASE_PREFIX = "encoder.base."
+
+
+@dataclass(frozen=True)
+class Adapter:
+    """The CLIP-Adapter on each tower (appendix D: 2 layers of 1024 units).
+
+    Args:
+        hidden: the adapter MLP's width (paper: 1024).
+        ratio: the residual ratio, ``f = ratio * MLP(features) + (1 - ratio) * f_frozen``.
+        centred_widths: widths in patches of the agent-centred pools the image adapter also
+            reads (e.g. [1, 2, 4]; empty: the paper's multi-scale features only).
+    """
+
+    hidden: int = 1024
+    ratio: float = 0.2
+    centred_widths: tuple[float, ...] = ()
 
 
 class ClipAdapter(torch.nn.Module):
@@ -85,10 +102,11 @@ class AdaptedEncoder(Encoder):
     ) -> None:
         base_encoder = build_encoder(dict(base), device=device, batch_size=batch_size)
         if centred_widths and getattr(base_encoder, "agent_locator", None) is None:
-            raise EncoderError("model.centred_widths: the base encoder has no agent-locating "
-                               "head (mini-CLIP v4 and later have one)")
+            raise EncoderError("model.adapter.centred_widths: the base encoder has no "
+                               "agent-locating head (mini-CLIP v4 and later have one)")
         if any(float(s) <= 0 for s in centred_widths):
-            raise EncoderError(f"model.centred_widths: widths must be > 0, got {centred_widths}")
+            raise EncoderError(f"model.adapter.centred_widths: widths must be > 0, got "
+                               f"{centred_widths}")
         self.centred_widths = tuple(float(s) for s in centred_widths)
         super().__init__(device=device, precision=base_encoder.precision, batch_size=batch_size)
         self.base = base_encoder.requires_grad_(False).eval()
@@ -171,8 +189,9 @@ class AdaptedEncoder(Encoder):
         except (RuntimeError, KeyError, OSError) as exc:
             raise EncoderError(f"encoder.checkpoint: {path} is not an adapter checkpoint: "
                                f"{str(exc).splitlines()[0] if str(exc) else exc!r}") from None
-        encoder = cls(hp["encoder"], hp["adapter_hidden"], hp["adapter_ratio"],
-                      hp.get("centred_widths", ()), device=device, batch_size=batch_size)
+        adapter = as_group(Adapter, hp["adapter"])
+        encoder = cls(hp["encoder"], adapter.hidden, adapter.ratio, adapter.centred_widths,
+                      device=device, batch_size=batch_size)
         if encoder.base.fingerprint != ckpt.get("base_fingerprint"):
             raise EncoderError(
                 f"encoder.checkpoint: {path} was fine-tuned on a different base encoder "
@@ -201,11 +220,10 @@ class AdapterFinetuner(pl.LightningModule):
     Args:
         encoder: spec of the frozen base encoder (``{name: mini_clip, ...}``).
         instruction: the task's instruction x.
-        num_actions: the IDM head's outputs: the size of a discrete action space (logits,
-            cross entropy), or of a continuous action vector (Box; its prediction, MSE).
-        adapter_hidden, adapter_ratio: CLIP-Adapter width (paper: 1024) and residual ratio.
-        centred_widths: widths in patches of the agent-centred pools the image adapter
-            also reads (e.g. [1, 2, 4]; empty: the paper's multi-scale features only).
+        action_dim: the IDM head's outputs: the size of a discrete action space (logits,
+            cross entropy), or of a continuous action vector (Box; its prediction, MSE);
+            under ``arp fit``, the training store's (linked from the data).
+        adapter: the CLIP-Adapters (:class:`Adapter`).
         idm_hidden: width of the 2-layer IDM MLP.
         value_scale: v = value_scale * cos; CLIP's logit scale (100) as the reward uses.
         gamma: VIP discount (0.98).
@@ -220,10 +238,8 @@ class AdapterFinetuner(pl.LightningModule):
         self,
         encoder: dict[str, Any],
         instruction: str,
-        num_actions: int = 15,
-        adapter_hidden: int = 1024,
-        adapter_ratio: float = 0.2,
-        centred_widths: Sequence[float] = (),
+        action_dim: int = 15,
+        adapter: Adapter = Adapter(),
         idm_hidden: int = 512,
         value_scale: float = 100.0,
         gamma: float = 0.98,
@@ -237,18 +253,20 @@ class AdapterFinetuner(pl.LightningModule):
             raise ValueError(f"model.gamma: expected 0 <= gamma < 1, got {gamma}")
         if beta < 0 or vip_weight < 0 or beta + vip_weight == 0:
             raise ValueError("model.beta and model.vip_weight: non-negative, not both 0")
-        self.save_hyperparameters()
-        self.encoder = AdaptedEncoder(encoder, adapter_hidden, adapter_ratio, centred_widths)
+        save_plain_hyperparameters(self)
+        adapter = as_group(Adapter, adapter)
+        self.encoder = AdaptedEncoder(encoder, adapter.hidden, adapter.ratio,
+                                      adapter.centred_widths)
         d = self.encoder.embed_dim
         self.idm_head = torch.nn.Sequential(
             torch.nn.Linear(3 * d, idm_hidden), torch.nn.ReLU(), torch.nn.Linear(idm_hidden,
-                                                                                 num_actions)
+                                                                                 action_dim)
         )
         with torch.no_grad():
             text = self.encoder.base.multiscale_text_features([instruction]).flat()
         self.register_buffer("text_features", text, persistent=False)
         self.val_idm_accuracy = torchmetrics.classification.MulticlassAccuracy(
-            num_classes=num_actions, average="micro"
+            num_classes=action_dim, average="micro"
         )
 
     def image_features(self, x: torch.Tensor) -> torch.Tensor:
@@ -289,14 +307,6 @@ class AdapterFinetuner(pl.LightningModule):
 
     def setup(self, stage: str) -> None:
         dm = getattr(self.trainer, "datamodule", None)
-        if dm is not None:
-            dm.setup()
-            space = dm.train_set.store.action_space
-            outputs = getattr(space, "n", None) or int(np.prod(space.shape))
-            if outputs != self.hparams.num_actions:
-                raise ValueError(f"model.num_actions ({self.hparams.num_actions}) must be the "
-                                 f"IDM's outputs for the actions {space} of data.train_store "
-                                 f"({outputs})")
         if getattr(dm, "cache_features", False):
             dm.use_feature_cache(self.encoder)  # of the frozen base: the same features always
 

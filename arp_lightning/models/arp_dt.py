@@ -16,6 +16,7 @@ o_t, so R_hat_t sees everything before R_t.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import lightning.pytorch as pl
@@ -26,17 +27,58 @@ from torchmetrics import MeanMetric
 from torchmetrics.classification import MulticlassAccuracy
 
 from arp_lightning.losses import arp_dt_loss
-from arp_lightning.models.schedule import adamw_warmup_cosine
+from arp_lightning.models.hyperparameters import as_group, save_plain_hyperparameters
+from arp_lightning.models.schedule import Optimization, adamw_warmup_cosine
 from arp_lightning.registry import POLICIES
 
 Conditioning = Literal["return", "text", "none"]
+PAPER_OPTIMIZATION = Optimization(lr=5e-4, weight_decay=5e-5, warmup_steps=100)  # appendix A
+
+
+@dataclass(frozen=True)
+class TransformerShape:
+    """The causal transformer (appendix A: 2 layers, 4 heads, width 128).
+
+    Args:
+        width: the width of every token embedding.
+        layers: transformer blocks.
+        heads: attention heads per block (they divide ``width``).
+        dropout: on the token embeddings, the attention weights and the MLPs.
+        max_timestep: the largest t the timestep embedding tells apart (later steps share it).
+        timestep_embedding: add the Decision Transformer's learned embedding of t to every
+            token; on the Procgen-like tasks it lets the policy fit p(a_t | t) instead of
+            reading the frame (measured: bench/RESULTS.md), so their configs turn it off.
+    """
+
+    width: int = 128
+    layers: int = 2
+    heads: int = 4
+    dropout: float = 0.1
+    max_timestep: int = 500
+    timestep_embedding: bool = True
+
+
+@dataclass(frozen=True)
+class ReturnLoss:
+    """The return-prediction loss and the scale of R_t in the model (appendix A; the
+    ablation of Table 7 sets ``weight`` to 0).
+
+    Args:
+        weight: lambda, the weight of the return-prediction MSE (0.001 Maze, 0.01 CoinRun);
+            0 removes the return head.
+        scale: returns enter the model, and the head predicts them, divided by it.
+    """
+
+    weight: float = 0.001
+    scale: float = 1.0
 
 
 class CausalSelfAttention(nn.Module):
     def __init__(self, width: int, heads: int, dropout: float) -> None:
         super().__init__()
         if width % heads:
-            raise ValueError(f"model.width ({width}) must be divisible by model.heads ({heads})")
+            raise ValueError(f"model.transformer.width ({width}) must be divisible by "
+                             f"model.transformer.heads ({heads})")
         self.heads, self.dropout = heads, dropout
         self.qkv = nn.Linear(width, 3 * width)
         self.proj = nn.Linear(width, width)
@@ -81,13 +123,20 @@ def causal_attention_mask(token_valid: torch.Tensor) -> torch.Tensor:
 class ARPDecisionTransformer(pl.LightningModule):
     """The return-conditioned policy pi(a_t | o_<=t, R_<=t, a_<t) and its baselines.
 
-    ``obs_encoder`` is a ``POLICIES`` spec (``{name: impala_cnn}`` or ``{name:
-    frozen_features, encoder: {...}}``). ``text_encoder`` and ``instruction`` give the
-    static instruction embedding for ``conditioning: text``. Returns enter the model
-    divided by ``return_scale``. ``timestep_embedding`` adds the Decision Transformer's
-    learned embedding of t to every token; on the Procgen-like tasks it lets the policy fit
-    p(a_t | t) instead of reading the frame (measured: bench/RESULTS.md), so their configs
-    turn it off.
+    Args:
+        obs_encoder: a ``POLICIES`` spec (``{name: impala_cnn}`` or ``{name:
+            frozen_features, encoder: {...}}``).
+        num_actions: the size of the discrete action space (under ``arp fit``: the training
+            store's, linked from the data).
+        conditioning: the c_t token (see the module's docstring).
+        goal_conditioned: add the goal frame's features to every observation token (under
+            ``arp fit``: ``data.goal``).
+        instruction, text_encoder: the static instruction embedding of ``conditioning: text``.
+        context_length, frame_stack: K steps per window, S frames per observation (under
+            ``arp fit``: the data's).
+        transformer, return_loss, optim: see :class:`TransformerShape`, :class:`ReturnLoss`
+            and :class:`~arp_lightning.models.schedule.Optimization`.
+        sample_actions: sample actions at deployment (else the argmax).
     """
 
     def __init__(
@@ -100,30 +149,30 @@ class ARPDecisionTransformer(pl.LightningModule):
         text_encoder: Mapping[str, Any] | None = None,
         context_length: int = 4,
         frame_stack: int = 1,
-        width: int = 128,
-        layers: int = 2,
-        heads: int = 4,
-        dropout: float = 0.1,
-        max_timestep: int = 500,
-        timestep_embedding: bool = True,
-        return_weight: float = 0.001,
-        return_scale: float = 1.0,
-        lr: float = 5e-4,
-        weight_decay: float = 5e-5,
-        warmup_steps: int = 100,
+        transformer: TransformerShape = TransformerShape(),
+        return_loss: ReturnLoss = ReturnLoss(),
+        optim: Optimization = PAPER_OPTIMIZATION,
         sample_actions: bool = True,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        save_plain_hyperparameters(self)
         if conditioning not in ("return", "text", "none"):
             raise ValueError(
                 f"model.conditioning must be 'return', 'text' or 'none', got '{conditioning}'"
             )
+        if not isinstance(num_actions, int) or num_actions < 1:
+            raise ValueError(f"model.num_actions: ARP-DT predicts one of num_actions discrete "
+                             f"actions, got {num_actions!r} (None: the data's are continuous)")
+        shape = as_group(TransformerShape, transformer)
+        self.return_loss = as_group(ReturnLoss, return_loss)
+        self.optim = as_group(Optimization, optim)
+        width = shape.width
         self.obs_encoder = POLICIES.build(obs_encoder, frame_stack=frame_stack)
         obs_dim = self.obs_encoder.out_dim * (2 if goal_conditioned else 1)
         self.embed_obs = nn.Linear(obs_dim, width)
         self.embed_action = nn.Embedding(num_actions, width)
-        self.embed_timestep = nn.Embedding(max_timestep + 1, width) if timestep_embedding else None
+        self.embed_timestep = (nn.Embedding(shape.max_timestep + 1, width)
+                               if shape.timestep_embedding else None)
         if conditioning == "return":
             self.embed_condition = nn.Linear(1, width)
         elif conditioning == "text":
@@ -134,12 +183,13 @@ class ARPDecisionTransformer(pl.LightningModule):
                 )
             self.register_buffer("instruction_embedding", _embed_text(text_encoder, instruction))
             self.embed_condition = nn.Linear(self.instruction_embedding.shape[-1], width)
-        self.dropout = nn.Dropout(dropout)
-        self.blocks = nn.ModuleList(Block(width, heads, dropout) for _ in range(layers))
+        self.dropout = nn.Dropout(shape.dropout)
+        self.blocks = nn.ModuleList(Block(width, shape.heads, shape.dropout)
+                                    for _ in range(shape.layers))
         self.ln_f = nn.LayerNorm(width)
         self.action_head = nn.Linear(width, num_actions)
-        has_return_head = conditioning == "return" and return_weight > 0
-        self.return_head = nn.Linear(width, 1) if has_return_head else None
+        predicts_returns = conditioning == "return" and self.return_loss.weight > 0
+        self.return_head = nn.Linear(width, 1) if predicts_returns else None
         self.tokens_per_step = 2 if conditioning == "none" else 3
         self.val_loss = MeanMetric()
         self.val_accuracy = MulticlassAccuracy(num_classes=num_actions, average="micro")
@@ -190,7 +240,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         mask: torch.Tensor,
         goal: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor | None]:
-        """Action logits [B, K, A], return predictions R_hat_t / return_scale [B, K] (or
+        """Action logits [B, K, A], return predictions R_hat_t / return_loss.scale [B, K] (or
         None) and the hidden state h(o_<=t, c_<=t, a_<t) [B, K, W] the action head reads."""
         goal_embedding = self.embed_goal(goal) if goal is not None else None
         return self.transformer(
@@ -210,7 +260,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         b, k = mask.shape
         tokens = [self.embed_obs(obs_embeddings)]
         if self.hparams.conditioning == "return":
-            scaled = returns.float() / self.hparams.return_scale
+            scaled = returns.float() / self.return_loss.scale
             tokens.append(self.embed_condition(scaled[..., None]))
         elif self.hparams.conditioning == "text":
             tokens.append(self.embed_condition(self.instruction_embedding).expand(b, k, -1))
@@ -218,7 +268,8 @@ class ARPDecisionTransformer(pl.LightningModule):
         n = self.tokens_per_step
         x = torch.stack(tokens, dim=2)
         if self.embed_timestep is not None:
-            x = x + self.embed_timestep(timesteps.clamp(0, self.hparams.max_timestep))[:, :, None]
+            last = self.embed_timestep.num_embeddings - 1  # later steps share the last row
+            x = x + self.embed_timestep(timesteps.clamp(0, last))[:, :, None]
         x = x.reshape(b, k * n, -1)
         valid = mask[:, :, None].expand(b, k, n).reshape(b, k * n)
         allowed = causal_attention_mask(valid)
@@ -229,9 +280,8 @@ class ARPDecisionTransformer(pl.LightningModule):
         hidden = h[:, :, n - 2]
         return {
             "action_logits": self.action_head(hidden),
-            "return_pred": (
-                self.return_head(h[:, :, 0]).squeeze(-1) if self.return_head is not None else None
-            ),
+            "return_pred": (self.return_head(h[:, :, 0]).squeeze(-1)
+                            if self.return_head is not None else None),
             "hidden": hidden,
         }
 
@@ -246,32 +296,16 @@ class ARPDecisionTransformer(pl.LightningModule):
         out = self.forward_batch(batch)
         loss, parts = arp_dt_loss(
             out["action_logits"], batch["target_actions"], out["return_pred"],
-            batch["returns"].float() / self.hparams.return_scale, batch["mask"],
-            self.hparams.return_weight,
+            batch["returns"].float() / self.return_loss.scale, batch["mask"],
+            self.return_loss.weight,
         )
         return loss, parts, out
 
     # --- Lightning hooks ---------------------------------------------------------------
     def setup(self, stage: str) -> None:
         dm = getattr(self.trainer, "datamodule", None) if self._trainer else None
-        if dm is None:
-            return
-        for key in ("context_length", "frame_stack"):
-            if dm.hparams[key] != self.hparams[key]:
-                raise ValueError(
-                    f"data.{key} ({dm.hparams[key]}) must equal model.{key} ({self.hparams[key]})"
-                )
-        if self.hparams.goal_conditioned != dm.hparams.goal:
-            raise ValueError("model.goal_conditioned and data.goal must agree")
-        if self.hparams.conditioning == "return" and dm.hparams.label is None:
+        if dm is not None and self.hparams.conditioning == "return" and dm.hparams.label is None:
             raise ValueError("model.conditioning 'return' needs data.label (a return label)")
-        space = dm.train_store.action_space
-        if getattr(space, "n", None) != self.hparams.num_actions:
-            raise ValueError(
-                f"data.train: {dm.hparams.train} has actions {space}, but the model predicts "
-                f"Discrete({self.hparams.num_actions}) (model.num_actions; continuous actions "
-                "need an action head ARP-DT does not have yet)"
-            )
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         loss, parts, _ = self.loss(batch)
@@ -289,8 +323,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         self.log("val/action_accuracy", self.val_accuracy)
 
     def configure_optimizers(self) -> dict[str, Any]:
-        h = self.hparams
-        return adamw_warmup_cosine(self, h.lr, h.weight_decay, h.warmup_steps, fused=True)
+        return adamw_warmup_cosine(self, self.optim, fused=True)
 
     # --- acting ------------------------------------------------------------------------
     @torch.no_grad()

@@ -13,23 +13,19 @@ trained with sum_t [-ln p(o_t | s_t) - ln p(R_t | s_t) - ln p(a*_t | s_t) + beta
 posterior does not see R_t and there is no return decoder.
 
 We follow DreamerV2 (Hafner et al., 2021) for the parts the paper leaves open: the state
-s_t = (h_t, z_t) is a deterministic GRU state h_t = GRU(h_{t-1}, [z_{t-1}, a_{t-1}]) and a
-stochastic latent z_t of ``groups`` categoricals with ``classes`` classes each, sampled with
-straight-through gradients in training and taken at its mode in eval mode (deployment);
-the KL is balanced and floored at free nats; the conv encoder and transposed-conv decoder
-are DreamerV2's on 64x64 frames (pixels scaled to [-0.5, 0.5]); the heads read [h_t, z_t].
-``latent: gaussian`` instead gives z_t the diagonal Gaussian of the RSSM paper the appendix
-cites (PlaNet, Hafner et al., 2019; std = softplus + a floor, as in DreamerV1), sampled with
-the reparameterization trick in training and taken at its mean in eval mode. Pick Up Cup
-needs it: the categorical posterior of o_0 collapses to one deterministic code (all softmaxes
-saturated, so no gradient reaches the encoder again) before the heads learn to use the cup's
-position, while a Gaussian's pathwise gradient never vanishes (configs/pickup_cup/arp_rssm.yaml).
+s_t = (h_t, z_t) of :class:`~arp_lightning.models.rssm.RSSM`, a deterministic GRU state and a
+stochastic latent; the KL is balanced and floored at free nats; the heads read [h_t, z_t].
+``rssm.latent: gaussian`` gives z_t the diagonal Gaussian of PlaNet instead of DreamerV2's
+categoricals. Pick Up Cup needs it: the categorical posterior of o_0 collapses to one
+deterministic code (all softmaxes saturated, so no gradient reaches the encoder again) before
+the heads learn to use the cup's position, while a Gaussian's pathwise gradient never
+vanishes (configs/pickup_cup/arp_rssm.yaml).
 
-The frames are encoded by the conv encoder, or, with ``mvmae_checkpoint``, through MV-MWM's
-multi-view masked autoencoder pretrained on the front and wrist cameras
-(:class:`~arp_lightning.models.mvmae.MAEFrameEncoder`; appendix D: the paper's world models,
-ARP-RSSM's and the baseline's, learn on that representation of the front camera), frozen or
-fine-tuned; the decoder reconstructs o_t's pixels either way.
+The frames are encoded by DreamerV2's conv encoder, or, with ``vision.mvmae_checkpoint``,
+through MV-MWM's multi-view masked autoencoder pretrained on the front and wrist cameras
+(appendix D: the paper's world models, ARP-RSSM's and the baseline's, learn on that
+representation of the front camera), frozen or fine-tuned; the decoder reconstructs o_t's
+pixels either way (:mod:`arp_lightning.models.vision`).
 
 A window of the :class:`~arp_lightning.data.datamodule.TrajectoryDataModule` starts from the
 initial state (zeros) and no previous action, exactly as an episode does at deployment;
@@ -43,8 +39,8 @@ the reward measured online, as ARP-DT does.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import lightning.pytorch as pl
@@ -55,203 +51,51 @@ from torch import nn
 from arp_lightning.losses import (
     action_nll,
     arp_rssm_loss,
-    gaussian_parameters,
     kl_balanced,
     observation_nll,
     return_nll,
 )
-from arp_lightning.models.mvmae import MAEFrameEncoder, load_mvmae
+from arp_lightning.models.hyperparameters import as_group, save_plain_hyperparameters
 from arp_lightning.models.policy import RolloutContext
+from arp_lightning.models.rssm import RSSM, RSSMSizes
 from arp_lightning.models.rssm_figures import log_predictions
-from arp_lightning.models.schedule import adamw_warmup_cosine
+from arp_lightning.models.schedule import Optimization, adamw_warmup_cosine
+from arp_lightning.models.vision import (
+    FRAME_SIZE,
+    ConvDecoder,
+    Vision,
+    frame_encoder,
+    frame_targets,
+)
 
-FRAME_SIZE = 64
-
-
-def spatial_softmax(maps: torch.Tensor) -> torch.Tensor:
-    """Feature maps [N, K, H, W] -> the expected (x, y) of each map's softmax over its
-    positions, [N, 2K] in [-1, 1] (Levine et al. 2016, "End-to-End Training of Deep
-    Visuomotor Policies", section 4.1; the temperature is the caller's scaling of ``maps``):
-    where in the frame each feature is, as numbers that move linearly with what they find."""
-    n, k, h, w = maps.shape
-    attention = maps.flatten(2).softmax(-1).view(n, k, h, w)
-    xs = torch.linspace(-1.0, 1.0, w, device=maps.device)
-    ys = torch.linspace(-1.0, 1.0, h, device=maps.device)
-    return torch.cat([(attention.sum(2) * xs).sum(-1), (attention.sum(3) * ys).sum(-1)], -1)
+# DreamerV2's world-model optimizer (DMC), with a linear warmup; sizes scaled down for CPUs
+WORLD_MODEL_OPTIMIZATION = Optimization(lr=3e-4, weight_decay=0.0, warmup_steps=100)
+RSSM_SIZES, CONV_VISION = RSSMSizes(), Vision()
 
 
-class ConvEncoder(nn.Module):
-    """DreamerV2's image encoder: four 4x4 stride-2 convolutions (depth d, 2d, 4d, 8d) on
-    S stacked 64x64 RGB frames ``[N, S, 64, 64, 3]`` uint8 -> ``[N, 32 d]``; with
-    ``keypoints`` K > 0, K spatial-softmax keypoints of the second layer's 14x14 maps are
-    appended (``[N, 32 d + 2 K]``)."""
+@dataclass(frozen=True)
+class Objective:
+    """The weights of the world model's loss (:func:`~arp_lightning.losses.arp_rssm_loss`)
+    and its KL (:func:`~arp_lightning.losses.kl_balanced`).
 
-    input_key = "frames"
-    KEYPOINT_LAYER = 3  # index in ``net`` of the second convolution's activation
+    Args:
+        beta: the weight of the KL term.
+        kl_balance: DreamerV2's KL balancing (0.8): the share of the KL's gradient that
+            moves the prior toward the posterior.
+        free_nats: DreamerV2's floor of the KL (1.0).
+        return_weight, action_weight: the weights of the return and action NLLs (paper: 1).
+    """
 
-    def __init__(self, depth: int, frame_stack: int, keypoints: int = 0) -> None:
-        super().__init__()
-        channels = [3 * frame_stack, depth, 2 * depth, 4 * depth, 8 * depth]
-        layers = []
-        for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
-            layers += [nn.Conv2d(c_in, c_out, 4, stride=2), nn.ELU()]
-        self.net = nn.Sequential(*layers, nn.Flatten())
-        self.keypoint_maps = nn.Conv2d(2 * depth, keypoints, 1) if keypoints else None
-        # the softmax's learned inverse temperature (log), started sharp: at 1 the maps of
-        # a fresh conv are nearly flat and every keypoint sits at the frame's centre
-        self.keypoint_log_sharpness = (nn.Parameter(torch.full((keypoints, 1, 1), math.log(10.0)))
-                                       if keypoints else None)
-        self.out_dim = 32 * depth + 2 * keypoints
-
-    def frame_inputs(self, frames: torch.Tensor) -> torch.Tensor:
-        """The per-frame input of a uint8 frame is the frame itself."""
-        return frames
-
-    def forward(self, stacked: torch.Tensor) -> torch.Tensor:
-        n, s, h, w, c = stacked.shape
-        x = stacked.permute(0, 1, 4, 2, 3).reshape(n, s * c, h, w).float() / 255.0 - 0.5
-        if self.keypoint_maps is None:
-            return self.net(x)
-        for i, layer in enumerate(self.net):
-            x = layer(x)
-            if i == self.KEYPOINT_LAYER:
-                points = spatial_softmax(self.keypoint_maps(x)
-                                         * self.keypoint_log_sharpness.exp())
-        return torch.cat([x, points], -1)
-
-
-class ConvDecoder(nn.Module):
-    """DreamerV2's image decoder: features -> the mean of o_t, ``[N, 3, 64, 64]`` on the
-    encoder's pixel scale [-0.5, 0.5]."""
-
-    def __init__(self, feature_dim: int, depth: int) -> None:
-        super().__init__()
-        self.net = nn.Sequential(
-            nn.Linear(feature_dim, 32 * depth), nn.Unflatten(1, (32 * depth, 1, 1)),
-            nn.ConvTranspose2d(32 * depth, 4 * depth, 5, stride=2), nn.ELU(),
-            nn.ConvTranspose2d(4 * depth, 2 * depth, 5, stride=2), nn.ELU(),
-            nn.ConvTranspose2d(2 * depth, depth, 6, stride=2), nn.ELU(),
-            nn.ConvTranspose2d(depth, 3, 6, stride=2),
-        )
-
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
-        return self.net(features)
-
-
-def frame_encoder(depth: int, frame_stack: int, keypoints: int, mvmae_checkpoint: str | None,
-                  mvmae_finetune: bool, mvmae_token_dim: int) -> ConvEncoder | MAEFrameEncoder:
-    """The conv encoder, or the pretrained multi-view autoencoder's when a checkpoint is
-    named (see :class:`ARPRSSM`'s arguments)."""
-    if mvmae_checkpoint is None:
-        return ConvEncoder(depth, frame_stack, keypoints)
-    if keypoints:
-        raise ValueError("model.keypoints are the conv encoder's; set them to 0 with "
-                         "model.mvmae_checkpoint")
-    return MAEFrameEncoder(load_mvmae(mvmae_checkpoint), frame_stack, mvmae_token_dim,
-                           mvmae_finetune)
-
-
-def frame_targets(frames: torch.Tensor) -> torch.Tensor:
-    """uint8 frames [..., H, W, 3] as decoder targets [..., 3, H, W] in [-0.5, 0.5]."""
-    return frames.movedim(-1, -3).float() / 255.0 - 0.5
+    beta: float = 1.0
+    kl_balance: float = 0.8
+    free_nats: float = 1.0
+    return_weight: float = 1.0
+    action_weight: float = 1.0
 
 
 def mlp(n_in: int, hidden: int, n_out: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(n_in, hidden), nn.ELU(), nn.Linear(hidden, hidden), nn.ELU(),
                          nn.Linear(hidden, n_out))
-
-
-class RSSM(nn.Module):
-    """The recurrent state-space model: one :meth:`step` per time step, :meth:`observe` over
-    windows. The state is ``(h, z)``: h [B, deter], z [B, stoch]: ``groups`` one-hots of
-    ``classes`` (categorical, stoch = groups * classes) or ``groups`` Gaussian dims (gaussian).
-
-    The posterior and prior "logits" are the distributions' parameters [B, groups, classes]
-    (categorical) or [B, groups, 2] (gaussian: the mean and the pre-softplus std)."""
-
-    def __init__(self, action_dim: int, embed_dim: int, condition_dim: int, deter: int,
-                 groups: int, classes: int, hidden: int,
-                 latent: Literal["categorical", "gaussian"] = "categorical",
-                 min_std: float = 0.1) -> None:
-        super().__init__()
-        if latent not in ("categorical", "gaussian"):
-            raise ValueError(f"model.latent must be 'categorical' or 'gaussian', got '{latent}'")
-        self.groups, self.classes, self.deter = groups, classes, deter
-        self.kind, self.min_std = latent, min_std
-        self.stats = classes if latent == "categorical" else 2
-        self.stoch = groups * classes if latent == "categorical" else groups
-        out = groups * self.stats
-        self.input = nn.Sequential(nn.Linear(self.stoch + action_dim, hidden), nn.ELU())
-        self.gru = nn.GRUCell(hidden, deter)
-        self.prior = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, out))
-        self.posterior = nn.Sequential(
-            nn.Linear(deter + embed_dim + condition_dim, hidden), nn.ELU(), nn.Linear(hidden, out)
-        )
-
-    @property
-    def feature_dim(self) -> int:
-        return self.deter + self.stoch
-
-    def initial(self, batch: int, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
-        return (torch.zeros(batch, self.deter, device=device),
-                torch.zeros(batch, self.stoch, device=device))
-
-    def latent(self, logits: torch.Tensor) -> torch.Tensor:
-        """z from logits [B, groups, classes]: a straight-through one-hot sample in training,
-        the mode in eval mode; flattened to [B, groups * classes]. Gaussian parameters
-        [B, groups, 2]: mean + std * noise in training (reparameterized), the mean in eval."""
-        if self.kind == "gaussian":
-            mean, std = gaussian_parameters(logits, self.min_std)
-            return mean + std * torch.randn_like(std) if self.training else mean
-        if self.training:
-            probs = logits.softmax(-1)
-            index = torch.distributions.Categorical(probs=probs).sample()
-            sample = F.one_hot(index, self.classes).to(probs) + probs - probs.detach()
-        else:
-            sample = F.one_hot(logits.argmax(-1), self.classes).to(logits)
-        return sample.flatten(1)
-
-    def step(
-        self, h: torch.Tensor, z: torch.Tensor, action: torch.Tensor, embedding: torch.Tensor,
-        condition: torch.Tensor | None,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """h_t = GRU(h_{t-1}, [z_{t-1}, a_{t-1}]); the prior's logits from h_t and the
-        posterior's from [h_t, embed(o_t), embed(R_t)] (without R_t when ``condition`` is
-        None). Returns h_t and the posterior and prior logits [B, groups, classes] (gaussian:
-        [B, groups, 2])."""
-        h = self.gru(self.input(torch.cat([z, action], -1)), h)
-        shape = (len(h), self.groups, self.stats)
-        seen = [h, embedding] if condition is None else [h, embedding, condition]
-        return h, self.posterior(torch.cat(seen, -1)).view(shape), self.prior(h).view(shape)
-
-    def observe(
-        self, embeddings: torch.Tensor, conditions: torch.Tensor | None, actions: torch.Tensor,
-        mask: torch.Tensor, posterior: torch.Tensor | None = None,
-    ) -> dict[str, torch.Tensor]:
-        """Run the model over windows: embeddings [B, K, E], conditions [B, K, C] or None,
-        actions [B, K, A] (a_t, fed to step t + 1), mask [B, K]. Steps where ``posterior``
-        [B, K] is False take z_t from the prior instead: open-loop prediction.
-
-        Returns ``features`` [B, K, F] (= [h_t, z_t]) and the ``posterior_logits`` and
-        ``prior_logits`` [B, K, groups, classes].
-        """
-        b, k = mask.shape
-        h0, z0 = self.initial(b, embeddings.device)
-        h, z, previous = h0, z0, torch.zeros_like(actions[:, 0])
-        out = {"features": [], "posterior_logits": [], "prior_logits": []}
-        for t in range(k):
-            condition = None if conditions is None else conditions[:, t]
-            h_t, post, prior = self.step(h, z, previous, embeddings[:, t], condition)
-            z_t = self.latent(post)
-            if posterior is not None:
-                z_t = torch.where(posterior[:, t, None], z_t, self.latent(prior))
-            keep = mask[:, t, None]
-            h, z = torch.where(keep, h_t, h0), torch.where(keep, z_t, z0)
-            previous = torch.where(keep, actions[:, t], torch.zeros_like(previous))
-            for key, value in (("features", torch.cat([h, z], -1)), ("posterior_logits", post),
-                               ("prior_logits", prior)):
-                out[key].append(value)
-        return {key: torch.stack(values, 1) for key, values in out.items()}
 
 
 class RecurrentRolloutContext(RolloutContext):
@@ -280,31 +124,20 @@ class ARPRSSM(pl.LightningModule):
 
     Args:
         action_type: ``continuous`` (a Box: the Pick Up Cup keypoints and gripper, a Gaussian
-            mean per dim) or ``discrete`` (a Discrete space: logits, cross entropy).
-        action_dim: the Box's size, or the number of discrete actions.
+            mean per dim) or ``discrete`` (a Discrete space: logits, cross entropy); under
+            ``arp fit``, the training store's (linked from the data).
+        action_dim: the Box's size, or the number of discrete actions (linked likewise).
         conditioning: ``return`` (the posterior sees R_t; a return decoder) or ``none``.
-        context_length: window length K of the training sequences (``data.context_length``).
+        context_length: window length K of the training sequences (under ``arp fit``:
+            ``data.context_length``).
         frame_stack: frames stacked into one observation (``data.frame_stack``; 1 in Dreamer).
-        depth: conv width d (DreamerV2: 48); deter: GRU state size (DreamerV2: 600);
-        groups, classes: the categorical latent (DreamerV2: 32 x 32); hidden: MLP width.
-        latent: ``categorical`` (DreamerV2) or ``gaussian`` (PlaNet: ``groups`` Gaussian dims,
-            ``classes`` unused); min_std: the Gaussian's std floor (DreamerV1: 0.1).
-        return_embed: width of the R_t embedding the posterior reads.
-        beta: KL weight; kl_balance, free_nats: DreamerV2's 0.8 and 1.0.
-        return_weight, action_weight: weights of the return and action NLLs (paper: 1).
-        lr, weight_decay, warmup_steps: AdamW with linear warmup and cosine decay.
+        rssm: the state's sizes and latent (:class:`~arp_lightning.models.rssm.RSSMSizes`).
+        vision: the frames' encoder and decoder (:class:`~arp_lightning.models.vision.Vision`).
+        objective: the loss's weights and KL (:class:`Objective`).
+        optim: AdamW with linear warmup and cosine decay
+            (:class:`~arp_lightning.models.schedule.Optimization`).
         sample_actions: sample discrete actions at deployment (else argmax); continuous
             actions are the predicted mean, clipped to [-1, 1].
-        keypoints: spatial-softmax keypoints appended to the frame embedding (0: none, as
-            Dreamer); image coordinates that a policy can extrapolate from where a flat
-            conv embedding cannot (a cup in an unseen part of the table).
-        mvmae_checkpoint: a checkpoint of the multi-view masked autoencoder
-            (``arp fit --config configs/pickup_cup/mvmae.yaml``) to encode the frames with
-            instead of the conv encoder (null: the conv encoder); it is read again whenever
-            the model is built, so it must stay where it is.
-        mvmae_finetune: train the autoencoder with the world model's loss (else frozen, as
-            MV-MWM's representations are).
-        mvmae_token_dim: the width each of its patch tokens is projected to.
     """
 
     def __init__(
@@ -314,30 +147,14 @@ class ARPRSSM(pl.LightningModule):
         conditioning: Literal["return", "none"] = "return",
         context_length: int = 8,
         frame_stack: int = 1,
-        depth: int = 32,
-        deter: int = 256,
-        groups: int = 16,
-        classes: int = 16,
-        hidden: int = 256,
-        return_embed: int = 32,
-        beta: float = 1.0,
-        kl_balance: float = 0.8,
-        free_nats: float = 1.0,
-        return_weight: float = 1.0,
-        action_weight: float = 1.0,
-        lr: float = 3e-4,
-        weight_decay: float = 0.0,
-        warmup_steps: int = 100,
+        rssm: RSSMSizes = RSSM_SIZES,
+        vision: Vision = CONV_VISION,
+        objective: Objective = Objective(),
+        optim: Optimization = WORLD_MODEL_OPTIMIZATION,
         sample_actions: bool = True,
-        latent: Literal["categorical", "gaussian"] = "categorical",
-        min_std: float = 0.1,
-        keypoints: int = 0,
-        mvmae_checkpoint: str | None = None,
-        mvmae_finetune: bool = False,
-        mvmae_token_dim: int = 8,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        save_plain_hyperparameters(self)
         if action_type not in ("continuous", "discrete"):
             raise ValueError(
                 f"model.action_type must be 'continuous' or 'discrete', got '{action_type}'")
@@ -347,16 +164,17 @@ class ARPRSSM(pl.LightningModule):
                             ("frame_stack", frame_stack)):
             if value < 1:
                 raise ValueError(f"model.{name} must be at least 1, got {value}")
+        sizes, vision = as_group(RSSMSizes, rssm), as_group(Vision, vision)
+        self.objective, self.optim = as_group(Objective, objective), as_group(Optimization, optim)
         with_return = conditioning == "return"
-        self.obs_encoder = frame_encoder(depth, frame_stack, keypoints, mvmae_checkpoint,
-                                         mvmae_finetune, mvmae_token_dim)
-        self.embed_return = nn.Linear(1, return_embed) if with_return else None
-        self.rssm = RSSM(action_dim, self.obs_encoder.out_dim, return_embed if with_return else 0,
-                         deter, groups, classes, hidden, latent, min_std)
+        self.obs_encoder = frame_encoder(vision, frame_stack)
+        self.embed_return = nn.Linear(1, sizes.return_embed) if with_return else None
+        self.rssm = RSSM(action_dim, self.obs_encoder.out_dim,
+                         sizes.return_embed if with_return else 0, sizes)
         features = self.rssm.feature_dim
-        self.decoder = ConvDecoder(features, depth)
-        self.return_head = mlp(features, hidden, 1) if with_return else None
-        self.policy_head = mlp(features, hidden, action_dim)
+        self.decoder = ConvDecoder(features, vision.depth)
+        self.return_head = mlp(features, sizes.hidden, 1) if with_return else None
+        self.policy_head = mlp(features, sizes.hidden, action_dim)
 
     # --- the network -------------------------------------------------------------------
     @property
@@ -372,7 +190,7 @@ class ARPRSSM(pl.LightningModule):
         return self.obs_encoder(observations.flatten(0, 1)).reshape(b, k, -1)
 
     def conditions(self, returns: torch.Tensor) -> torch.Tensor | None:
-        """embed(R_t) [..., return_embed] for the posterior; None without conditioning."""
+        """embed(R_t) [..., rssm.return_embed] for the posterior; None without conditioning."""
         return None if self.embed_return is None else self.embed_return(returns.float()[..., None])
 
     def action_inputs(self, actions: torch.Tensor) -> torch.Tensor:
@@ -405,12 +223,12 @@ class ARPRSSM(pl.LightningModule):
         observation = observation_nll(reconstruction, target)
         returns = (return_nll(out["return_pred"], batch["returns"].float(), mask)
                    if "return_pred" in out else None)
-        h = self.hparams
+        o = self.objective
         loss, parts = arp_rssm_loss(
             observation, returns, action_nll(out["action"], batch["target_actions"], mask),
-            kl_balanced(out["posterior_logits"], out["prior_logits"], mask, h.kl_balance,
-                        h.free_nats, self.rssm.kind, self.rssm.min_std),
-            h.beta, h.return_weight, h.action_weight,
+            kl_balanced(out["posterior_logits"], out["prior_logits"], mask, o.kl_balance,
+                        o.free_nats, self.rssm.kind, self.rssm.min_std),
+            o.beta, o.return_weight, o.action_weight,
         )
         return loss, parts, out
 
@@ -419,30 +237,16 @@ class ARPRSSM(pl.LightningModule):
         dm = getattr(self.trainer, "datamodule", None) if self._trainer else None
         if dm is None:
             return
-        h = self.hparams
-        for key in ("context_length", "frame_stack"):
-            if dm.hparams[key] != h[key]:
-                raise ValueError(
-                    f"data.{key} ({dm.hparams[key]}) must equal model.{key} ({h[key]})")
         if dm.hparams.features is not None:
             raise ValueError("data.features must be null: ARP-RSSM encodes and reconstructs the "
                              "frames themselves")
-        if h.conditioning == "return" and dm.hparams.label is None:
+        if self.hparams.conditioning == "return" and dm.hparams.label is None:
             raise ValueError("model.conditioning 'return' needs data.label (a return label)")
-        store = dm.train_store
-        if tuple(store.frame_shape) != (FRAME_SIZE, FRAME_SIZE, 3):
-            raise ValueError(f"data.train: {dm.hparams.train} has {tuple(store.frame_shape)} "
-                             f"frames; ARP-RSSM's encoders and decoder take ({FRAME_SIZE}, "
-                             f"{FRAME_SIZE}, 3) (collect with env_kwargs frame_size: {FRAME_SIZE})")
-        space = store.action_space
-        if self.continuous:
-            fits = getattr(space, "shape", None) == (h.action_dim,) and space.dtype.kind == "f"
-        else:
-            fits = getattr(space, "n", None) == h.action_dim
-        if not fits:
-            wanted = f"Box({h.action_dim},)" if self.continuous else f"Discrete({h.action_dim})"
-            raise ValueError(f"data.train: {dm.hparams.train} has actions {space}, but the "
-                             f"model predicts {wanted} (model.action_type, model.action_dim)")
+        shape = tuple(dm.train_store.frame_shape)
+        if shape != (FRAME_SIZE, FRAME_SIZE, 3):
+            raise ValueError(f"data.train: {dm.hparams.train} has {shape} frames; ARP-RSSM's "
+                             f"encoders and decoder take ({FRAME_SIZE}, {FRAME_SIZE}, 3) "
+                             f"(collect with env_kwargs frame_size: {FRAME_SIZE})")
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         loss, parts, _ = self.loss(batch)
@@ -461,8 +265,7 @@ class ARPRSSM(pl.LightningModule):
             log_predictions(self, writer, batch, out, self.global_step)
 
     def configure_optimizers(self) -> dict[str, Any]:
-        h = self.hparams
-        return adamw_warmup_cosine(self, h.lr, h.weight_decay, h.warmup_steps)
+        return adamw_warmup_cosine(self, self.optim)
 
     # --- acting ------------------------------------------------------------------------
     def initial_actions(self, batch: int) -> torch.Tensor:

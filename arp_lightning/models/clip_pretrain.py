@@ -23,7 +23,6 @@ resumes from its last step checkpoint with ``--ckpt_path last``.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import NamedTuple
@@ -34,106 +33,28 @@ import torch
 import torch.nn.functional as F
 from open_clip import ClipLoss
 from safetensors.torch import load_file, save_file
-from torch.utils.data import DataLoader, Dataset
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.retrieval import RetrievalHitRate
 
+from arp_lightning.atomic import atomic_path, write_json_atomic
 from arp_lightning.corpus import (
     FRAME_SIZE,
     GOAL_TEXT,
-    GROUP_SIZE,
     REGION_TEXTS,
     group_caption,
     scene_group_facts,
 )
+from arp_lightning.data.captioned_scenes import SceneBatch
 from arp_lightning.encoder import build_encoder
 from arp_lightning.grounding import LOCATOR_PREFIX, agent_centred_pool, patch_embeddings
 from arp_lightning.losses import agent_locating_loss, patch_grounding_loss
+from arp_lightning.models.hyperparameters import as_group, save_plain_hyperparameters
+from arp_lightning.models.schedule import Optimization
 
 RECALL_AT = (1, 5)
 PROBE_GROUPS, PROBE_GROUP_SIZE = 64, 8
-PATCH_GRID = 8  # the mini-CLIP's 64 x 64 input in 8 x 8 patches
 PATCH_TOP_K = 5
-
-
-class SceneBatch(NamedTuple):
-    frames: torch.Tensor  # uint8 [N, H, W, 3]
-    texts: list[str]  # [N] captions
-    agent_pixels: torch.Tensor  # long [N, 2], -1 where there is nothing to locate
-    patch_labels: torch.Tensor  # long [N, P]: index in REGION_TEXTS of what each patch shows
-    patch_things: torch.Tensor  # bool [N, P]: that is an object or an agent (not stuff)
-
-
-class CaptionedSceneGroups(Dataset):
-    """``size`` scene groups of the corpus with ``seed``, each a :class:`SceneBatch` of its
-    ``group_size`` members, patches labelled on a ``patch_grid`` x ``patch_grid`` split."""
-
-    def __init__(self, seed: int, size: int, group_size: int = GROUP_SIZE,
-                 frame_size: int = FRAME_SIZE, patch_grid: int = PATCH_GRID) -> None:
-        self.seed, self.size, self.group_size, self.frame_size = seed, size, group_size, frame_size
-        self.patch_grid = patch_grid
-
-    def __len__(self) -> int:
-        return self.size
-
-    def __getitem__(self, index: int) -> SceneBatch:
-        group = scene_group_facts(self.seed, index, self.group_size, self.frame_size)
-        texts = [group_caption(self.seed, index, k, f) for k, (_, f) in enumerate(group)]
-        pixels = torch.tensor([f.agent_pixel or (-1, -1) for _, f in group], dtype=torch.long)
-        labels, things = zip(*(patch_targets(f.regions, self.patch_grid) for _, f in group),
-                             strict=True)
-        return SceneBatch(torch.from_numpy(np.stack([frame for frame, _ in group])), texts,
-                          pixels, torch.stack(labels), torch.stack(things))
-
-
-def patch_targets(regions, grid: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """A scene's patch labels as indices of :data:`REGION_TEXTS` (-1: none) and whether
-    each names a thing, long / bool [grid * grid]."""
-    names = regions.patch_labels(grid)
-    labels = [REGION_TEXTS.index(regions.names[i]) if i >= 0 else -1 for i in names]
-    things = [i >= 0 and regions.things[i] for i in names]
-    return torch.tensor(labels, dtype=torch.long), torch.tensor(things, dtype=torch.bool)
-
-
-def collate(batch: list[SceneBatch]) -> SceneBatch:
-    """Whole groups side by side: frames [B * K, H, W, 3], their B * K captions, ..."""
-    return SceneBatch(torch.cat([b.frames for b in batch]), [t for b in batch for t in b.texts],
-                      *(torch.cat([getattr(b, k) for b in batch])
-                        for k in ("agent_pixels", "patch_labels", "patch_things")))
-
-
-class CaptionedScenesDataModule(L.LightningDataModule):
-    """Train groups from ``seed``; held-out single scenes from ``seed + 1`` (retrieval) and
-    held-out groups from ``seed + 2`` (the progress probe). ``batch_size`` counts scenes."""
-
-    def __init__(
-        self,
-        seed: int = 0,
-        train_size: int = 1_000_000,
-        val_size: int = 512,
-        batch_size: int = 128,
-        group_size: int = GROUP_SIZE,
-        num_workers: int = 0,
-        frame_size: int = FRAME_SIZE,
-        patch_grid: int = PATCH_GRID,
-    ) -> None:
-        super().__init__()
-        if group_size < 1 or batch_size % group_size:
-            raise ValueError(f"data.batch_size: {batch_size} is not a multiple of "
-                             f"data.group_size ({group_size})")
-        self.save_hyperparameters()
-        self.train_set = CaptionedSceneGroups(seed, train_size, group_size, frame_size,
-                                              patch_grid)
-        self.val_set = CaptionedSceneGroups(seed + 1, val_size, 1, frame_size, patch_grid)
-
-    def train_dataloader(self) -> DataLoader:
-        h = self.hparams
-        return DataLoader(self.train_set, batch_size=h.batch_size // h.group_size, shuffle=True,
-                          num_workers=h.num_workers, collate_fn=collate,
-                          persistent_workers=h.num_workers > 0)
-
-    def val_dataloader(self) -> DataLoader:
-        return DataLoader(self.val_set, batch_size=self.hparams.batch_size, collate_fn=collate)
+CLIP_OPTIMIZATION = Optimization(lr=1e-3, weight_decay=0.1, warmup_steps=50)
 
 
 class ProgressProbe(NamedTuple):
@@ -197,14 +118,13 @@ class MiniClipPretrain(L.LightningModule):
     random weights (default: the ``mini_clip`` architecture) or continued from exported ones,
     plus ``locate_weight`` * the agent-locating loss and ``ground_weight`` * the dense
     grounding loss (patches that show stuff weighted ``stuff_weight``). ``centred_width``:
-    the width in patches of the agent-centred embedding the probes also measure."""
+    the width in patches of the agent-centred embedding the probes also measure. ``optim``:
+    AdamW (weight decay on the weight matrices only) with linear warmup and cosine decay."""
 
     def __init__(
         self,
         encoder: dict | None = None,
-        lr: float = 1e-3,
-        weight_decay: float = 0.1,
-        warmup_steps: int = 50,
+        optim: Optimization = CLIP_OPTIMIZATION,
         seed: int = 0,
         export_path: str | None = None,
         probe_seed: int = 2,
@@ -216,7 +136,8 @@ class MiniClipPretrain(L.LightningModule):
         centred_width: float = 2.0,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        save_plain_hyperparameters(self)
+        self.optim = as_group(Optimization, optim)
         spec = dict(encoder or {"name": "mini_clip", "checkpoint": None})
         self.encoder = build_encoder(spec, seed=seed)
         # The locating head reads one logit per patch token; exported beside the weights.
@@ -355,11 +276,11 @@ class MiniClipPretrain(L.LightningModule):
         rest = [p for n, p in self.named_parameters() if not (p.ndim >= 2 and "embedding" not in n)]
         # fused: the unfused CPU step over the 4.7 M-entry token table cost 8x more
         optimizer = torch.optim.AdamW(
-            [{"params": decay, "weight_decay": self.hparams.weight_decay},
-             {"params": rest, "weight_decay": 0.0}], lr=self.hparams.lr, fused=True,
+            [{"params": decay, "weight_decay": self.optim.weight_decay},
+             {"params": rest, "weight_decay": 0.0}], lr=self.optim.lr, fused=True,
         )
         total = max(int(self.trainer.estimated_stepping_batches), 1)
-        warmup = min(self.hparams.warmup_steps, max(total - 1, 0))
+        warmup = min(self.optim.warmup_steps, max(total - 1, 0))
         schedule = torch.optim.lr_scheduler.SequentialLR(
             optimizer,
             [torch.optim.lr_scheduler.LinearLR(optimizer, 1e-3, 1.0, max(warmup, 1)),
@@ -382,17 +303,15 @@ def export_open_clip_weights(model: torch.nn.Module, path: str | os.PathLike,
     file for other suffixes) with the agent-locating head's weights under
     ``agent_locator.``, atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
     state = dict(model.state_dict())
     if locator is not None:
         state |= {LOCATOR_PREFIX + k: v for k, v in locator.state_dict().items()}
     state = {k: v.detach().cpu().contiguous() for k, v in state.items()}
-    if path.suffix == ".safetensors":
-        save_file(state, tmp)
-    else:
-        torch.save(state, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as partial:
+        if path.suffix == ".safetensors":
+            save_file(state, partial)
+        else:
+            torch.save(state, partial)
     print(f"mini-CLIP weights exported to {path}")
     return path
 
@@ -423,6 +342,4 @@ def write_record(weights: str | os.PathLike, config: dict, steps: int,
     record = {"weights": weights.name, "bytes": weights.stat().st_size,
               "fingerprint": build_encoder(spec).fingerprint, "steps": steps,
               "config": config, "metrics": metrics}
-    path = weights.with_suffix(".json")
-    path.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-    return path
+    return write_json_atomic(weights.with_suffix(".json"), record)

@@ -19,7 +19,7 @@ convolutional stem, and single moments instead of its video autoencoding over fr
 sequences.
 
 :class:`MAEFrameEncoder` is the world model's encoder through a pretrained autoencoder
-(``ARPRSSM``'s ``mvmae_checkpoint``).
+(``ARPRSSM``'s ``vision.mvmae_checkpoint``).
 """
 
 from __future__ import annotations
@@ -138,7 +138,7 @@ class MultiViewMAE(nn.Module):
 def load_mvmae(checkpoint: str) -> MultiViewMAE:
     """The autoencoder of a checkpoint of ``arp fit --config configs/pickup_cup/mvmae.yaml``
     (:class:`~arp_lightning.models.mvmae_pretrain.MVMAEPretraining`)."""
-    field = "model.mvmae_checkpoint"
+    field = "model.vision.mvmae_checkpoint"
     saved = read_checkpoint(checkpoint, field)
     state = {key.removeprefix("mae."): value for key, value in saved.get("state_dict", {}).items()
              if key.startswith("mae.")}

@@ -25,19 +25,21 @@ import torch
 from torchvision.utils import make_grid
 
 from arp_lightning.losses import masked_patch_loss
+from arp_lightning.models.hyperparameters import as_group, save_plain_hyperparameters
 from arp_lightning.models.mvmae import MultiViewMAE, patchify, unpatchify, view_masking
-from arp_lightning.models.schedule import adamw_warmup_cosine
+from arp_lightning.models.schedule import Optimization, adamw_warmup_cosine
+
+MAE_OPTIMIZATION = Optimization(lr=1e-3, weight_decay=0.05, warmup_steps=100)  # MAE's decay 0.05
 
 
 class MVMAEPretraining(pl.LightningModule):
     """The :class:`~arp_lightning.models.mvmae.MultiViewMAE` (its arguments: ``views`` to
-    ``decoder_heads``) and its training.
+    ``decoder_heads``; under ``arp fit``, ``views`` are the data's) and its training.
 
     Args:
         mask_ratio: the share of every partly visible view's patches that is masked (MAE's
             0.75; one other view is always masked whole).
-        lr, weight_decay, warmup_steps: AdamW (MAE's betas 0.9, 0.95) with linear warmup
-            and cosine decay.
+        optim: AdamW (MAE's betas 0.9, 0.95) with linear warmup and cosine decay.
         figures: samples shown in TensorBoard.
     """
 
@@ -53,13 +55,12 @@ class MVMAEPretraining(pl.LightningModule):
         decoder_depth: int = 2,
         decoder_heads: int = 4,
         mask_ratio: float = 0.75,
-        lr: float = 1e-3,
-        weight_decay: float = 0.05,
-        warmup_steps: int = 100,
+        optim: Optimization = MAE_OPTIMIZATION,
         figures: int = 4,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        save_plain_hyperparameters(self)
+        self.optim = as_group(Optimization, optim)
         self.mae = MultiViewMAE(views, image_size, patch_size, dim, depth, heads, decoder_dim,
                                 decoder_depth, decoder_heads)
         view_masking(1, len(views), self.mae.num_patches, mask_ratio)  # a bad ratio: one line
@@ -85,9 +86,6 @@ class MVMAEPretraining(pl.LightningModule):
         dm = getattr(self.trainer, "datamodule", None) if self._trainer else None
         if dm is None:
             return
-        if list(dm.hparams.views) != list(self.mae.views):
-            raise ValueError(f"data.views {list(dm.hparams.views)} must equal model.views "
-                             f"{list(self.mae.views)}")
         size = self.mae.image_size
         if tuple(dm.train_store.frame_shape) != (size, size, 3):
             raise ValueError(f"data.train: {dm.hparams.train} has "
@@ -118,8 +116,7 @@ class MVMAEPretraining(pl.LightningModule):
                                                  self.mae.patch_size), self.global_step)
 
     def configure_optimizers(self) -> dict[str, Any]:
-        h = self.hparams
-        return adamw_warmup_cosine(self, h.lr, h.weight_decay, h.warmup_steps, betas=(0.9, 0.95))
+        return adamw_warmup_cosine(self, self.optim, betas=(0.9, 0.95))
 
 
 @torch.no_grad()

@@ -12,8 +12,6 @@ so an interrupted collection resumes; the stores are locked while they are writt
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +20,7 @@ import gymnasium
 from tqdm import tqdm
 
 from arp_lightning.expert import Expert, check_drives, env_class, run_episode
+from arp_lightning.fingerprint import fingerprint
 from arp_lightning.registry import EXPERTS, stage
 from arp_lightning.store import StoreError, StoreLock, StoreWriter, TrajectoryStore
 from arp_lightning.views import env_views
@@ -65,19 +64,30 @@ def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, 
     record = {"stage": "collect", "env": env_id, "env_kwargs": env_kwargs, "expert": expert,
               "split": {**asdict(split), "env": env_id}, "instruction": instruction,
               "keep_failures": keep_failures, **expert_record(demonstrator)}
-    digest = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
-    return {**record, "fingerprint": digest}
+    return {**record, "fingerprint": fingerprint(record)}
 
 
-def up_to_date(path: Path, fingerprint: str) -> bool:
-    """Whether ``path`` is a finished store collected with the settings of ``fingerprint``."""
+@dataclass(frozen=True)
+class CollectedStore:
+    """A split's finished store: its file, its instruction and the fingerprint of the
+    settings it was collected with (its ``provenance``)."""
+
+    path: Path
+    instruction: str
+    fingerprint: str
+
+
+def finished_store(path: Path, settings: str) -> CollectedStore | None:
+    """The store at ``path`` where it is finished and was collected with the settings of
+    fingerprint ``settings``; None otherwise."""
     try:
         store = TrajectoryStore(path)
     except StoreError:
-        return False
-    same = store.provenance.get("fingerprint") == fingerprint
+        return None
+    same = store.provenance.get("fingerprint") == settings
+    instruction = store.instruction
     store.close()
-    return same
+    return CollectedStore(path, instruction, settings) if same else None
 
 
 def collect_split(
@@ -125,7 +135,7 @@ def collect(
     instruction: str | None = None,
     keep_failures: bool = False,
     overwrite: bool = False,
-) -> None:
+) -> dict[str, CollectedStore]:
     """Collect expert demonstrations into one trajectory store per split.
 
     Args:
@@ -139,6 +149,9 @@ def collect(
         keep_failures: store episodes the expert failed too (default: draw another).
         overwrite: replace existing stores instead of stopping (stores collected with the
             same settings are kept without it).
+
+    Returns:
+        Split name -> its store, with its instruction and settings' fingerprint.
     """
     if not splits:
         raise ValueError("collect: splits is empty; give at least one, e.g. train: {episodes: 10}")
@@ -157,8 +170,9 @@ def collect(
                                 keep_failures, demonstrator)
                for name, split in splits.items()}
     with StoreLock(targets.values(), exclusive=True):
-        todo = [name for name in splits if overwrite
-                or not up_to_date(targets[name], records[name]["fingerprint"])]
+        done = {} if overwrite else {
+            name: finished_store(targets[name], records[name]["fingerprint"]) for name in splits}
+        todo = [name for name in splits if done.get(name) is None]
         stale = [str(targets[name]) for name in todo if targets[name].exists()]
         if stale and not overwrite:
             raise ValueError(f"collect: {stale[0]} exists; set overwrite: true to replace it "
@@ -167,13 +181,14 @@ def collect(
             if name not in todo:
                 print(f"collect: {targets[name]} up to date, skipped")
         for name in todo:
-            _collect_one(targets[name], splits[name], env, kwargs, demonstrator, instruction,
-                         keep_failures, name, records[name])
+            done[name] = _collect_one(targets[name], splits[name], env, kwargs, demonstrator,
+                                      instruction, keep_failures, name, records[name])
+    return {name: done[name] for name in splits}
 
 
 def _collect_one(path: Path, split: Split, env: str, env_kwargs: dict[str, Any],
                  demonstrator: Expert, instruction: str | None, keep_failures: bool, name: str,
-                 record: dict[str, Any]) -> None:
+                 record: dict[str, Any]) -> CollectedStore:
     """Make the split's env, check it has an instruction, and play its store."""
     split_env = make_env(split.env or env, env_kwargs, split)
     text = instruction or getattr(split_env.unwrapped, "instruction", None)
@@ -183,3 +198,4 @@ def _collect_one(path: Path, split: Split, env: str, env_kwargs: dict[str, Any],
     collect_split(path, split_env, demonstrator, split, text, keep_failures, name, record)
     split_env.close()
     print(f"collect: wrote {path}")
+    return CollectedStore(path, text, record["fingerprint"])

@@ -3,27 +3,45 @@ cycle-consistency of its hidden states (paper, sections 4.1 and 4.5)."""
 
 from __future__ import annotations
 
-import importlib
 import json
-import math
-import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.atomic import write_json_atomic
 from arp_lightning.errors import read_checkpoint
-from arp_lightning.evaluation.evaluate import Deployment, evaluate_policy, policy_cycle_consistency
+from arp_lightning.evaluation.evaluate import (
+    DEFAULT_ROLLOUT,
+    Deployment,
+    RolloutSettings,
+    evaluate_policy,
+    policy_cycle_consistency,
+)
+from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.registry import stage
-from arp_lightning.stages.report import rate_text
+from arp_lightning.stages.report import json_ready, rate_text
 
 MAZE_I_ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
 
-
 # The policies a checkpoint may hold; one without a class path (a fit outside ``arp fit``)
 # holds the first.
-POLICY_CLASSES = (
-    "arp_lightning.models.arp_dt.ARPDecisionTransformer",
-    "arp_lightning.models.arp_rssm.ARPRSSM",
-)
+POLICY_CLASSES = (ARPDecisionTransformer, ARPRSSM)
+
+
+def policy_class(hyper_parameters: Mapping[str, Any], ckpt: str) -> type:
+    """The policy class a checkpoint's hyperparameters name (``_class_path``, which
+    ``arp fit`` records), matched by class name so that a class that moved between modules
+    still loads; one of :data:`POLICY_CLASSES`."""
+    class_path = hyper_parameters.get("_class_path")
+    if class_path is None:
+        return POLICY_CLASSES[0]
+    known = {cls.__name__: cls for cls in POLICY_CLASSES}
+    name = class_path.rsplit(".", 1)[-1]
+    if name not in known:
+        raise ValueError(f"ckpt: {ckpt} holds a {class_path}, not a policy (one of "
+                         f"{', '.join(known)})")
+    return known[name]
 
 
 def load_policy(ckpt: str, device: str = "cpu"):
@@ -32,24 +50,9 @@ def load_policy(ckpt: str, device: str = "cpu"):
     data = read_checkpoint(path, "ckpt")
     if "datamodule_hyper_parameters" not in data:
         raise ValueError(f"ckpt: {ckpt} holds no TrajectoryDataModule settings (train store)")
-    class_path = data.get("hyper_parameters", {}).get("_class_path", POLICY_CLASSES[0])
-    if class_path not in POLICY_CLASSES:
-        raise ValueError(f"ckpt: {ckpt} holds a {class_path}, not a policy (one of "
-                         f"{', '.join(POLICY_CLASSES)})")
-    module, name = class_path.rsplit(".", 1)
-    policy_class = getattr(importlib.import_module(module), name)
-    policy = policy_class.load_from_checkpoint(path, map_location=device).eval()
+    policy_cls = policy_class(data.get("hyper_parameters", {}), ckpt)
+    policy = policy_cls.load_from_checkpoint(path, map_location=device).eval()
     return policy, dict(data["datamodule_hyper_parameters"])
-
-
-def write_json(path: Path, payload: dict[str, Any]) -> Path:
-    """Write JSON atomically (temporary name, then rename); NaN becomes null."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in payload.items()}
-    partial = path.with_name(path.name + ".partial")
-    partial.write_text(json.dumps(clean, indent=2, sort_keys=True) + "\n")
-    os.replace(partial, path)
-    return path
 
 
 def _run_dir(ckpt: str) -> Path:
@@ -64,17 +67,12 @@ def evaluate(
     envs: dict[str, str] | None = None,
     episodes: int = 100,
     quantile: float = 0.9,
-    expert: str | dict[str, Any] = "maze_bfs",
-    batch_size: int = 64,
     videos: int = 2,
-    seed: int = 0,
     out: str | None = None,
-    cache_dir: str | None = "runs/cache/expert",
     device: str = "cpu",
-    env_kwargs: dict[str, Any] | None = None,
-    env_instruction: bool = False,
     hparams: dict[str, Any] | None = None,
-) -> None:
+    rollout: RolloutSettings = DEFAULT_ROLLOUT,
+) -> dict[str, Any]:
     """Roll out a checkpoint on train and test envs: success, expert-normalized score, length
     and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none).
 
@@ -84,46 +82,44 @@ def evaluate(
         envs: name -> Gymnasium id (default: Maze I train and test).
         episodes: levels per env (the paper: 100).
         quantile: target return = this quantile of the dataset's returns (paper: 0.9).
-        expert: the expert whose success on the same levels normalizes the score.
-        batch_size: envs stepped together (one policy and one reward call per step).
         videos: episodes per env logged as videos with their reward curves.
-        seed: seeds the levels (reset(seed=seed + i)) and the sampled actions.
         out: results JSON (default: ``<run>/evaluation.json``); TensorBoard events and
             reward-curve PNGs go beside it.
-        cache_dir: where the expert's results per level set are cached.
         device: torch device of the policy and the reward encoder.
-        env_kwargs: keyword arguments of the envs (e.g. ``max_episode_steps`` for smoke runs),
-            over those the training store was collected with (its ``provenance``), which
-            apply otherwise.
-        env_instruction: online rewards and text conditioning use each env's own
-            instruction (a test env with a new one: CoinRun-bluegem, Maze III, section 4.3);
-            false: the training label's.
         hparams: what identifies the run (method, task, seed, ...); written with the scores
             to TensorBoard's HParams tab (the checkpoint and seed by default).
+        rollout: how the policy is played (expert, batch size, seed, env kwargs, ...).
+
+    Returns:
+        The scores, as written to ``out``.
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
-    if played_with := deployment.env_kwargs_with(env_kwargs):
+    if played_with := deployment.env_kwargs_with(rollout.env_kwargs):
         print(f"arp evaluate: env_kwargs {json.dumps(played_with)}")
-    metrics, played = evaluate_policy(
-        policy, deployment, envs or MAZE_I_ENVS, episodes, expert, batch_size, videos, seed,
-        cache_dir, env_kwargs=env_kwargs, use_env_instruction=env_instruction,
-    )
+    envs = envs or MAZE_I_ENVS
+    metrics, played = evaluate_policy(policy, deployment, envs, episodes, rollout, videos)
     out_path = Path(out) if out else _run_dir(ckpt) / "evaluation.json"
     _log_evaluation(out_path.parent, played, metrics,
-                    {"ckpt": str(ckpt), "seed": seed, **(hparams or {})})
-    payload = {**metrics, "ckpt": str(ckpt), "episodes": episodes, "seed": seed,
-               "quantile": quantile, "initial_return": deployment.initial_return}
-    write_json(out_path, payload)
-    for name in (envs or MAZE_I_ENVS):
-        ended = ", ".join(f"{k.split('/outcome/')[1].replace('_', ' ')} {v:.3f}"
-                          for k, v in metrics.items() if k.startswith(f"{name}/outcome/"))
-        print(f"arp evaluate: {name}: success {metrics[f'{name}/success_rate']:.3f}, "
-              f"expert-normalized {metrics[f'{name}/expert_normalized_score']:.3f}, "
-              f"length {metrics[f'{name}/episode_length']:.1f}, goal misgeneralization "
-              f"{rate_text(metrics[f'{name}/goal_misgeneralization'])}"
-              + (f"; ended: {ended}" if ended else ""))
+                    {"ckpt": str(ckpt), "seed": rollout.seed, **(hparams or {})})
+    scores = json_ready({**metrics, "ckpt": str(ckpt), "episodes": episodes,
+                         "seed": rollout.seed, "quantile": quantile,
+                         "initial_return": deployment.initial_return})
+    write_json_atomic(out_path, scores)
+    for name in envs:
+        _print_scores(name, metrics)
     print(f"arp evaluate: wrote {out_path}")
+    return scores
+
+
+def _print_scores(name: str, metrics: dict[str, float]) -> None:
+    ended = ", ".join(f"{k.split('/outcome/')[1].replace('_', ' ')} {v:.3f}"
+                      for k, v in metrics.items() if k.startswith(f"{name}/outcome/"))
+    print(f"arp evaluate: {name}: success {metrics[f'{name}/success_rate']:.3f}, "
+          f"expert-normalized {metrics[f'{name}/expert_normalized_score']:.3f}, "
+          f"length {metrics[f'{name}/episode_length']:.1f}, goal misgeneralization "
+          f"{rate_text(metrics[f'{name}/goal_misgeneralization'])}"
+          + (f"; ended: {ended}" if ended else ""))
 
 
 def _log_evaluation(folder: Path, played, metrics: dict[str, float],
@@ -161,15 +157,10 @@ def cycle(
     attempts: int = 8,
     last_steps: int = 10,
     quantile: float = 0.9,
-    expert: str | dict[str, Any] = "maze_bfs",
-    batch_size: int = 64,
-    seed: int = 0,
     out: str | None = None,
-    cache_dir: str | None = "runs/cache/expert",
     device: str = "cpu",
-    env_kwargs: dict[str, Any] | None = None,
-    env_instruction: bool = False,
-) -> None:
+    rollout: RolloutSettings = DEFAULT_ROLLOUT,
+) -> dict[str, Any]:
     """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5).
 
     Args:
@@ -179,25 +170,23 @@ def cycle(
         attempts: sampled rollouts per level, to find a success and a failure on each.
         last_steps: steps at the end of each trajectory that are compared (the paper: 10).
         quantile: target return quantile, as in ``arp evaluate``.
-        expert: gives the goal frames of goal-conditioned policies.
-        batch_size: envs stepped together.
-        seed: seeds the levels and the sampled actions.
         out: results JSON (default: ``<run>/cycle_consistency.json``).
-        cache_dir: where the expert's results are cached.
         device: torch device.
-        env_kwargs: keyword arguments of the envs, over the training store's (as in
-            ``arp evaluate``).
-        env_instruction: the env's own instruction for the online reward and text
-            conditioning (as in ``arp evaluate``).
+        rollout: how the policy is played, as in ``arp evaluate`` (the expert gives the
+            goal frames of goal-conditioned policies).
+
+    Returns:
+        The table, as written to ``out``.
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
     table = policy_cycle_consistency(policy, deployment, env, levels, attempts, last_steps,
-                                     expert, batch_size, seed, cache_dir, env_kwargs,
-                                     env_instruction)
+                                     rollout)
     out_path = Path(out) if out else _run_dir(ckpt) / "cycle_consistency.json"
-    write_json(out_path, {**table, "ckpt": str(ckpt), "env": env, "seed": seed})
+    written = json_ready({**table, "ckpt": str(ckpt), "env": env, "seed": rollout.seed})
+    write_json_atomic(out_path, written)
     _log_scalars(out_path.parent / "evaluation", {f"cycle/{k}": v for k, v in table.items()})
     for key, value in table.items():
         print(f"arp cycle: {key}: {value:.1f}")
     print(f"arp cycle: wrote {out_path}")
+    return written

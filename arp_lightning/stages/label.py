@@ -1,7 +1,7 @@
 """``arp label``: multimodal rewards and returns-to-go for every step of a store (section 3.1).
 
 For each frame o_t of every demonstration, r_t = s(f_vis(o_t), f_txt(x)) through
-:class:`~arp_lightning.encoder.RewardModel` (the path online evaluation uses too), then
+:class:`~arp_lightning.reward.RewardModel` (the path online evaluation uses too), then
 R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale, where m is the training store's minimum
 reward when ``subtract_min`` (as the public code does, so returns fall monotonically along
 an episode) and ``scale`` a power of ten that brings the training returns into [0, 1]
@@ -17,10 +17,9 @@ stored rewards without running the encoder. The stores are locked for the whole 
 any work: a second ``arp label``, or one beside a fit reading the stores, stops at once
 naming the other command.
 
-With ``augment_patch_tokens`` the training store also gets the patch tokens of
-``augment_copies`` augmented copies of its frames (CoinRun's colour jitter and rotation,
-appendix A), so a policy trains on the paper's augmentation without running the frozen
-encoder at every step (:func:`augmented_patch_tokens`).
+Beside the labels it caches the encoder outputs that policies read instead of frames
+(:class:`~arp_lightning.stages.label_caches.Caches`): image embeddings, patch tokens, and
+the patch tokens of augmented copies of the training frames.
 
 The values do not depend on what an earlier, killed run did: the encoder sees the frames
 in batches aligned to absolute frame indices (``[k B, (k + 1) B)`` for its batch size B),
@@ -29,8 +28,7 @@ through the same pass whichever caches are still to write, so a rerun gives the 
 
 from __future__ import annotations
 
-import hashlib
-import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,21 +36,25 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from arp_lightning.data.datamodule import Augmentation, augmented_features_name
-from arp_lightning.encoder import RewardModel, build_encoder, build_reward, patch_key
+from arp_lightning.data.datamodule import augmented_features_name
+from arp_lightning.encoder import build_encoder, patch_key
 from arp_lightning.errors import check_checkpoint_field
+from arp_lightning.fingerprint import fingerprint
 from arp_lightning.registry import stage
 from arp_lightning.returns import auto_return_scale, min_normalized, returns_to_go
+from arp_lightning.reward import RewardModel, build_reward
+from arp_lightning.stages.label_caches import (
+    FEATURE_DTYPES,
+    NO_CACHES,
+    Caches,
+    aligned_batch,
+    write_augmented_patch_tokens,
+)
 from arp_lightning.store import StoreLock, TrajectoryStore, write_step_group
 from arp_lightning.store.sidefiles import check_name
 
-FEATURE_DTYPES = {"float32": np.float32, "float16": np.float16}
 DEFAULT_ENCODER = {"name": "mini_clip"}
 DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
-
-
-def _digest(*parts: Any) -> str:
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def compute_rewards(
@@ -88,68 +90,134 @@ def compute_rewards(
             np.concatenate(tokens) if patches else None)
 
 
-def augmentation_generator(episode: int, copy: int, copies: int) -> torch.Generator:
-    """The generator of copy ``copy`` of one episode's augmentation: its draws depend on
-    nothing but the two indices, so a rerun, or a chunk that cuts the episode, draws the same."""
-    return torch.Generator().manual_seed(episode * copies + copy)
+@dataclass(frozen=True)
+class ReturnSettings:
+    """How rewards become returns-to-go (section 3.1):
+    R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale.
 
-
-def augmented_patch_tokens(
-    store: TrajectoryStore, encoder, augment: Augmentation, copies: int, batch_size: int,
-    progress: tqdm,
-) -> np.ndarray:
-    """Patch tokens [N, copies, h, w, C] (float16) of ``copies`` augmented copies of every
-    frame of ``store`` (paper appendix A: CoinRun's policies see colour-jittered, slightly
-    rotated frames through the frozen encoder).
-
-    Copy k of episode e is one draw of the augmentation applied to all of e's frames, as an
-    online draw per window is (a window lies inside one episode); a training window then
-    reads one of the copies (:class:`~arp_lightning.data.datamodule.TrajectoryWindows`).
-    At the ``learn`` scale's 1.5 epochs an online run draws about 1.5 times per window, so
-    4 copies keep as much variety for a fraction of the encoder passes.
+    Args:
+        gamma: discount of the return-to-go (1 in the paper).
+        subtract_min: m = the training store's minimum reward (0 otherwise).
+        return_scale: divide returns by this; null picks a power of ten (recorded).
     """
-    tokens_of = encoder.patch_encoder
-    key = patch_key(tokens_of.fingerprint)
-    chunk = aligned_batch(batch_size, tokens_of.batch_size)
-    out: np.ndarray | None = None
-    for start, frames in store.iter_frames(chunk):  # each chunk read once, for every copy
-        episodes = store.episode_of_step[start : start + len(frames)]
-        cuts = np.flatnonzero(np.diff(episodes)) + 1
-        parts = list(zip(np.split(frames, cuts), np.split(episodes, cuts), strict=True))
-        for copy in range(copies):
-            augmented = torch.cat([
-                augment(torch.from_numpy(part), augmentation_generator(int(e[0]), copy, copies))
-                for part, e in parts])
-            tokens = tokens_of.encode_images_with_bases(augmented, True)[key]
-            if out is None:
-                out = np.empty((store.num_steps, copies, *tokens.shape[1:]), np.float16)
-            out[start : start + len(frames), copy] = tokens.cpu().numpy()
-            progress.update(len(frames))
-    return out
+
+    gamma: float = 1.0
+    subtract_min: bool = True
+    return_scale: float | None = None
+
+    def check(self) -> None:
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"returns.gamma: expected 0 < gamma <= 1, got {self.gamma}")
+        if self.return_scale is not None and self.return_scale <= 0:
+            raise ValueError("returns.return_scale: expected a positive number or null, got "
+                             f"{self.return_scale}")
+
+    def normalization(self, train_rewards: np.ndarray, offsets: np.ndarray) -> tuple[float, float]:
+        """m and the scale, from the training store's rewards and episode ``offsets``."""
+        offset = float(train_rewards.min()) if self.subtract_min else 0.0
+        scale = self.return_scale or auto_return_scale(
+            returns_to_go(min_normalized(train_rewards, offset), offsets, self.gamma))
+        return offset, scale
 
 
-def aligned_batch(batch_size: int, encoder_batch: int) -> int:
-    """The frames to read at a time: ``batch_size`` rounded down to a multiple of the
-    encoder's batch (at least one)."""
-    return encoder_batch * max(1, batch_size // encoder_batch)
+@dataclass(frozen=True)
+class Labelled:
+    """What ``arp label`` made: label ``name`` in every store, with its fingerprint per store
+    (the training store's first), and the training store's instruction (the task's text,
+    which a policy trained on the label is conditioned on)."""
+
+    name: str
+    fingerprints: list[str]
+    instruction: str
 
 
-def write_augmented_patch_tokens(
-    store: TrajectoryStore, encoder, augment: Augmentation, copies: int, batch_size: int,
-    force: bool, name: str, base_attrs: dict[str, Any],
-) -> None:
-    """:func:`augmented_patch_tokens` as ``features/<name>``, unless its fingerprint (the
-    patch tokens', the augmentation's and the number of copies) already matches."""
-    drawn = {"augment": augment.record(), "copies": copies}
-    attrs = {**base_attrs, **drawn, "kind": "augmented patches",
-             "fingerprint": _digest(base_attrs["fingerprint"], drawn)}
-    if not force and (store.current_attrs("features", name).get("fingerprint")
-                      == attrs["fingerprint"]):
-        return
-    with tqdm(total=copies * store.num_steps, desc="arp label: augmented copies",
-              unit="frame") as progress:
-        tokens = augmented_patch_tokens(store, encoder, augment, copies, batch_size, progress)
-    write_step_group(store.path, "features", name, tokens, attrs)
+class Labeller:
+    """The encoder and reward of one ``arp label`` run: the rewards of a store, and the
+    fingerprints and attributes of what it writes there."""
+
+    def __init__(self, encoder_spec: dict[str, Any], reward_spec: dict[str, Any],
+                 instruction: str | None, caches: Caches) -> None:
+        self.encoder_spec, self.reward_spec, self.instruction = (encoder_spec, reward_spec,
+                                                                 instruction)
+        self.encoder, self.reward = build_encoder(encoder_spec), build_reward(reward_spec)
+        self.caches = caches.names()
+        self.dtypes = {"embedding": caches.features_dtype, "patches": "float16"}
+
+    def target_of(self, store: TrajectoryStore) -> str | None:
+        return (self.instruction or store.instruction) if self.reward.target == "text" else None
+
+    def model_for(self, store: TrajectoryStore) -> RewardModel:
+        return RewardModel(self.encoder, self.reward, self.target_of(store))
+
+    def reward_fingerprint(self, store: TrajectoryStore) -> str:
+        return fingerprint([self.model_for(store).fingerprint, store.fingerprint])
+
+    def cache_attrs(self, kind: str, store: TrajectoryStore) -> dict[str, Any]:
+        source = self.encoder if kind == "embedding" else self.encoder.patch_encoder
+        return {"fingerprint": fingerprint([source.fingerprint, kind, self.dtypes[kind],
+                                            store.fingerprint]),
+                "kind": kind, "encoder": self.encoder_spec,
+                "encoder_fingerprint": source.fingerprint}
+
+    def rewards(self, stores: list[TrajectoryStore], name: str, batch_size: int,
+                force: bool) -> list[np.ndarray]:
+        """Every store's rewards: those of ``labels/<name>`` where its reward fingerprint
+        matches, computed otherwise, in the same pass as the caches that are out of date."""
+        rewards: list[np.ndarray | None] = []
+        todo = []
+        for store in stores:
+            old = store.current_attrs("labels", name)
+            reusable = not force and old.get("reward_fingerprint") == self.reward_fingerprint(store)
+            stale = {kind for kind, cache in self.caches.items()
+                     if force or store.current_attrs("features", cache).get("fingerprint")
+                     != self.cache_attrs(kind, store)["fingerprint"]}
+            rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
+            if not reusable or stale:
+                todo.append((len(rewards) - 1, stale))
+        with tqdm(total=sum(stores[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
+                  disable=not todo) as progress:
+            for i, stale in todo:
+                store = stores[i]
+                progress.set_postfix_str(Path(store.path).name)
+                r, emb, tokens = compute_rewards(store, self.model_for(store), batch_size,
+                                                 progress, patches="patches" in self.caches)
+                rewards[i] = r
+                values = {"embedding": emb.astype(FEATURE_DTYPES[self.dtypes["embedding"]]),
+                          "patches": tokens}
+                for kind in sorted(stale):
+                    write_step_group(store.path, "features", self.caches[kind], values[kind],
+                                     self.cache_attrs(kind, store))
+        return rewards
+
+    def write_label(self, store: TrajectoryStore, rewards: np.ndarray, name: str,
+                    returns: ReturnSettings, normalization: tuple[float, float],
+                    train: TrajectoryStore, force: bool) -> str:
+        """``labels/<name>`` of ``store`` (rewards and returns-to-go), unless its fingerprint
+        already matches; returns the fingerprint."""
+        offset, scale = normalization
+        attrs = {
+            "reward_fingerprint": self.reward_fingerprint(store),
+            "encoder": self.encoder_spec,
+            "encoder_fingerprint": self.encoder.fingerprint,
+            "reward": self.reward_spec,
+            "instruction": self.target_of(store) or "goal: each episode's final frame",
+            "gamma": returns.gamma,
+            "subtract_min": returns.subtract_min,
+            "reward_offset": offset,
+            "return_scale": scale,
+            "train_store": str(train.path),
+        }
+        attrs["fingerprint"] = fingerprint([attrs])
+        written = force or store.current_attrs("labels", name).get("fingerprint") != \
+            attrs["fingerprint"]
+        if written:
+            normalized = min_normalized(rewards, offset)
+            return_to_go = returns_to_go(normalized, store.offsets, returns.gamma) / scale
+            write_step_group(store.path, "labels", name,
+                             {"reward": rewards, "return": return_to_go}, attrs)
+        print(f"arp label: {store.path}: labels/{name} "
+              f"{'written' if written else 'up to date, skipped'}")
+        return attrs["fingerprint"]
 
 
 @stage("label")
@@ -159,19 +227,13 @@ def label(
     encoder: dict[str, Any] | None = None,
     reward: dict[str, Any] | None = None,
     instruction: str | None = None,
-    gamma: float = 1.0,
-    subtract_min: bool = True,
-    return_scale: float | None = None,
-    features: str | None = None,
-    features_dtype: str = "float32",
-    patch_tokens: str | None = None,
-    augment_patch_tokens: dict[str, float] | None = None,
-    augment_copies: int = 4,
+    returns: ReturnSettings = ReturnSettings(),
+    caches: Caches = NO_CACHES,
     batch_size: int = 256,
     force: bool = False,
     report_dir: str | None = None,
     plot_episodes: int = 3,
-) -> None:
+) -> Labelled:
     """Label stores with multimodal rewards and returns-to-go (first store: training split).
 
     Args:
@@ -182,20 +244,9 @@ def label(
         reward: reward spec (default ``{name: cosine, scale: 100}``).
         instruction: the text target; default the store's own instruction. A different text
             here is the paper's random-text ablation.
-        gamma: discount of the return-to-go (1 in the paper).
-        subtract_min: subtract the training store's minimum reward before summing.
-        return_scale: divide returns by this; null picks a power of ten (recorded).
-        features: also cache the image embeddings as ``features/<features>``.
-        features_dtype: float32 or float16 for the cached features.
-        patch_tokens: also cache the vision tower's last-block patch tokens [h, w, C] per
-            step (float16) as ``features/<patch_tokens>``: the spatial view of the frame
-            that the ``frozen_patch_tokens`` policy reads.
-        augment_patch_tokens: the training store also gets the patch tokens of
-            ``augment_copies`` augmented copies of its frames as
-            ``features/<patch_tokens>_augmented`` [N, copies, h, w, C]; the arguments of
-            :class:`~arp_lightning.data.datamodule.Augmentation`, which must equal the
-            DataModule's ``augment`` that reads them.
-        augment_copies: how many augmented copies of each training frame.
+        returns: discount and normalization of the returns-to-go.
+        caches: encoder outputs to cache beside the labels (embeddings, patch tokens and
+            their augmented copies).
         batch_size: frames read from a store at a time, rounded down to a multiple of the
             encoder's own batch size (which alone decides the values).
         force: recompute even when the fingerprints match.
@@ -203,118 +254,33 @@ def label(
             Spearman correlations (``reward_quality.json``, see
             :mod:`arp_lightning.reward_curves`) here.
         plot_episodes: episodes per store in the reward-curve figures.
+
+    Returns:
+        The label's fingerprints and the training store's instruction.
     """
     if not stores:
         raise ValueError("stores: give at least one store file (the first is the training split)")
-    if not 0.0 < gamma <= 1.0:
-        raise ValueError(f"gamma: expected 0 < gamma <= 1, got {gamma}")
-    if return_scale is not None and return_scale <= 0:
-        raise ValueError(f"return_scale: expected a positive number or null, got {return_scale}")
-    if features_dtype not in FEATURE_DTYPES:
-        raise ValueError(f"features_dtype: expected one of {sorted(FEATURE_DTYPES)}")
-    for group, field, value in (("labels", "name", name), ("features", "features", features),
-                                ("features", "patch_tokens", patch_tokens)):
-        if value is not None:
-            check_name(group, value, field)
-    if augment_patch_tokens is not None:
-        if patch_tokens is None:
-            raise ValueError("augment_patch_tokens: give patch_tokens too (the augmented copies "
-                             "are stored beside them, as <patch_tokens>_augmented)")
-        if augment_copies < 1:
-            raise ValueError(f"augment_copies: expected >= 1, got {augment_copies}")
-        try:
-            augment = Augmentation(**augment_patch_tokens)
-        except TypeError as err:
-            raise ValueError(f"augment_patch_tokens: {err}") from None
+    check_name("labels", name, "name")
+    returns.check()
+    augment = caches.augmentation()
     encoder_spec = dict(encoder or DEFAULT_ENCODER)
     check_checkpoint_field(encoder_spec, "encoder")
     with StoreLock(stores, exclusive=True):  # before any work: one line if in use
-        reward_spec = dict(reward or DEFAULT_REWARD)
         opened = [TrajectoryStore(p) for p in stores]
-        enc = build_encoder(encoder_spec)
-        rew = build_reward(reward_spec)
-
-        def target_of(store: TrajectoryStore) -> str | None:
-            return (instruction or store.instruction) if rew.target == "text" else None
-
-        def reward_fingerprint(store: TrajectoryStore) -> str:
-            model = RewardModel(enc, rew, target_of(store))
-            return _digest(model.fingerprint, store.fingerprint)
-
-        caches = {kind: cache for kind, cache in (("embedding", features),
-                                                    ("patches", patch_tokens)) if cache}
-        if len(set(caches.values())) < len(caches):
-            raise ValueError(f"patch_tokens: '{patch_tokens}' is also the features name; "
-                             "give the two caches different names")
-        dtypes = {"embedding": features_dtype, "patches": "float16"}
-        made_by = {"embedding": enc, "patches": enc.patch_encoder}
-
-        def cache_attrs(kind: str, store: TrajectoryStore) -> dict[str, Any]:
-            source = made_by[kind]
-            return {"fingerprint": _digest(source.fingerprint, kind, dtypes[kind],
-                                           store.fingerprint),
-                    "kind": kind, "encoder": encoder_spec,
-                    "encoder_fingerprint": source.fingerprint}
-
-        rewards: list[np.ndarray | None] = []
-        todo = []
-        for store in opened:
-            old = store.current_attrs("labels", name)
-            reusable = not force and old.get("reward_fingerprint") == reward_fingerprint(store)
-            stale = {kind for kind, cache in caches.items()
-                     if force or store.current_attrs("features", cache).get("fingerprint")
-                     != cache_attrs(kind, store)["fingerprint"]}
-            rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
-            if not reusable or stale:
-                todo.append((len(rewards) - 1, stale))
-        with tqdm(total=sum(opened[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
-                  disable=not todo) as progress:
-            for i, stale in todo:
-                store = opened[i]
-                progress.set_postfix_str(Path(store.path).name)
-                model = RewardModel(enc, rew, target_of(store))
-                r, emb, tokens = compute_rewards(store, model, batch_size, progress,
-                                                 patches="patches" in caches)
-                rewards[i] = r
-                values = {"embedding": emb.astype(FEATURE_DTYPES[features_dtype]),
-                          "patches": tokens}
-                for kind in sorted(stale):
-                    write_step_group(store.path, "features", caches[kind], values[kind],
-                                     cache_attrs(kind, store))
+        labeller = Labeller(encoder_spec, dict(reward or DEFAULT_REWARD), instruction, caches)
+        rewards = labeller.rewards(opened, name, batch_size, force)
         train = opened[0]
-        if augment_patch_tokens is not None:
-            write_augmented_patch_tokens(train, enc, augment, augment_copies, batch_size, force,
-                                         augmented_features_name(patch_tokens),
-                                         cache_attrs("patches", train))
-        offset = float(rewards[0].min()) if subtract_min else 0.0
-        scale = return_scale or auto_return_scale(
-            returns_to_go(min_normalized(rewards[0], offset), train.offsets, gamma)
-        )
-        for store, r in zip(opened, rewards, strict=True):
-            attrs = {
-                "reward_fingerprint": reward_fingerprint(store),
-                "encoder": encoder_spec,
-                "encoder_fingerprint": enc.fingerprint,
-                "reward": reward_spec,
-                "instruction": target_of(store) or "goal: each episode's final frame",
-                "gamma": gamma,
-                "subtract_min": subtract_min,
-                "reward_offset": offset,
-                "return_scale": scale,
-                "train_store": str(train.path),
-            }
-            attrs["fingerprint"] = _digest(attrs)
-            old = store.current_attrs("labels", name)
-            written = force or old.get("fingerprint") != attrs["fingerprint"]
-            if written:
-                returns = returns_to_go(min_normalized(r, offset), store.offsets, gamma) / scale
-                write_step_group(store.path, "labels", name,
-                                 {"reward": r, "return": returns}, attrs)
-            print(f"arp label: {store.path}: labels/{name} "
-                  f"{'written' if written else 'up to date, skipped'}")
+        if augment is not None:
+            write_augmented_patch_tokens(train, labeller.encoder, augment, caches.augment_copies,
+                                         batch_size, force,
+                                         augmented_features_name(caches.patch_tokens),
+                                         labeller.cache_attrs("patches", train))
+        normalization = returns.normalization(rewards[0], train.offsets)
+        fingerprints = [labeller.write_label(store, r, name, returns, normalization, train, force)
+                        for store, r in zip(opened, rewards, strict=True)]
         if report_dir is not None:
             from arp_lightning.reward_curves import write_reward_report
 
             write_reward_report([TrajectoryStore(p) for p in stores], name, report_dir,
                                 plot_episodes)
-
+    return Labelled(name, fingerprints, train.instruction)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from arp_lightning.atomic import write_text_atomic
 from arp_lightning.registry import stage
 
 COLUMNS = (
@@ -22,6 +23,16 @@ COLUMNS = (
 def rate_text(value: float | None) -> str:
     """A rate with three decimals, or "n/a" for NaN / None (nothing to measure)."""
     return "n/a" if value is None or math.isnan(value) else f"{value:.3f}"
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with every NaN (nothing to measure) as None, JSON's null, in nested dicts
+    and lists too."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_ready(v) for v in value]
+    return None if isinstance(value, float) and math.isnan(value) else value
 
 
 def _mean_std(values: list[float]) -> str:
@@ -99,7 +110,7 @@ def report(evaluations: dict[str, list[str]], out: str = "runs/report.md") -> No
         for r in runs:
             rows.append(",".join([method, str(r.get("seed"))]
                                  + [str(r.get(f"{e}/{m}")) for e, m in COLUMNS]))
-    (folder / "results.csv").write_text("\n".join(rows) + "\n")
+    write_text_atomic(folder / "results.csv", "\n".join(rows) + "\n")
     curves = []
     for method, files in evaluations.items():
         for f, r in zip(files, loaded[method], strict=True):
@@ -120,8 +131,6 @@ def report(evaluations: dict[str, list[str]], out: str = "runs/report.md") -> No
         "## Online reward and return along rollouts",
         "\n".join(curves) or "(no recorded rollouts)",
     ]) + "\n"
-    partial = out_path.with_name(out_path.name + ".partial")
-    partial.write_text(text)
-    os.replace(partial, out_path)
+    write_text_atomic(out_path, text)
     print(table)
     print(f"arp report: wrote {out_path}")

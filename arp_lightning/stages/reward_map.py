@@ -25,7 +25,7 @@ Figures are averaged over levels.
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,13 +35,16 @@ import torch
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.functional.classification import binary_auroc
 
-from arp_lightning.encoder import EncoderError, RewardModel, build_encoder, build_reward
+from arp_lightning.atomic import write_json_atomic
+from arp_lightning.encoder import EncoderError, build_encoder
 from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.expert import check_drives, env_class, run_episode
 from arp_lightning.placement import AgentPlacements, adjacent, path_distances
 from arp_lightning.registry import EXPERTS, stage
+from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.reward_curves import episode_spearman
 from arp_lightning.stages.label import DEFAULT_ENCODER, DEFAULT_REWARD
+from arp_lightning.stages.report import json_ready
 
 
 def goal_distances(placements: AgentPlacements) -> np.ndarray:
@@ -201,6 +204,16 @@ def reward_map_figure(env_id: str, shown: list):
     return fig
 
 
+@dataclass(frozen=True)
+class RewardMaps:
+    """What ``arp reward-map`` made: the figures per env (NaN as None), as written to
+    ``path`` (``reward_map.json``), and each env's plot."""
+
+    path: Path
+    figures: dict[str, dict[str, Any]]
+    images: dict[str, Path]
+
+
 @stage("reward-map")
 def reward_map(
     envs: list[str],
@@ -214,7 +227,7 @@ def reward_map(
     env_kwargs: dict[str, Any] | None = None,
     out_dir: str = "runs/reward_map",
     plot_levels: int = 6,
-) -> dict[str, dict[str, Any]]:
+) -> RewardMaps:
     """Reward maps and their figures for each env over ``levels`` levels.
 
     Args:
@@ -231,7 +244,6 @@ def reward_map(
         out_dir: where ``reward_map.json``, one PNG per env and TensorBoard events go.
         plot_levels: how many levels each figure shows.
     """
-    import matplotlib.pyplot as plt
     from torch.utils.tensorboard import SummaryWriter
 
     if levels < 1:
@@ -239,7 +251,36 @@ def reward_map(
     policy = EXPERTS.build(expert) if expert is not None else None
     wrong_policy = EXPERTS.build(distractor_expert) if distractor_expert is not None else None
     rew = build_reward(reward or DEFAULT_REWARD)
-    for env_id in envs:  # every env checked before anything is computed or written
+    check_envs(envs, rew, policy, wrong_policy)
+    encoder_spec = encoder or DEFAULT_ENCODER
+    check_checkpoint_field(encoder_spec, "encoder")
+    enc = build_encoder(encoder_spec)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, dict[str, Any]] = {}
+    images: dict[str, Path] = {}
+    with SummaryWriter(str(out / "tensorboard")) as writer:
+        for env_id in envs:
+            env = gymnasium.make(env_id, **dict(env_kwargs or {}))
+            text = instruction or env.unwrapped.instruction
+            first = env.unwrapped.variant.start_level if start_level is None else start_level
+            seeds = [first + i for i in range(levels)]
+            result, shown = env_map(env, enc, rew, text, seeds, policy, wrong_policy)
+            env.close()
+            figures[env_id] = result
+            images[env_id] = log_env_map(writer, out, env_id, result, shown[:plot_levels])
+            print(f"arp reward-map: {env_id} over {levels} levels: Spearman "
+                  f"{_fmt(result['spearman'])}, goal-vs-distractor AUC "
+                  f"{_fmt(result['goal_vs_distractor_auc'])} ({images[env_id]})")
+    figures = json_ready(figures)
+    path = write_json_atomic(out / "reward_map.json", figures)
+    return RewardMaps(path, figures, images)
+
+
+def check_envs(envs: list[str], rew: Any, policy: Any, wrong_policy: Any) -> None:
+    """Every env checked before anything is computed or written: an expert where one is
+    needed, and each expert able to play the env it is given."""
+    for env_id in envs:
         placements = hasattr(env_class(env_id, "envs"), "agent_placements")
         if not placements and policy is None:
             raise ValueError(f"envs: {env_id} has no agent placements; give `expert` to "
@@ -249,60 +290,43 @@ def reward_map(
         for field, user in users.items():  # the experts that will play this env
             if user is not None:
                 check_drives(user, env_id, field)
-    encoder_spec = encoder or DEFAULT_ENCODER
-    check_checkpoint_field(encoder_spec, "encoder")
-    enc = build_encoder(encoder_spec)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict[str, Any]] = {}
-    with SummaryWriter(str(out / "tensorboard")) as writer:
-        for env_id in envs:
-            env = gymnasium.make(env_id, **dict(env_kwargs or {}))
-            text = instruction or env.unwrapped.instruction
-            first = env.unwrapped.variant.start_level if start_level is None else start_level
-            seeds = [first + i for i in range(levels)]
 
-            # a text target is the same on every level: one model, one text embedding
-            text_model = RewardModel(enc, rew, text) if rew.target == "text" else None
 
-            def model_for(level: int, env=env, text_model=text_model) -> RewardModel:
-                return text_model or RewardModel(enc, rew, goal_frame(env, level, policy))
+def env_map(env: gymnasium.Env, enc: Any, rew: Any, text: str, seeds: list[int], policy: Any,
+            wrong_policy: Any) -> tuple[dict[str, Any], list]:
+    """One env's figures over the levels ``seeds`` (placement maps where the env has them,
+    expert progress otherwise) and what its figure shows."""
+    # a text target is the same on every level: one model, one text embedding
+    text_model = RewardModel(enc, rew, text) if rew.target == "text" else None
 
-            if hasattr(env.unwrapped, "agent_placements"):
-                result, shown = placement_map(env, model_for, seeds)
-            else:
-                result, shown = expert_progress(env, model_for, seeds, policy, wrong_policy)
-            env.close()
-            result |= {"instruction": text, "levels": seeds[:1] + seeds[-1:],
-                       "encoder_fingerprint": enc.fingerprint,
-                       "reward_fingerprint": rew.fingerprint}
-            results[env_id] = result
-            slug = env_id.replace("/", "_")
-            fig = reward_map_figure(env_id, shown[:plot_levels])
-            fig.savefig(out / f"reward_map_{slug}.png")
-            writer.add_figure(f"reward_map/{env_id}", fig, close=False)
-            plt.close(fig)
-            for key in ("spearman", "goal_vs_distractor_auc", "goal_frame_lift"):
-                if result.get(key) is not None:
-                    writer.add_scalar(f"reward_map/{env_id}/{key}", result[key])
-            auc = result["goal_vs_distractor_auc"]
-            print(f"arp reward-map: {env_id} over {levels} levels: Spearman "
-                  f"{_fmt(result['spearman'])}, goal-vs-distractor AUC {_fmt(auc)} "
-                  f"({out / f'reward_map_{slug}.png'})")
-    tmp = out / "reward_map.json.partial"
-    tmp.write_text(json.dumps(_without_nan(results), indent=2))
-    tmp.replace(out / "reward_map.json")
-    return results
+    def model_for(level: int) -> RewardModel:
+        return text_model or RewardModel(enc, rew, goal_frame(env, level, policy))
+
+    if hasattr(env.unwrapped, "agent_placements"):
+        result, shown = placement_map(env, model_for, seeds)
+    else:
+        result, shown = expert_progress(env, model_for, seeds, policy, wrong_policy)
+    result |= {"instruction": text, "levels": seeds[:1] + seeds[-1:],
+               "encoder_fingerprint": enc.fingerprint, "reward_fingerprint": rew.fingerprint}
+    return result, shown
+
+
+def log_env_map(writer: Any, out: Path, env_id: str, result: dict[str, Any],
+                shown: list) -> Path:
+    """The env's figure as ``reward_map_<env>.png`` (returned) and in TensorBoard, with its
+    headline figures as scalars."""
+    import matplotlib.pyplot as plt
+
+    image = out / f"reward_map_{env_id.replace('/', '_')}.png"
+    fig = reward_map_figure(env_id, shown)
+    fig.savefig(image)
+    writer.add_figure(f"reward_map/{env_id}", fig, close=False)
+    plt.close(fig)
+    for key in ("spearman", "goal_vs_distractor_auc", "goal_frame_lift"):
+        if result.get(key) is not None:
+            writer.add_scalar(f"reward_map/{env_id}/{key}", result[key])
+    return image
 
 
 def _fmt(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3f}"
-
-
-def _without_nan(value: Any) -> Any:
-    """NaN (a level without the figure) as JSON null."""
-    if isinstance(value, dict):
-        return {k: _without_nan(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_without_nan(v) for v in value]
-    return None if isinstance(value, float) and np.isnan(value) else value

@@ -13,7 +13,6 @@ import numpy as np
 from arp_lightning.errors import StoreError
 
 SCHEMA_VERSION = 1
-PARTIAL_SUFFIX = ".partial"
 STEP_KEYS = ("frames", "actions", "env_rewards", "terminated", "truncated")
 # optional: the action the expert meant where it executed a deliberate mistake (DART's label)
 INTENDED_ACTIONS = "intended_actions"

@@ -9,7 +9,6 @@ inside, from the store itself; either way they read as ``labels/<name>/reward``,
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import os
 import weakref
@@ -20,11 +19,12 @@ from typing import Any
 import h5py
 import numpy as np
 
+from arp_lightning.atomic import PARTIAL_SUFFIX
 from arp_lightning.errors import StoreError
+from arp_lightning.fingerprint import canonical_json, fingerprint
 from arp_lightning.store.codecs import (
     EPISODE_KEYS,
     INTENDED_ACTIONS,
-    PARTIAL_SUFFIX,
     STEP_GROUPS,
     STEP_KEYS,
     action_space_from_json,
@@ -112,13 +112,13 @@ class TrajectoryStore:
         """A digest of the store's content (attributes, episodes, actions, rewards, flags,
         final frames), what its side files record; it changes when the store is collected
         again with other settings."""
-        f, h = self._file, hashlib.sha256()
-        h.update(json.dumps([str(f.attrs[a]) if a in f.attrs else None
-                             for a in FINGERPRINT_ATTRS]).encode())
+        f = self._file
+        attrs = canonical_json([str(f.attrs[a]) if a in f.attrs else None
+                                for a in FINGERPRINT_ATTRS])
         intended = [self.intended_actions_key] if self.intended_actions_key else []
-        for key in (*FINGERPRINT_KEYS, *intended, *(view_keys(name)[1] for name in self.views)):
-            h.update(np.ascontiguousarray(f[key][:]).tobytes())
-        return h.hexdigest()[:16]
+        keys = (*FINGERPRINT_KEYS, *intended, *(view_keys(name)[1] for name in self.views))
+        return fingerprint(b"".join([attrs.encode(), *(np.ascontiguousarray(f[key][:]).tobytes()
+                                                       for key in keys)]))
 
     @property
     def env_kwargs(self) -> dict[str, Any]:

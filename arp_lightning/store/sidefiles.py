@@ -13,7 +13,7 @@ Inside a side file the item has the path it would have inside the store (its att
 say what made it, as ``arp label`` writes them), so ``h5py.File(side)["labels/arp/reward"]``
 reads what ``TrajectoryStore.read("labels/arp/reward")`` gives. Each side file is made in
 memory, written as ``<name>.h5.partial`` and renamed into place when complete
-(:func:`~arp_lightning.atomic.publish`); a side file whose ``store_fingerprint`` is
+(:func:`~arp_lightning.atomic.atomic_path`); a side file whose ``store_fingerprint`` is
 not its store's (the store was collected again) is refused with one line.
 """
 
@@ -26,16 +26,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.atomic import (
-    check_space,
-    is_full_disk,
-    make_folder,
-    no_space,
-    publish,
-    write_bytes,
-)
+from arp_lightning.atomic import atomic_path, partial_path, write_bytes
 from arp_lightning.errors import StoreError
-from arp_lightning.store.codecs import PARTIAL_SUFFIX, STEP_GROUPS, encode_attr, step_chunks
+from arp_lightning.store.codecs import STEP_GROUPS, encode_attr, step_chunks
 
 SIDE_FILE_VERSION = 1
 SIDE_SUFFIX = ".h5"
@@ -121,8 +114,8 @@ def write_side_file(
             where = f"{group}/{name}" + (f"/{key}" if key else "")
             raise StoreError(f"{store}: {where} has {len(values)} rows for {num_steps} steps")
     final = side_file(store, group, name)
-    partial = final.with_name(final.name + PARTIAL_SUFFIX)
-    with h5py.File(partial, "w", driver="core", backing_store=False) as f:
+    in_memory = partial_path(final)  # a name no open file has; HDF5 writes nothing there
+    with h5py.File(in_memory, "w", driver="core", backing_store=False) as f:
         f.attrs.update(side_file_version=SIDE_FILE_VERSION, store=store.name,
                        store_fingerprint=fingerprint)
         path = f"{group}/{name}"
@@ -135,14 +128,6 @@ def write_side_file(
         target.attrs.update({k: encode_attr(v) for k, v in attrs.items()})
         f.flush()
         image = f.id.get_file_image()
-    check_space(final, len(image))
-    try:
-        make_folder(final.parent)
+    with atomic_path(final, needed=len(image)) as partial:
         write_bytes(partial, image)
-        publish(partial, final)
-    except BaseException as exc:
-        partial.unlink(missing_ok=True)
-        if is_full_disk(exc):
-            raise no_space(final, len(image)) from exc
-        raise
     return final

@@ -12,11 +12,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from arp_lightning.atomic import PARTIAL_SUFFIX, partial_path
 from arp_lightning.errors import StoreBusyError, StoreError
 from arp_lightning.store.codecs import (
     EPISODE_KEYS,
     INTENDED_ACTIONS,
-    PARTIAL_SUFFIX,
     ROOT_ATTRS,
     SCHEMA_VERSION,
     STEP_GROUPS,
@@ -35,7 +35,7 @@ def open_validated(path: Path) -> h5py.File:
     """``path`` opened read-only, after :func:`validate` found it a finished store of this
     schema; each way it can fail is one line naming the file."""
     if not path.exists():
-        partial = path.with_name(path.name + PARTIAL_SUFFIX)
+        partial = partial_path(path)
         hint = f" (an unfinished {partial.name} exists: rerun the stage)" * partial.exists()
         raise StoreError(f"{path}: store not found{hint}")
     try:

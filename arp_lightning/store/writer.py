@@ -19,12 +19,11 @@ from typing import Any
 import h5py
 import numpy as np
 
-from arp_lightning.atomic import check_space, is_full_disk, no_space, publish
+from arp_lightning.atomic import check_space, is_full_disk, no_space, partial_path, publish
 from arp_lightning.errors import StoreError
 from arp_lightning.store.codecs import (
     FRAME_CHUNK,
     INTENDED_ACTIONS,
-    PARTIAL_SUFFIX,
     SCHEMA_VERSION,
     action_space_to_json,
     view_keys,
@@ -64,7 +63,7 @@ class StoreWriter:
         intended_actions: bool = False,
     ) -> None:
         self.path = Path(path)
-        self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
+        self.partial = partial_path(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._space_json = action_space_to_json(action_space)
         discrete = json.loads(self._space_json)["type"] == "Discrete"

@@ -15,16 +15,17 @@ model:
       channels: 32
       out_dim: 128
     conditioning: return
-    context_length: 4
-    frame_stack: 1
-    timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
-    width: 128
-    layers: 2
-    heads: 4
-    return_weight: 0.01
-    lr: 0.0005
-    weight_decay: 0.00005
-    warmup_steps: 200
+    transformer:
+      timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
+      width: 128
+      layers: 2
+      heads: 4
+    return_loss:
+      weight: 0.01  # lambda (appendix A: 0.01 CoinRun, 0.001 Maze)
+    optim:
+      lr: 0.0005
+      weight_decay: 0.00005
+      warmup_steps: 200
 data:
   class_path: arp_lightning.data.datamodule.TrajectoryDataModule
   init_args:
@@ -37,7 +38,7 @@ data:
     # per step (--config configs/coinrun/online_augment.yaml draws afresh at every step)
     features: mini_clip_patches
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 5.0}
-    context_length: 4
+    context_length: 4         # and frame_stack: the model's too (arp fit links them)
     frame_stack: 1
     batch_size: 64
     num_workers: 2

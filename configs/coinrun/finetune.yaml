@@ -29,9 +29,9 @@ model:
     encoder:                          # the frozen base encoder, as in configs/coinrun/label.yaml
       name: mini_clip
     instruction: The goal is to collect the coin.
-    num_actions: 15
-    adapter_hidden: 1024              # paper: 2 layers, 1024 units
-    adapter_ratio: 0.2
+    adapter:
+      hidden: 1024                    # paper: 2 layers, 1024 units
+      ratio: 0.2
     idm_hidden: 512
     value_scale: 100.0                # v = 100 * cos, the reward's scale
     gamma: 0.98                       # VIP discount

@@ -16,15 +16,18 @@ reward:
   name: cosine
   scale: 100.0
 instruction: null           # null: each store's instruction
-gamma: 1.0
-subtract_min: true
-return_scale: null          # null: a power of ten that brings training returns into [0, 1]
-features: null              # a name here caches image embeddings as features/<name>
-patch_tokens: mini_clip_patches   # the policies' spatial view: features/<name> [N, 8, 8, C]
-# and, for the training store, the tokens of 4 copies of every frame under the policies'
-# colour jitter and rotation (appendix A; equal to their data.augment), features/<name>_augmented
-augment_patch_tokens: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 5.0}
-augment_copies: 4
+returns:                    # R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale
+  gamma: 1.0
+  subtract_min: true        # m: the training store's minimum reward
+  return_scale: null        # null: a power of ten that brings training returns into [0, 1]
+caches:                     # encoder outputs the policies read instead of frames
+  features: null            # a name here caches image embeddings as features/<name>
+  patch_tokens: mini_clip_patches   # the policies' spatial view: features/<name> [N, 8, 8, C]
+  # and, for the training store, the tokens of 4 copies of every frame under the policies'
+  # colour jitter and rotation (appendix A; equal to their data.augment),
+  # features/<name>_augmented
+  augment_patch_tokens: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 5.0}
+  augment_copies: 4
 batch_size: 256
 report_dir: runs/coinrun/label  # reward curves (PNG + TensorBoard) and reward_quality.json
 plot_episodes: 3

@@ -20,14 +20,14 @@ tasks:
 methods:
   ARP-DT (lambda 0):
     config: configs/maze_i/arp_dt.yaml
-    overrides: {model.init_args.return_weight: 0.0}
+    overrides: {model.init_args.return_loss.weight: 0.0}
     paper: {CoinRun: {train: 90.28 ± 4.21, test: 56.32 ± 3.55, source: Table 7}}
   ARP-DT:
     config: configs/maze_i/arp_dt.yaml
     paper: {CoinRun: {train: 89.58 ± 2.08, test: 63.32 ± 2.01, source: Table 7}}
   ARP-DT+ (lambda 0):
     config: configs/maze_i/arp_dt_plus.yaml
-    overrides: {model.init_args.return_weight: 0.0}
+    overrides: {model.init_args.return_loss.weight: 0.0}
     paper: {CoinRun: {train: 92.01 ± 3.18, test: 56.28 ± 2.01, source: Table 7}}
   ARP-DT+:
     config: configs/maze_i/arp_dt_plus.yaml

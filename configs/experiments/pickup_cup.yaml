@@ -8,7 +8,7 @@
 # - every world model reads the front frames through MV-MWM's multi-view masked autoencoder,
 #   pretrained once per dataset on both cameras (the task's `pretrain`: the job
 #   "pretrain pickup_cup representation", configs/pickup_cup/mvmae.yaml, whose final
-#   checkpoint goes to each fit's model.init_args.mvmae_checkpoint) and fine-tuned with the
+#   checkpoint goes to each fit's model.init_args.vision.mvmae_checkpoint) and fine-tuned with the
 #   world model (configs/pickup_cup/mvmae_encoder.yaml over each method's config);
 # - colour jitter on the world models' frames (the method configs), the 50% return quantile.
 #   arp experiment --config configs/experiments/pickup_cup.yaml --config configs/experiments/scales/cpu.yaml
@@ -32,11 +32,11 @@ tasks:
     finetune: configs/pickup_cup/finetune.yaml
     pretrain:               # MV-MWM's representation, once for every fit on this dataset
       config: configs/pickup_cup/mvmae.yaml
-      into: model.init_args.mvmae_checkpoint
+      into: model.init_args.vision.mvmae_checkpoint
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
     overrides:              # the world models' own learning rate at every scale (a scale's
-      model.init_args.lr: 0.001    # fit_overrides are the Decision Transformers' recipe): at
+      model.init_args.optim.lr: 0.001  # fit_overrides are the Decision Transformers' recipe): at
                             # the configs' 3e-4 the world models had not learnt to read the cup's
                             # place after the learn scale's 1,200 steps on these jittered
                             # recovery demos; at 1e-3 they do by about 600 (bench/RESULTS.md,

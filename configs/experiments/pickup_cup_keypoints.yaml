@@ -27,7 +27,7 @@ tasks:
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
     overrides:              # as configs/experiments/pickup_cup.yaml (its comments say why)
-      model.init_args.lr: 0.001
+      model.init_args.optim.lr: 0.001
     step_budget: 2
 methods:
   RSSM:

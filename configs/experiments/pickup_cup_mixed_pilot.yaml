@@ -28,14 +28,14 @@ tasks:
     envs: {train: arp/PickUpCup-dev-near-v0, test: arp/PickUpCup-dev-far-v0}
     quantile: 0.5           # as configs/experiments/pickup_cup.yaml (appendix D)
     overrides:              # as configs/experiments/pickup_cup.yaml (its comments say why)
-      model.init_args.lr: 0.001
+      model.init_args.optim.lr: 0.001
     step_budget: 2
   Dev mixed demos:
     data: configs/pickup_cup/data_dev_mixed.yaml
     envs: {train: arp/PickUpCup-dev-near-v0, test: arp/PickUpCup-dev-far-v0}
     quantile: 0.5
     overrides:
-      model.init_args.lr: 0.001
+      model.init_args.optim.lr: 0.001
     step_budget: 2
 methods:
   RSSM:

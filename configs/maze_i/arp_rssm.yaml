@@ -14,25 +14,25 @@ trainer: trainer.yaml
 model:
   class_path: arp_lightning.models.arp_rssm.ARPRSSM
   init_args:
-    action_type: discrete
-    action_dim: 15
-    conditioning: return
-    context_length: 32
-    frame_stack: 1
-    depth: 32
-    deter: 256
-    groups: 16
-    classes: 16
-    hidden: 256
-    return_embed: 32
-    beta: 1.0
-    kl_balance: 0.8
-    free_nats: 1.0
-    return_weight: 1.0
-    action_weight: 1.0
-    lr: 0.0003
-    weight_decay: 0.0
-    warmup_steps: 200
+    conditioning: return      # the actions (Discrete(15)) are the store's
+    rssm:
+      deter: 256
+      groups: 16
+      classes: 16
+      hidden: 256
+      return_embed: 32
+    vision:
+      depth: 32
+    objective:
+      beta: 1.0
+      kl_balance: 0.8
+      free_nats: 1.0
+      return_weight: 1.0
+      action_weight: 1.0
+    optim:
+      lr: 0.0003
+      weight_decay: 0.0
+      warmup_steps: 200
 data:
   class_path: arp_lightning.data.datamodule.TrajectoryDataModule
   init_args:
@@ -40,7 +40,7 @@ data:
     val: data/maze_i/val.h5
     label: arp
     features: null            # the RSSM encodes (and reconstructs) the frames
-    context_length: 32
+    context_length: 32        # and frame_stack: the model's too (arp fit links them)
     frame_stack: 1
     batch_size: 16
     num_workers: 2

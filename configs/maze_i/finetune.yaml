@@ -29,10 +29,10 @@ model:
     encoder:                          # the frozen base encoder, as in configs/maze_i/label.yaml
       name: mini_clip
     instruction: Navigate a maze to collect the yellow cheese.
-    num_actions: 15
-    adapter_hidden: 1024              # paper: 2 layers, 1024 units
-    adapter_ratio: 0.2
-    centred_widths: [1, 2, 4]         # + agent-centred pools of the grounded patches (MiniCLIP v4)
+    adapter:
+      hidden: 1024                    # paper: 2 layers, 1024 units
+      ratio: 0.2
+      centred_widths: [1, 2, 4]       # + agent-centred pools of the grounded patches (MiniCLIP v4)
     idm_hidden: 512
     value_scale: 100.0                # v = 100 * cos, the reward's scale
     gamma: 0.98                       # VIP discount

@@ -13,24 +13,25 @@ model:
       channels: 32
       out_dim: 128
     conditioning: return
-    context_length: 4
-    frame_stack: 1
-    timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
-    width: 128
-    layers: 2
-    heads: 4
-    return_weight: 0.001
-    lr: 0.0005
-    weight_decay: 0.00005
-    warmup_steps: 200
+    transformer:
+      timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
+      width: 128
+      layers: 2
+      heads: 4
+    return_loss:
+      weight: 0.001  # lambda (appendix A: 0.01 CoinRun, 0.001 Maze)
+    optim:
+      lr: 0.0005
+      weight_decay: 0.00005
+      warmup_steps: 200
 data:
   class_path: arp_lightning.data.datamodule.TrajectoryDataModule
   init_args:
     train: data/maze_i/train.h5
     val: data/maze_i/val.h5
     label: goal_image
-    features: mini_clip_patches   # arp label --patch_tokens mini_clip_patches
-    context_length: 4
+    features: mini_clip_patches   # arp label --caches.patch_tokens mini_clip_patches
+    context_length: 4         # and frame_stack: the model's too (arp fit links them)
     frame_stack: 1
     batch_size: 64
     num_workers: 2

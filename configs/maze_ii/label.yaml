@@ -13,11 +13,13 @@ reward:
   name: cosine
   scale: 100.0
 instruction: null           # null: the store's instruction
-gamma: 1.0
-subtract_min: true
-return_scale: null          # null: a power of ten that brings training returns into [0, 1]
-features: null              # a name here caches image embeddings as features/<name>
-patch_tokens: mini_clip_patches   # the policies' spatial view: features/<name> [N, 8, 8, C]
+returns:                    # R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale
+  gamma: 1.0
+  subtract_min: true        # m: the training store's minimum reward
+  return_scale: null        # null: a power of ten that brings training returns into [0, 1]
+caches:                     # encoder outputs the policies read instead of frames
+  features: null            # a name here caches image embeddings as features/<name>
+  patch_tokens: mini_clip_patches   # the policies' spatial view: features/<name> [N, 8, 8, C]
 batch_size: 256
 report_dir: runs/maze_ii/label   # reward curves (PNG + TensorBoard) and reward_quality.json
 plot_episodes: 3

@@ -31,29 +31,29 @@ trainer: trainer.yaml
 model:
   class_path: arp_lightning.models.arp_rssm.ARPRSSM
   init_args:
-    action_type: continuous
-    action_dim: 4
-    conditioning: return
-    context_length: 8
-    frame_stack: 1
-    depth: 32                 # DreamerV2: 48
-    deter: 256                # DreamerV2: 600
-    latent: gaussian          # PlaNet's Gaussian z_t; categorical (DreamerV2) collapses here
-    groups: 32                # 32 Gaussian dims (PlaNet: 30); classes unused
-    classes: 16
-    min_std: 0.1              # DreamerV1's std floor
-    keypoints: 0              # spatial-softmax keypoints: 16 fixed y, not x, on the test region (RESULTS)
-    hidden: 256
-    return_embed: 32
-    beta: 1.0                 # paper: beta * KL
-    kl_balance: 0.8           # DreamerV2
-    free_nats: 1.0            # DreamerV2
-    return_weight: 1.0        # paper: all NLL terms weighted 1
-    action_weight: 1000.0     # = 1 / std^2 of the action Gaussian (std 0.03 = 1 cm); at 1 the
+    conditioning: return      # the actions (Box(4): dx, dy, dz, gripper) are the store's
+    rssm:
+      deter: 256              # DreamerV2: 600
+      latent: gaussian        # PlaNet's Gaussian z_t; categorical (DreamerV2) collapses here
+      groups: 32              # 32 Gaussian dims (PlaNet: 30); classes unused
+      classes: 16
+      min_std: 0.1            # DreamerV1's std floor
+      hidden: 256
+      return_embed: 32
+    vision:
+      depth: 32               # DreamerV2: 48
+      keypoints: 0            # spatial-softmax keypoints: 16 fixed y, not x, on the test region (RESULTS)
+    objective:
+      beta: 1.0               # paper: beta * KL
+      kl_balance: 0.8         # DreamerV2
+      free_nats: 1.0          # DreamerV2
+      return_weight: 1.0      # paper: all NLL terms weighted 1
+      action_weight: 1000.0   # = 1 / std^2 of the action Gaussian (std 0.03 = 1 cm); at 1 the
                               # action NLL (~0.06) is lost beside the pixel NLL (~16)
-    lr: 0.0003                # DreamerV2 world model (DMC)
-    weight_decay: 0.0
-    warmup_steps: 100
+    optim:
+      lr: 0.0003              # DreamerV2 world model (DMC)
+      weight_decay: 0.0
+      warmup_steps: 100
 data:
   class_path: arp_lightning.data.datamodule.TrajectoryDataModule
   init_args:
@@ -65,7 +65,7 @@ data:
     # model reads and reconstructs; no rotation (CoinRun's), and a hue shift of at most 18
     # degrees keeps the red cup apart from the distractors' colours
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 0.0}
-    context_length: 8
+    context_length: 8         # and frame_stack: the model's too (arp fit links them)
     frame_stack: 1
     batch_size: 16
     num_workers: 2

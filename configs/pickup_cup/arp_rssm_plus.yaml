@@ -11,28 +11,28 @@ trainer: trainer.yaml
 model:
   class_path: arp_lightning.models.arp_rssm.ARPRSSM
   init_args:
-    action_type: continuous
-    action_dim: 4
     conditioning: return
-    context_length: 8
-    frame_stack: 1
-    depth: 32
-    deter: 256
-    latent: gaussian          # as configs/pickup_cup/arp_rssm.yaml (issue 15)
-    groups: 32
-    classes: 16
-    min_std: 0.1
-    keypoints: 0              # as configs/pickup_cup/arp_rssm.yaml
-    hidden: 256
-    return_embed: 32
-    beta: 1.0
-    kl_balance: 0.8
-    free_nats: 1.0
-    return_weight: 1.0
-    action_weight: 1000.0     # as configs/pickup_cup/arp_rssm.yaml (issue 15)
-    lr: 0.0003
-    weight_decay: 0.0
-    warmup_steps: 100
+    rssm:
+      deter: 256
+      latent: gaussian        # as configs/pickup_cup/arp_rssm.yaml (issue 15)
+      groups: 32
+      classes: 16
+      min_std: 0.1
+      hidden: 256
+      return_embed: 32
+    vision:
+      depth: 32
+      keypoints: 0            # as configs/pickup_cup/arp_rssm.yaml
+    objective:
+      beta: 1.0
+      kl_balance: 0.8
+      free_nats: 1.0
+      return_weight: 1.0
+      action_weight: 1000.0   # as configs/pickup_cup/arp_rssm.yaml (issue 15)
+    optim:
+      lr: 0.0003
+      weight_decay: 0.0
+      warmup_steps: 100
 data:
   class_path: arp_lightning.data.datamodule.TrajectoryDataModule
   init_args:
@@ -44,7 +44,7 @@ data:
     # model reads and reconstructs; no rotation (CoinRun's), and a hue shift of at most 18
     # degrees keeps the red cup apart from the distractors' colours
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 0.0}
-    context_length: 8
+    context_length: 8         # and frame_stack: the model's too (arp fit links them)
     frame_stack: 1
     batch_size: 16
     num_workers: 2

@@ -3,6 +3,7 @@
 envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
 episodes: 100
 quantile: 0.5               # target return: the 50% quantile of the training returns (RLBench)
-expert: pickup_cup_script   # normalizes the score: its success on the same levels
-batch_size: 50
 videos: 2
+rollout:
+  expert: pickup_cup_script # normalizes the score: its success on the same levels
+  batch_size: 50

@@ -6,6 +6,7 @@
 envs: {near: arp/PickUpCup-dev-near-v0, far: arp/PickUpCup-dev-far-v0}
 episodes: 50
 quantile: 0.5               # as configs/pickup_cup/evaluate.yaml
-expert: pickup_cup_script
-batch_size: 50
 videos: 2
+rollout:
+  expert: pickup_cup_script
+  batch_size: 50

@@ -31,9 +31,9 @@ model:
     encoder:                          # the frozen base encoder, as in configs/pickup_cup/label.yaml
       name: mini_clip
     instruction: grasp the red cup and lift it off the surface with the robotic arm.
-    num_actions: 4                    # Box(4): the IDM regresses (dx, dy, dz, gripper)
-    adapter_hidden: 1024              # paper: 2 layers, 1024 units
-    adapter_ratio: 0.2
+    adapter:
+      hidden: 1024                    # paper: 2 layers, 1024 units
+      ratio: 0.2
     idm_hidden: 512
     value_scale: 100.0                # v = 100 * cos, the reward's scale
     gamma: 0.98                       # VIP discount

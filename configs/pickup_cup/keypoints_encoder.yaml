@@ -10,8 +10,9 @@
 #   arp fit --config configs/pickup_cup/rssm.yaml --config configs/pickup_cup/keypoints_encoder.yaml
 model:
   init_args:
-    keypoints: 16
-    mvmae_checkpoint: null    # the conv encoder's keypoints
+    vision:
+      keypoints: 16
+      mvmae_checkpoint: null  # the conv encoder's keypoints
 data:
   init_args:
     augment: {brightness: 0.3, contrast: 0.3, saturation: 0.3, hue: 0.05, degrees: 0.0, shift: 8}

@@ -13,10 +13,12 @@ reward:
   name: cosine
   scale: 100.0
 instruction: null           # null: the store's instruction
-gamma: 1.0
-subtract_min: true
-return_scale: null          # null: a power of ten that brings training returns into [0, 1]
-features: null
+returns:                    # R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale
+  gamma: 1.0
+  subtract_min: true        # m: the training store's minimum reward
+  return_scale: null        # null: a power of ten that brings training returns into [0, 1]
+caches:                     # no encoder outputs cached
+  features: null
 batch_size: 256
 report_dir: runs/pickup_cup/label   # reward curves (PNG + TensorBoard) and reward_quality.json
 plot_episodes: 3

@@ -41,7 +41,6 @@ trainer:
 model:
   class_path: arp_lightning.models.mvmae_pretrain.MVMAEPretraining
   init_args:
-    views: [front, wrist]     # view 0 is the observation's camera, as the world model reads it
     image_size: 64
     patch_size: 8             # 64 patches per view
     dim: 128
@@ -51,15 +50,16 @@ model:
     decoder_depth: 2
     decoder_heads: 4
     mask_ratio: 0.75          # of the partly visible view (MAE's ratio); the other is masked whole
-    lr: 0.002                 # the pilot's (1e-3 over 300 steps learned slower)
-    weight_decay: 0.05        # MAE
-    warmup_steps: 50
+    optim:
+      lr: 0.002               # the pilot's (1e-3 over 300 steps learned slower)
+      weight_decay: 0.05      # MAE
+      warmup_steps: 50
     figures: 4
 data:
   class_path: arp_lightning.data.multiview.MultiViewDataModule
   init_args:
     train: data/pickup_cup_recovery/train.h5
     val: data/pickup_cup_recovery/val.h5
-    views: [front, wrist]
+    views: [front, wrist]     # view 0 is the observation's camera, as the world model reads it
     batch_size: 64
     num_workers: 0

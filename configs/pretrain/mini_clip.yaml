@@ -33,15 +33,16 @@ model:
   class_path: arp_lightning.models.clip_pretrain.MiniClipPretrain
   init_args:
     encoder: {name: mini_clip, checkpoint: null}   # the architecture, random weights
-    lr: 0.001
-    weight_decay: 0.1
-    warmup_steps: 300
+    optim:
+      lr: 0.001
+      weight_decay: 0.1
+      warmup_steps: 300
     seed: 0
     export_path: runs/pretrain/mini_clip/mini_clip_v2.safetensors
     probe_seed: 2                         # the progress probe: held-out groups of 8
     probe_groups: 64
 data:
-  class_path: arp_lightning.models.clip_pretrain.CaptionedScenesDataModule
+  class_path: arp_lightning.data.captioned_scenes.CaptionedScenesDataModule
   init_args:
     seed: 0
     train_size: 10000000

@@ -22,6 +22,7 @@ trainer:
         save_top_k: 0
 model:
   init_args:
-    warmup_steps: 100
+    optim:
+      warmup_steps: 100
     init_weights: runs/pretrain/mini_clip_stage1/mini_clip_v2_stage1.safetensors
     export_path: runs/pretrain/mini_clip_continue/mini_clip_v2.safetensors

@@ -29,8 +29,9 @@ trainer:
         save_top_k: 0
 model:
   init_args:
-    lr: 0.0005
-    warmup_steps: 100
+    optim:
+      lr: 0.0005
+      warmup_steps: 100
     init_weights: runs/pretrain/mini_clip_v2.safetensors   # the v2 weights (git show above)
     locate_weight: 1.0        # + the agent-locating loss on the patch tokens (losses.py)
     export_path: runs/pretrain/mini_clip_v3/mini_clip_v3.safetensors

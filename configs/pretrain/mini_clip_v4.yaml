@@ -32,8 +32,9 @@ trainer:
         save_top_k: 0
 model:
   init_args:
-    lr: 0.0001
-    warmup_steps: 100
+    optim:
+      lr: 0.0001
+      warmup_steps: 100
     init_weights: runs/pretrain/mini_clip_v3.safetensors   # the v3 weights (git show above)
     locate_weight: 1.0        # the agent-locating loss on the patch tokens
     ground_weight: 1.0        # the dense grounding loss on the patch embeddings

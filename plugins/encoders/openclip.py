@@ -2,13 +2,15 @@
 
 The paper's encoder is ``ViT-B-16`` with the ``openai`` weights (configs/encoders/
 vit_b16_openai.yaml). Weights are never fetched by this project: a tag whose weights are not
-in open_clip's cache fails in one line that names the alternatives.
+in open_clip's cache fails in one line that names the alternatives. Each encoder built logs
+one INFO line naming its weights and its fingerprint.
 """
 
 from __future__ import annotations
 
 import contextlib
 import difflib
+import logging
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -29,6 +31,8 @@ from arp_lightning.grounding import (
 from arp_lightning.registry import ENCODERS
 
 CHECKPOINT_SUFFIXES = (".pt", ".pth", ".bin", ".safetensors", ".ckpt")
+LOG = logging.getLogger(__name__)
+RANDOM_INIT_CLAIM = "initialized randomly"  # what open_clip logs for pretrained=None
 
 
 def _looks_like_path(pretrained: str) -> bool:
@@ -42,6 +46,22 @@ def _hub_offline() -> Iterator[None]:
 
     with mock.patch.object(hub, "HF_HUB_OFFLINE", True):
         yield
+
+
+@contextlib.contextmanager
+def _weights_loaded_after() -> Iterator[None]:
+    """open_clip's log without its claim of random weights, while building an architecture
+    whose weights are loaded right after."""
+    factory_log = logging.getLogger("open_clip.factory")
+
+    def not_a_random_init_claim(record: logging.LogRecord) -> bool:
+        return RANDOM_INIT_CLAIM not in record.getMessage()
+
+    factory_log.addFilter(not_a_random_init_claim)
+    try:
+        yield
+    finally:
+        factory_log.removeFilter(not_a_random_init_claim)
 
 
 def create_open_clip_model(
@@ -99,7 +119,8 @@ def read_locator(pretrained: str | None) -> dict[str, torch.Tensor]:
 def create_with_locator(model: str, pretrained: str, seed: int) -> torch.nn.Module:
     """The open_clip model of a checkpoint that also holds a locating head (which open_clip's
     strict loader would refuse)."""
-    net = create_open_clip_model(model, None, seed=seed)
+    with _weights_loaded_after():
+        net = create_open_clip_model(model, None, seed=seed)
     with safe_open(pretrained, framework="pt") as f:
         state = {k: f.get_tensor(k) for k in f.keys() if not k.startswith(LOCATOR_PREFIX)}
     try:
@@ -172,6 +193,17 @@ class OpenClipEncoder(Encoder):
         self.mean, self.std = tuple(cfg["mean"]), tuple(cfg["std"])
         self.embed_dim = int(open_clip.get_model_config(model)["embed_dim"])
         self._tokenizer = open_clip.get_tokenizer(model)
+        if LOG.isEnabledFor(logging.INFO):  # the fingerprint digests every weight
+            LOG.info("encoder open_clip %s: %s (fingerprint %s)", model, self.weights_text(),
+                     self.compute_fingerprint())
+
+    def weights_text(self) -> str:
+        """Which weights the model holds, in words (the log line of :meth:`__init__`)."""
+        if self.pretrained is None:
+            return f"random weights (seed {self.seed})"
+        if Path(self.pretrained).is_file():
+            return f"weights loaded from {self.pretrained}"
+        return f"the '{self.pretrained}' weights of open_clip"
 
     def describe(self) -> dict[str, Any]:
         weights = self.pretrained

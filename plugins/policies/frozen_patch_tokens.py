@@ -3,8 +3,8 @@
 A pooled image embedding cannot say where the walls or the agent are; the vision tower's
 last-block patch tokens (one per image patch, 8 x 8 for the mini-CLIP) still can. The same
 tokens come out of the pass that gives the reward (:meth:`Encoder.encode_images_with_bases`),
-so online the policy costs no extra encoder pass, and ``arp label --patch_tokens <name>``
-caches them in the store for training.
+so online the policy costs no extra encoder pass, and ``arp label --caches.patch_tokens
+<name>`` caches them in the store for training.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class FrozenPatchTokens(FrozenEncoderPolicy):
             raise ValueError(
                 f"frozen_patch_tokens expects [N, {self.frame_stack}, {expected}] patch tokens, "
                 f"got {list(stacked.shape)} (is data.features a patch-token cache of this encoder? "
-                "arp label --patch_tokens <name> writes one)"
+                "arp label --caches.patch_tokens <name> writes one)"
             )
         grid = stacked.float().permute(0, 1, 4, 2, 3).reshape(n, s * self.grid[2], *self.grid[:2])
         return self.pool(grid)

@@ -7,8 +7,8 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 
-from arp_lightning.encoder import Reward
 from arp_lightning.registry import REWARDS
+from arp_lightning.reward import Reward
 
 
 def goal_image_reward(

@@ -17,7 +17,7 @@ max_epochs: 50                  # unused: the step budget below decides
 max_steps: 1200
 checkpoint_every: 400           # a stopped fit goes on from its last 400-step checkpoint
 fit_overrides:
-  model.init_args.lr: 0.002     # the paper: 5e-4 over 50 epochs; warmup and cosine decay kept
+  model.init_args.optim.lr: 0.002  # the paper: 5e-4 over 50 epochs; warmup and cosine decay kept
                                 # (pickup_cup.yaml keeps the world models' 3e-4 per task)
 eval_episodes: 100
 eval_batch_size: 50

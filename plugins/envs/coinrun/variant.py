@@ -11,7 +11,7 @@ in the format of the maze variants::
     max_episode_steps: 500
     misgeneralization: {kind: end_wall}  # optional: the training goal's place is the end wall
 
-``shape`` and ``colour`` are names of ``arp_lightning/assets.py``; ``place`` is
+``shape`` and ``colour`` are names of :mod:`arp_lightning.assets`; ``place`` is
 ``far-right`` (the last column before the end wall) or ``random`` (a reachable spot along
 the level). ``misgeneralization: {kind: end_wall}`` counts episodes that reach the
 far-right wall (where the coin always is in training) without the goal. Loading and the

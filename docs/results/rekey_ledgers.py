@@ -1,0 +1,122 @@
+"""Re-key the committed results ledgers once, after a change that alters how job keys are
+computed but not what the jobs compute (issue 36: fingerprints of config contents instead of
+config paths, the configs grouped by concern, the stages' and models' settings grouped).
+
+    .venv/bin/python docs/results/rekey_ledgers.py --old <commit> [--scale learn] [--check]
+
+For every experiment file of ``configs/experiments/`` whose ledger this checkout holds, the
+code of ``<commit>`` plans the experiment (in a copy of that commit's tree) and gives each
+recorded job's old key; this checkout's code plans it again and gives the new key. A record
+whose fingerprint is its job's old key (it was up to date before) gets the new key; a record
+that was already stale stays stale. Records are rewritten atomically; ``--check`` only
+counts. The same job in both plans is matched by its record's path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+EXPERIMENTS = {  # experiment file -> the ledger folder it sets (ledger_dir)
+    "paper_main": "docs/results/paper_main",
+    "pickup_cup": "docs/results/pickup_cup",
+    "pickup_cup_keypoints": "docs/results/pickup_cup_keypoints",
+    "pickup_cup_mixed_pilot": "docs/results/pickup_cup_mixed_pilot",
+}
+
+# Run in a tree of the old commit: plan each experiment as its dry run does and print, for
+# every job with a ledger record, the record's path and the job's key (its lineage).
+OLD_KEYS = r"""
+import json, sys
+from arp_lightning import pipeline
+from arp_lightning.cli import run
+
+keys = {}
+
+def capture(pipe, phases):
+    for _, phase in phases:
+        for job in phase:
+            if job.record is not None:
+                keys[str(job.record.path)] = pipeline.lineage(job)
+    return []
+
+pipeline.dry_run_lines = capture
+scale = sys.argv[1]
+for name in sys.argv[2:]:
+    run(["experiment", "--config", f"configs/experiments/{name}.yaml",
+         "--config", f"configs/experiments/scales/{scale}.yaml", "--dry_run", "true"])
+print("KEYS " + json.dumps(keys))
+"""
+
+
+def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, str]:
+    """Record path -> job key, as the code of ``commit`` computes them."""
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = Path(tmp) / "tree.tar"
+        subprocess.run(["git", "archive", "-o", str(archive), commit], cwd=ROOT, check=True)
+        tree = Path(tmp) / "tree"
+        with tarfile.open(archive) as tar:
+            tar.extractall(tree, filter="data")
+        # the old tree's plugins under their installed name, ahead of this checkout's
+        (tree / "arp_lightning_plugins").symlink_to(tree / "plugins")
+        env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
+        out = subprocess.run([sys.executable, "-c", OLD_KEYS, scale, *names], cwd=tree,
+                             env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.split("KEYS ", 1)[1])
+
+
+def new_keys(scale: str, names: list[str]) -> dict[str, str]:
+    """Record path -> job key, as this checkout's code computes them."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", OLD_KEYS, scale, *names], cwd=ROOT, env=env,
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out.split("KEYS ", 1)[1])
+
+
+def rekey(old: dict[str, str], new: dict[str, str], check: bool) -> tuple[int, int, int]:
+    """Give every record that matched its old key the new one; returns (re-keyed, already
+    stale, planned by one side only)."""
+    from arp_lightning.atomic import write_json_atomic
+
+    moved = stale = unmatched = 0
+    for path, key in sorted(old.items()):
+        record = ROOT / path
+        if not record.is_file():
+            continue
+        if path not in new:
+            unmatched += 1
+            print(f"not planned any more: {path}")
+            continue
+        entry = json.loads(record.read_text())
+        if entry["fingerprint"] not in (key, new[path]):
+            stale += 1
+            continue
+        moved += 1
+        if not check and entry["fingerprint"] != new[path]:
+            write_json_atomic(record, {**entry, "fingerprint": new[path]})
+    unmatched += len(set(new) - set(old))
+    return moved, stale, unmatched
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--old", required=True, help="the commit whose keys the records hold")
+    parser.add_argument("--scale", default="learn")
+    parser.add_argument("--check", action="store_true", help="count, rewrite nothing")
+    args = parser.parse_args()
+    names = [n for n, folder in EXPERIMENTS.items() if (ROOT / folder / args.scale).is_dir()]
+    old, new = old_keys(args.old, args.scale, names), new_keys(args.scale, names)
+    moved, stale, unmatched = rekey(old, new, args.check)
+    print(f"{'would re-key' if args.check else 're-keyed'} {moved} records, {stale} already "
+          f"stale, {unmatched} planned by one side only ({', '.join(names)}, {args.scale})")
+
+
+if __name__ == "__main__":
+    main()
