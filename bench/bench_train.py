@@ -39,7 +39,7 @@ from gymnasium import spaces
 
 from arp_lightning.data.datamodule import TrajectoryDataModule
 from arp_lightning.encoder import build_encoder
-from arp_lightning.models.arp_dt import ARPDecisionTransformer
+from arp_lightning.models.arp_dt import ARPDecisionTransformer, TransformerShape
 from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.store import StoreWriter, write_step_group
 
@@ -69,7 +69,8 @@ class Setup:
 def dt_setup(input_kind: str) -> Setup:
     return Setup(40, spaces.Discrete(15), 100,
                  {"label": "arp", "features": CACHES.get(input_kind), "batch_size": 64},
-                 lambda: ARPDecisionTransformer(obs_encoder=POLICIES[input_kind], dropout=0.0))
+                 lambda: ARPDecisionTransformer(obs_encoder=POLICIES[input_kind],
+                                          transformer=TransformerShape(dropout=0.0)))
 
 
 def rssm_setup() -> Setup:

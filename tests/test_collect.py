@@ -88,7 +88,7 @@ def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path
     assert store.provenance["split"] == {"episodes": 1, "seed": 3, "env": "arp/MazeI-train-v0",
                                          "start_level": None, "num_levels": None}
     assert store.provenance["expert"] == "maze_bfs" and len(store.provenance["fingerprint"]) == 16
-    assert "intended_actions" not in store.provenance  # the fingerprint it had before them
+    assert store.provenance["intended_actions"] is False
     written = (tmp_path / "train.h5").stat().st_mtime_ns
     assert collect(**settings) == made  # a finished store is returned as it is
     assert "train.h5 up to date, skipped" in capsys.readouterr().out
@@ -98,10 +98,9 @@ def test_collect_records_its_settings_and_a_rerun_keeps_finished_stores(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["train.h5"]
 
 
-def test_only_experts_that_record_intended_actions_add_them_to_the_settings():
-    """Recovery demos' stores are told apart by their intended actions; no other store's
-    fingerprint changes with them."""
+def test_the_settings_say_whether_the_expert_records_intended_actions():
+    """Recovery demos' stores are told apart by their intended actions."""
     assert expert_record(EXPERTS.build({"name": "pickup_cup_script",
                                         "perturbed_fraction": 0.5})) == {"intended_actions": True}
-    assert expert_record(EXPERTS.build("pickup_cup_script")) == {}
-    assert expert_record(EXPERTS.build("maze_bfs")) == {}
+    assert expert_record(EXPERTS.build("pickup_cup_script")) == {"intended_actions": False}
+    assert expert_record(EXPERTS.build("maze_bfs")) == {"intended_actions": False}

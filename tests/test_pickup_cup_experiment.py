@@ -44,9 +44,8 @@ def test_pickup_cup_runs_four_seeds_and_deploys_from_the_median_return(monkeypat
 
 def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_others(
         monkeypatch):
-    """The collections of an expert that records its intended moves carry them in their
-    fingerprints (stores collected before lack them); the Procgen-like tasks' experts record
-    nothing of the kind."""
+    """The collections of an expert that records its intended moves say so in their
+    fingerprints; the Procgen-like tasks' experts record none."""
     def collects(name):
         phases = dict(planned(monkeypatch, name).phases)
         return phases["collect expert demonstrations"]
@@ -54,7 +53,7 @@ def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_ot
     for job in collects("pickup_cup"):
         assert job.settings[-1] == {"intended_actions": True, "keep_failures": False}
     for job in collects("paper_main"):
-        assert job.settings[-1] == {"keep_failures": False}
+        assert job.settings[-1] == {"intended_actions": False, "keep_failures": False}
 
 
 def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch, tmp_path):

@@ -51,10 +51,9 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], split: Split) -> gymnasium
 
 
 def expert_record(expert: Expert) -> dict[str, Any]:
-    """What an expert adds to the settings of the stores it fills: ``intended_actions: true``
-    where it records them, nothing otherwise (so stores of other experts keep the
-    fingerprints, and the experiments their results, they had before intended actions)."""
-    return {"intended_actions": True} if expert.records_intended_actions else {}
+    """What an expert adds to the settings of the stores it fills: whether it records the
+    actions it intended beside those it executed (the recovery demonstrations' labels)."""
+    return {"intended_actions": expert.records_intended_actions}
 
 
 def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, Any],
