@@ -2,7 +2,7 @@
 
 The repository's ``configs/`` folder installs as package data, the data-only package
 ``arp_lightning_configs`` (setup.py), so the ``configs/...`` paths that a user types and
-that shipped files name (``configs/maze_i/data.yaml`` inside configs/quickstart.yaml) work
+that shipped files name (``configs/tasks/maze_i/data.yaml`` inside configs/quickstart.yaml) work
 from any folder, also where there is no checkout.
 """
 

@@ -1,13 +1,15 @@
 """What a policy fit costs to reach a training-env score: job-seconds, wall time and the score.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_fit_cost.py --name baseline \\
-        --config configs/maze_i/arp_dt.yaml --train data/maze_i/train.h5 \\
+        --config configs/tasks/maze_i/fit.yaml --config configs/methods/arp_dt.yaml \\
+        --train data/maze_i/train.h5 \\
         --val data/maze_i/val.h5 --env arp/MazeI-train-v0 --max_epochs 15
     ... --name lr2e-3 --max_epochs 5 --set model.init_args.optim.lr=0.002
 
-One ``arp fit`` of the config on the given stores (epochs or ``--max_steps``; no rollouts
-during training: only a ``last.ckpt`` checkpoint callback), then ``arp evaluate`` of the
-final model on ``--env`` (``--episodes`` levels, the paper's 500-step limit untouched). The
+One ``arp fit`` of the configs (composed in order) on the given stores (epochs or
+``--max_steps``; no rollouts during training: only a ``last.ckpt`` checkpoint callback), then
+``arp evaluate`` of the final model on ``--env`` (``--episodes`` levels, the paper's 500-step
+limit untouched). The
 fit's cost is its CPU seconds (user + system of the ``arp fit`` process and its children):
 a one-thread job's job-seconds on an idle core, and far steadier than wall time on a shared
 machine; both are printed. One JSON line per run is appended to ``--results``
@@ -50,7 +52,8 @@ def fit_command(args: argparse.Namespace, run: Path) -> list[str]:
     budget = ([f"--trainer.max_steps={args.max_steps}", "--trainer.max_epochs=-1"]
               if args.max_steps else [f"--trainer.max_epochs={args.max_epochs}"])
     return [
-        *ARP, "fit", "--config", args.config, f"--seed_everything={args.seed}", *budget,
+        *ARP, "fit", *(arg for config in args.config for arg in ("--config", config)),
+        f"--seed_everything={args.seed}", *budget,
         f"--trainer.callbacks={json.dumps([checkpoint])}",
         f"--trainer.logger.init_args.save_dir={run.parent}",
         f"--trainer.logger.init_args.name={run.name}",
@@ -63,7 +66,7 @@ def fit_command(args: argparse.Namespace, run: Path) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--name", required=True)
-    parser.add_argument("--config", required=True)
+    parser.add_argument("--config", action="append", required=True)
     parser.add_argument("--train", required=True)
     parser.add_argument("--val", required=True)
     parser.add_argument("--env", required=True, help="the training env the score is taken on")

@@ -2,9 +2,9 @@
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_mvmae.py [--steps 20]
 
-1. its pretraining: optimizer steps per second of the model of configs/pickup_cup/mvmae.yaml
+1. its pretraining: optimizer steps per second of the model of configs/tasks/pickup_cup/mvmae.yaml
    on batches of 64 two-view samples (in memory, so the figure is the model's);
-2. ARP-RSSM's training step on the windows of configs/pickup_cup/arp_rssm.yaml (16 windows
+2. ARP-RSSM's training step on the windows of configs/methods/arp_rssm.yaml (16 windows
    of 8 steps) with the conv encoder, the frozen autoencoder (mvmae_encoder.yaml) and the
    fine-tuned one;
 3. the colour jitter of the RSSM configs on one 8-frame window (the data path's added cost).
@@ -29,7 +29,7 @@ from arp_lightning.data.datamodule import Augmentation
 from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.models.mvmae_pretrain import MVMAEPretraining
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs/pickup_cup"
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def init_args(name: str, section: str = "model") -> dict:
@@ -70,7 +70,7 @@ def main() -> None:
     g = torch.Generator().manual_seed(0)
     torch.manual_seed(0)
 
-    mae = MVMAEPretraining(**init_args("mvmae.yaml"))
+    mae = MVMAEPretraining(**init_args("tasks/pickup_cup/mvmae.yaml"))
     frames = torch.randint(0, 256, (64, 2, 64, 64, 3), generator=g, dtype=torch.uint8)
     wall, cpu = rate(training_step(mae, lambda: mae.loss(frames, mae.masks(64))[0]), steps)
     print(f"MV-MAE pretraining ({sum(p.numel() for p in mae.parameters()) / 1e6:.2f}M "
@@ -80,19 +80,19 @@ def main() -> None:
         checkpoint = Path(folder) / "mvmae.ckpt"
         torch.save({"state_dict": mae.state_dict(), "hyper_parameters": dict(mae.hparams)},
                    checkpoint)
-        overlay = init_args("mvmae_encoder.yaml")["vision"]
+        overlay = init_args("tasks/pickup_cup/mvmae_encoder.yaml")["vision"]
         encoders = {"conv": {}, "mvmae frozen": {**overlay, "mvmae_checkpoint": str(checkpoint)},
                     "mvmae fine-tuned": {**overlay, "mvmae_checkpoint": str(checkpoint),
                                          "mvmae_finetune": True}}
         batch = rssm_batch(g)
-        arp = init_args("arp_rssm.yaml")
+        arp = init_args("methods/arp_rssm.yaml")
         for name, extra in encoders.items():
             model = ARPRSSM(**{**arp, "vision": {**arp["vision"], **extra}})
             wall, cpu = rate(training_step(model, lambda m=model: m.loss(batch)[0]), steps)
             print(f"ARP-RSSM, {name} encoder (16 windows of 8): {wall:.2f} steps/s wall, "
                   f"{cpu:.2f} per CPU s")
 
-    jitter = Augmentation(**init_args("arp_rssm.yaml", "data")["augment"])
+    jitter = Augmentation(**init_args("methods/arp_rssm.yaml", "data")["augment"])
     window = batch["frames"][0, :, 0]
     wall, cpu = rate(lambda: jitter(window), 10 * steps)
     print(f"colour jitter of one 8-frame window: {1e3 / wall:.1f} ms wall, {1e3 / cpu:.1f} ms "

@@ -16,10 +16,10 @@
 3. The scripted expert on ``--levels`` train and test levels (``reset(options={"level":
    ...})`` on levels 0.. and 100000..), each failure with its level and what happened.
 4. ``arp collect`` of the paper-scale train split (100 demos) of
-   ``configs/pickup_cup/data.yaml`` into a temporary folder.
+   ``configs/tasks/pickup_cup/data.yaml`` into a temporary folder.
 5. The expert from perturbed states (issue 23; target >= 98%): on ``--levels`` train and test
    levels, every episode perturbed by one kind (missed grasp, stopped short, overshot, short
-   descent), then the mix of ``configs/pickup_cup/data_recovery.yaml``; "perturbed" counts
+   descent), then the mix of ``configs/tasks/pickup_cup/data_recovery.yaml``; "perturbed" counts
    the episodes whose mistake was made.
 """
 
@@ -46,7 +46,7 @@ from arp_lightning_plugins.envs.pickup_cup.env import MAX_TRANSLATION, PickUpCup
 from arp_lightning_plugins.experts.pickup_cup_perturbations import KINDS  # noqa: E402
 
 TRAIN, TEST = "arp/PickUpCup-train-v0", "arp/PickUpCup-test-v0"
-CONFIGS = os.path.join(os.path.dirname(__file__), "..", "configs", "pickup_cup")
+CONFIGS = os.path.join(os.path.dirname(__file__), "..", "configs", "tasks", "pickup_cup")
 CONFIG = os.path.join(CONFIGS, "data.yaml")
 RECOVERY_CONFIG = os.path.join(CONFIGS, "data_recovery.yaml")
 
@@ -173,7 +173,7 @@ def recoveries(levels: int) -> None:
 
 
 def collection() -> None:
-    print("## arp collect, the 100-demo train split of configs/pickup_cup/data.yaml")
+    print("## arp collect, the 100-demo train split of configs/tasks/pickup_cup/data.yaml")
     config = yaml.safe_load(open(CONFIG))
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()

@@ -2,7 +2,7 @@
 
 A return-conditioned policy can only be steered by R_t if, in its training data, R_t says
 something about the moves that the frames do not. On Pick Up Cup's mixed demonstrations
-(configs/pickup_cup/data_dev_mixed.yaml: the expert's ``distractor_fraction`` of the levels
+(configs/tasks/pickup_cup/data_dev_mixed.yaml: the expert's ``distractor_fraction`` of the levels
 are played for the other cup) the first frame does not say which cup an episode lifts; this
 measures whether the label's episode return R_0 does. For each store given it groups the
 episodes by the cup the expert was drawn to lift (its ``drawn_cup``) and by whether a mistake

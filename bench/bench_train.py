@@ -15,7 +15,7 @@ show. ARP-DT (``--model arp_dt``, the default) reads CoinRun-like episodes of 40
 Discrete(15) actions, 4-step windows of 64 and the ``--input`` it is given: mini-CLIP-sized
 embeddings, 8 x 8 x 128 float16 patch tokens, or the frames. ARP-RSSM (``--model arp_rssm``)
 reads Pick Up Cup-like episodes (4 keypoint steps, Box(4) actions, as data/pickup_cup_cpu) in
-the sequence windows of configs/pickup_cup/arp_rssm.yaml (8 steps, 16 a batch), whose model
+the sequence windows of configs/methods/arp_rssm.yaml (8 steps, 16 a batch), whose model
 it trains; it reads the frames only.
 """
 
@@ -52,7 +52,7 @@ POLICIES = {
     "frames": {"name": "impala_cnn", "channels": [16, 32, 32], "out_dim": 256},
 }
 CACHES = {"patches": "mini_clip_patches", "features": "mini_clip"}
-RSSM_CONFIG = Path(__file__).resolve().parents[1] / "configs/pickup_cup/arp_rssm.yaml"
+RSSM_CONFIG = Path(__file__).resolve().parents[1] / "configs/methods/arp_rssm.yaml"
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ def dt_setup(input_kind: str) -> Setup:
 
 
 def rssm_setup() -> Setup:
-    """configs/pickup_cup/arp_rssm.yaml's model and windows (not its optimizer schedule)."""
+    """configs/methods/arp_rssm.yaml's model and windows (not its optimizer schedule)."""
     config = yaml.safe_load(RSSM_CONFIG.read_text())
     data = {k: config["data"]["init_args"][k]
             for k in ("label", "features", "context_length", "frame_stack", "batch_size")}

@@ -6,12 +6,13 @@
 # The paper's experiments are configs/experiments/*.yaml.
 tasks:
   Maze I:
-    data: configs/maze_i/data.yaml          # env, expert, splits (train / val / test env)
-    finetune: configs/maze_i/finetune.yaml  # ARP-DT+'s encoder (VIP + IDM)
+    data: configs/tasks/maze_i/data.yaml          # env, expert, splits (train / val / test env)
+    fit: configs/tasks/maze_i/fit.yaml            # the trainer and DataModule of its fits
+    finetune: configs/tasks/maze_i/finetune.yaml  # ARP-DT+'s encoder (VIP + IDM)
 methods:
-  ARP-DT: configs/maze_i/arp_dt.yaml
-  ARP-DT+: configs/maze_i/arp_dt_plus.yaml      # trains on the fine-tuned encoder's label
-  InstructRL: configs/maze_i/instructrl.yaml
+  ARP-DT: configs/methods/arp_dt.yaml
+  ARP-DT+: configs/methods/arp_dt_plus.yaml      # trains on the fine-tuned encoder's label
+  InstructRL: configs/methods/instructrl.yaml
 only_methods: null              # or a list: run only these of the methods
 only_tasks: null                # or a list: run only these of the tasks
 labels: null                    # the built-in arp (frozen mini-CLIP) and arp_plus (fine-tuned)

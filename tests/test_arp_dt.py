@@ -27,8 +27,10 @@ def tiny_model(**kwargs) -> ARPDecisionTransformer:
 
 
 def fit_args(store: str) -> list[str]:
-    """``arp fit`` of configs/maze_i/arp_dt.yaml on ``store``, tiny and for one batch."""
-    return ["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+    """``arp fit`` of configs/methods/arp_dt.yaml on Maze I on ``store``, tiny and for one
+    batch."""
+    return ["fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+            "--config", str(ROOT / "configs/methods/arp_dt.yaml"),
             "--trainer.fast_dev_run=1", "--trainer.callbacks=[]",
             "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
             f"--data.init_args.train={store}", f"--data.init_args.val={store}",

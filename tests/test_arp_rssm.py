@@ -38,6 +38,7 @@ TINY = {"rssm": {"deter": 16, "groups": 4, "classes": 4, "hidden": 16, "return_e
 TINY_ARGS = [f"--model.init_args.{group}.{k}={v}" for group, fields in TINY.items()
              for k, v in fields.items()]
 PICKUP = {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"}
+PICKUP_FIT = "configs/tasks/pickup_cup/fit.yaml"
 LABEL = {"encoder": '{"name": "mini_clip", "checkpoint": null}',
          "reward": '{"name": "cosine", "scale": 100.0}',
          "instruction": "grasp the red cup and lift it off the surface with the robotic arm.",
@@ -321,7 +322,7 @@ def mvmae_run(two_view_stores, tmp_path_factory):
                   "init_args": {"dirpath": str(root / "checkpoints"), "save_last": True}}
     tiny = {"dim": 16, "depth": 1, "heads": 2, "decoder_dim": 8, "decoder_depth": 1,
             "decoder_heads": 2}
-    main(["fit", "--config", str(ROOT / "configs/pickup_cup/mvmae.yaml"),
+    main(["fit", "--config", str(ROOT / "configs/tasks/pickup_cup/mvmae.yaml"),
           "--trainer.max_steps=3", "--trainer.val_check_interval=3",
           "--trainer.log_every_n_steps=1", "--trainer.enable_progress_bar=false",
           f"--trainer.logger.init_args.save_dir={root}", "--trainer.logger.init_args.version=0",
@@ -332,8 +333,9 @@ def mvmae_run(two_view_stores, tmp_path_factory):
     return root / "mvmae" / "version_0", root / "checkpoints" / "last.ckpt"
 
 
-def _fit(config: str, root: Path, name: str, stores: Path, *extra: str) -> Path:
-    main(["fit", "--config", str(ROOT / config), "--trainer.max_epochs=1",
+def _fit(configs: tuple[str, ...], root: Path, name: str, stores: Path, *extra: str) -> Path:
+    main(["fit", *(arg for config in configs for arg in ("--config", str(ROOT / config))),
+          "--trainer.max_epochs=1",
           "--trainer.enable_progress_bar=false", f"--trainer.logger.init_args.save_dir={root}",
           f"--trainer.logger.init_args.version={name}",
           f"--data.init_args.train={stores}/train.h5", f"--data.init_args.val={stores}/val.h5",
@@ -374,7 +376,7 @@ def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_
     best = {"class_path": "lightning.pytorch.callbacks.ModelCheckpoint",
             "init_args": {"dirpath": str(tmp_path / "finetune"), "monitor": "val/loss",
                           "filename": "best"}}
-    main(["fit", "--config", str(ROOT / "configs/pickup_cup/finetune.yaml"),
+    main(["fit", "--config", str(ROOT / "configs/tasks/pickup_cup/finetune.yaml"),
           "--trainer.limit_train_batches=2", "--trainer.max_epochs=1", "--trainer.logger=false",
           "--trainer.enable_progress_bar=false",
           f"--trainer.callbacks=[{json.dumps(best)}]",
@@ -382,20 +384,20 @@ def test_pickup_cup_arp_rssm_plus_and_the_baseline_fit_and_evaluate_through_the_
           "--model.init_args.adapter.hidden=16", "--model.init_args.idm_hidden=8",
           f"--data.init_args.train_store={stores}/train.h5",
           f"--data.init_args.val_store={stores}/val.h5", "--data.init_args.batch_size=4"])
-    main(["label", "--config", str(ROOT / "configs/pickup_cup/label.yaml"),
-          "--config", str(ROOT / "configs/pickup_cup/label_plus.yaml"),
+    main(["label", "--config", str(ROOT / "configs/tasks/pickup_cup/label.yaml"),
+          "--config", str(ROOT / "configs/tasks/pickup_cup/label_plus.yaml"),
           "--stores", f"[{stores}/train.h5, {stores}/val.h5]", "--report_dir", "null",
           "--encoder", f"{{name: adapter, checkpoint: {tmp_path}/finetune/best.ckpt}}"])
-    plus = _fit("configs/pickup_cup/arp_rssm_plus.yaml", tmp_path, "plus", stores,
+    plus = _fit((PICKUP_FIT, "configs/methods/arp_rssm_plus.yaml"), tmp_path, "plus", stores,
                 f"--trainer.callbacks=[{json.dumps(rollouts)}]")
     tags = _tags(tmp_path / "tensorboard" / "plus")
     assert "val/frames_reconstruction_open_loop" in tags["images"]
     assert "rollout/test/video_0" in tags["images"]
     assert {"val/return_prediction", "rollout/test/reward_curves"} <= set(tags["images"])
     assert {"val/return_nll", "val/kl", "eval/test/success_rate"} <= set(tags["scalars"])
-    baseline = _fit("configs/pickup_cup/rssm.yaml", tmp_path, "rssm", stores,
+    baseline = _fit((PICKUP_FIT, "configs/methods/rssm.yaml"), tmp_path, "rssm", stores,
                     "--trainer.callbacks=[]")
-    common = ["--config", str(ROOT / "configs/pickup_cup/evaluate.yaml"), "--episodes", "2",
+    common = ["--config", str(ROOT / "configs/tasks/pickup_cup/evaluate.yaml"), "--episodes", "2",
               "--rollout.env_kwargs", "{max_episode_steps: 3}",
               "--rollout.cache_dir", str(tmp_path / "cache")]
     for name, ckpt in (("plus", plus), ("rssm", baseline)):
@@ -443,11 +445,11 @@ def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
     """The baseline's config (ARP-RSSM's differ in the return only), with colour jitter on
     the windows, on demos that also hold the wrist view the world model never reads; the
     keypoints overlay (the dev split's choice) adds the keypoints and the shifts."""
-    overlay = {"conv": [], "keypoints": ["--config", str(ROOT / "configs/pickup_cup/"
+    overlay = {"conv": [], "keypoints": ["--config", str(ROOT / "configs/tasks/pickup_cup/"
                                                          "keypoints_encoder.yaml")],
-               "mvmae": ["--config", str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
+               "mvmae": ["--config", str(ROOT / "configs/tasks/pickup_cup/mvmae_encoder.yaml"),
                          f"--model.init_args.vision.mvmae_checkpoint={mvmae_run[1]}"]}[encoder]
-    ckpt = _fit("configs/pickup_cup/rssm.yaml", tmp_path, encoder, two_view_stores,
+    ckpt = _fit((PICKUP_FIT, "configs/methods/rssm.yaml"), tmp_path, encoder, two_view_stores,
                 "--trainer.callbacks=[]", *overlay)
     saved = torch.load(ckpt, map_location="cpu", weights_only=True)
     keypoints = 16 if encoder == "keypoints" else 0
@@ -462,7 +464,7 @@ def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
     assert "val/frames_reconstruction_open_loop" in images
     out = tmp_path / "evaluation.json"
     main(["evaluate", "--ckpt", str(ckpt), "--config",
-          str(ROOT / "configs/pickup_cup/evaluate.yaml"), "--episodes", "2",
+          str(ROOT / "configs/tasks/pickup_cup/evaluate.yaml"), "--episodes", "2",
           "--rollout.env_kwargs", "{max_episode_steps: 3}",
           "--rollout.cache_dir", str(tmp_path / "cache"), "--out", str(out)])
     result = json.loads(out.read_text())
@@ -473,7 +475,8 @@ def test_the_rssm_fits_and_evaluates_through_the_cli_on_every_encoder(
 @pytest.mark.slow
 def test_maze_arp_rssm_fits_and_evaluates_through_the_cli(tmp_path):
     stores = _collect(tmp_path / "data", "arp/MazeI-train-v0", "maze_bfs", 2, 1)
-    ckpt = _fit("configs/maze_i/arp_rssm.yaml", tmp_path, "maze", stores,
+    ckpt = _fit(("configs/tasks/maze_i/fit.yaml", "configs/methods/arp_rssm.yaml",
+                 "configs/tasks/maze_i/arp_rssm.yaml"), tmp_path, "maze", stores,
                 "--trainer.callbacks=[]", "--trainer.limit_train_batches=3",
                 "--trainer.limit_val_batches=1", "--data.init_args.context_length=6")
     saved = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
@@ -489,12 +492,12 @@ def test_maze_arp_rssm_fits_and_evaluates_through_the_cli(tmp_path):
         assert failed * 5 <= result[f"{env}/episode_length"] <= 5
 
 
-def test_the_pickup_cup_rssm_configs_differ_only_in_the_return_and_gaussian_latents_fit():
-    """RSSM, ARP-RSSM and ARP-RSSM+ on Pick Up Cup share every model setting but the return's
-    (a fair side by side), and all use the Gaussian latents and the action weight of issue 15,
-    which the model builds and trains with."""
+def test_the_rssm_configs_differ_only_in_the_return_and_gaussian_latents_fit():
+    """RSSM, ARP-RSSM and ARP-RSSM+ (Pick Up Cup's settings) share every model setting but the
+    return's (a fair side by side), and all use the Gaussian latents and the action weight of
+    issue 15, which the model builds and trains with."""
     def config(name):
-        return yaml.safe_load((ROOT / "configs/pickup_cup" / name).read_text())
+        return yaml.safe_load((ROOT / "configs/methods" / name).read_text())
 
     names = ("arp_rssm.yaml", "arp_rssm_plus.yaml", "rssm.yaml")
     arp, plus, rssm = (config(n)["model"]["init_args"] for n in names)

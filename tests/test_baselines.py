@@ -11,7 +11,7 @@ from arp_lightning.data.datamodule import TrajectoryDataModule
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from tests.tiny_store import write_tiny_store
 
-CONFIGS = Path(__file__).parent.parent / "configs" / "maze_i"
+CONFIGS = Path(__file__).parent.parent / "configs" / "methods"
 TINY_CNN = {"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2}
 RANDOM_MINI_CLIP = {"name": "mini_clip", "checkpoint": None}
 EXPECTED = {
@@ -39,8 +39,8 @@ def test_method_trains_a_few_steps(method, tmp_path):
               "frame_stack": data_args["frame_stack"]}  # what `arp fit` takes from the data
     model_args = {**model_args, **linked, "obs_encoder": TINY_CNN,
                   "transformer": {**model_args["transformer"], "width": 16, "heads": 2}}
-    if "text_encoder" in model_args:
-        model_args["text_encoder"] = RANDOM_MINI_CLIP
+    if "text_encoder" in model_args:  # the task's instruction, as the experiments set it
+        model_args.update(text_encoder=RANDOM_MINI_CLIP, instruction="Collect the cheese.")
     torch.manual_seed(0)
     model = ARPDecisionTransformer(**model_args)
     assert (model.return_head is not None) == return_head

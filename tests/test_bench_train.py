@@ -13,7 +13,7 @@ bench_train = bench_script("bench_train")
 
 
 def test_rssm_setup_trains_the_pickup_cup_model_on_its_windows(tmp_path):
-    config = yaml.safe_load((ROOT / "configs/pickup_cup/arp_rssm.yaml").read_text())
+    config = yaml.safe_load((ROOT / "configs/methods/arp_rssm.yaml").read_text())
     setup = bench_train.setup_of("arp_rssm", "frames")
     store = bench_train.synthetic_store(tmp_path / "s.h5", setup, episodes=20)
     dm = bench_train.datamodule(store, setup, workers=0)

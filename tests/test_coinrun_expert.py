@@ -16,7 +16,7 @@ from arp_lightning_plugins.envs.coinrun.levels import ROWS, Level, generate_leve
 from arp_lightning_plugins.envs.coinrun.physics import State
 from arp_lightning_plugins.experts.coinrun import plan
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "coinrun"
+CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "tasks" / "coinrun"
 NOOP, RIGHT_UP = 4, 8
 
 
@@ -88,21 +88,18 @@ def test_the_expert_succeeds_through_every_env_and_replans_when_pushed_off():
     assert info["success"] and reward == GOAL_REWARD
 
 
-def test_the_collect_configs_name_registered_parts_at_paper_and_small_scale():
-    paper = yaml.safe_load((CONFIGS / "data.yaml").read_text())
-    small = yaml.safe_load((CONFIGS / "data_small.yaml").read_text())
-    assert paper["splits"]["train"]["episodes"] == 500
-    assert small["splits"]["train"]["episodes"] < 50
-    for config in (paper, small):
-        assert config["expert"] in EXPERTS
-        envs = [config["env"], *(s["env"] for s in config["splits"].values() if "env" in s)]
-        assert all(e in ENVS for e in envs)
+def test_the_collect_config_names_registered_parts_at_paper_scale():
+    config = yaml.safe_load((CONFIGS / "data.yaml").read_text())
+    assert config["splits"]["train"]["episodes"] == 500
+    assert config["expert"] in EXPERTS
+    envs = [config["env"], *(s["env"] for s in config["splits"].values() if "env" in s)]
+    assert all(e in ENVS for e in envs)
 
 
 def test_cli_collect_writes_a_valid_store_that_replays(tmp_path):
     splits = ("{train: {episodes: 2, seed: 0}, "
               "test_bluegem: {env: arp/CoinRunBluegem-test-v0, episodes: 1, seed: 3}}")
-    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir", str(tmp_path),
+    main(["collect", "--config", str(CONFIGS / "data.yaml"), "--out_dir", str(tmp_path),
           "--splits", splits])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["test_bluegem.h5", "train.h5"]
     train = TrajectoryStore(tmp_path / "train.h5")

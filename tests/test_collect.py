@@ -11,7 +11,7 @@ from arp_lightning.registry import EXPERTS
 from arp_lightning.stages.collect import CollectedStore, Split, collect, expert_record
 from arp_lightning.store import TrajectoryStore
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "tasks"
 
 
 def _replay(store: TrajectoryStore, episode: int) -> np.ndarray:
@@ -55,15 +55,17 @@ def test_collect_is_deterministic_per_seed(tmp_path):
     np.testing.assert_array_equal(a.read("frames"), b.read("frames"))
 
 
-def test_cli_collect_with_the_small_config(tmp_path, capsys):
-    main(["collect", "--config", str(CONFIGS / "maze_i" / "data_small.yaml"),
+def test_cli_collect_with_the_shipped_config_and_fewer_episodes(tmp_path, capsys):
+    splits = ("{train: {episodes: 4, seed: 0}, val: {episodes: 2, seed: 1, start_level: 500, "
+              "num_levels: 500}, test: {env: arp/MazeI-test-v0, episodes: 2, seed: 2}}")
+    main(["collect", "--config", str(CONFIGS / "maze_i" / "data.yaml"), "--splits", splits,
           "--out_dir", str(tmp_path), "--env_kwargs", "{frame_size: 32}"])
     stores = {p.stem: TrajectoryStore(p) for p in tmp_path.glob("*.h5")}
-    assert {k: s.num_episodes for k, s in stores.items()} == {"train": 40, "val": 10, "test": 10}
+    assert {k: s.num_episodes for k, s in stores.items()} == {"train": 4, "val": 2, "test": 2}
     assert stores["train"].frame_shape == (32, 32, 3)
     assert not list(tmp_path.glob("*.partial"))
     with pytest.raises(SystemExit, match="train.h5 exists; set overwrite: true"):
-        main(["collect", "--config", str(CONFIGS / "maze_i" / "data_small.yaml"),
+        main(["collect", "--config", str(CONFIGS / "maze_i" / "data.yaml"),
               "--out_dir", str(tmp_path)])
 
 

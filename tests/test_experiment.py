@@ -121,13 +121,14 @@ def test_only_tasks_plans_those_tasks_with_the_whole_files_jobs(capsys):
 
 
 def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys):
-    bluegem = {"data": str(ROOT / "configs/coinrun/data.yaml"), "return_weight": 0.01,
-               "finetune": str(ROOT / "configs/coinrun/finetune.yaml")}
+    bluegem = {"data": str(ROOT / "configs/tasks/coinrun/data.yaml"),
+               "fit": str(ROOT / "configs/tasks/coinrun/fit.yaml"), "return_weight": 0.01,
+               "finetune": str(ROOT / "configs/tasks/coinrun/finetune.yaml")}
     tasks = {"CoinRun": bluegem,
              "CoinRun-bluegem": {**bluegem, "envs": {"train": "arp/CoinRun-train-v0",
                                                      "test": "arp/CoinRunBluegem-test-v0"}}}
     common = ["--out_dir", str(tmp_path), "--data_dir", str(tmp_path), "--dry_run", "true",
-              "--seeds", "[0]", "--methods", f"{{ARP-DT: {ROOT / 'configs/maze_i/arp_dt.yaml'}}}"]
+              "--seeds", "[0]", "--methods", f"{{ARP-DT: {ROOT / 'configs/methods/arp_dt.yaml'}}}"]
     main(["experiment", "--tasks", json.dumps(tasks), *common])
     out = capsys.readouterr().out
     assert out.count("fit ARP-DT seed 0 on coinrun ") == 1
@@ -138,21 +139,22 @@ def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys
         main(["experiment", "--tasks", json.dumps(tasks), *common])
 
 
-MAZE_I = {"data": str(ROOT / "configs/maze_i/data.yaml")}
-ARP_DT = str(ROOT / "configs/maze_i/arp_dt.yaml")
+MAZE_I = {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
+          "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml")}
+ARP_DT = str(ROOT / "configs/methods/arp_dt.yaml")
 
 
 @pytest.mark.parametrize("settings, message", [
     ({"tasks": {"Maze I": {**MAZE_I, "finetun": "x"}}},
      r"tasks.Maze I: unknown field 'finetun'; expected one of data, dataset,"),
-    ({"tasks": {"Maze I": {"finetune": "configs/maze_i/finetune.yaml"}}},
+    ({"tasks": {"Maze I": {"finetune": "configs/tasks/maze_i/finetune.yaml"}}},
      r"tasks.Maze I.data: missing"),
-    ({"tasks": {"Maze I": {"data": "configs/maze_i/nope.yaml"}}},
-     r"tasks.Maze I.data: config file 'configs/maze_i/nope.yaml' not found"),
+    ({"tasks": {"Maze I": {"data": "configs/tasks/maze_i/nope.yaml"}}},
+     r"tasks.Maze I.data: config file 'configs/tasks/maze_i/nope.yaml' not found"),
     ({"methods": {"ARP-DT": {"config": ARP_DT, "label": "nope"}}},
      r"methods.ARP-DT: trains on label 'nope', which `labels` does not define"),
-    ({"methods": {"ARP-DT": "configs/maze_i/missing.yaml"}},
-     r"methods.ARP-DT.config: config file 'configs/maze_i/missing.yaml' not found"),
+    ({"methods": {"ARP-DT": "configs/tasks/maze_i/missing.yaml"}},
+     r"methods.ARP-DT.config: config file 'configs/tasks/maze_i/missing.yaml' not found"),
     ({"methods": {"ARP-DT": "BROKEN"}},
      r"methods.ARP-DT.config: .*broken.yaml:3:1: invalid YAML: expected"),
     ({"methods": {"ARP-DT": {"config": ARP_DT, "paper": {"Maze 1": {"test": 1}}}}},
@@ -225,18 +227,20 @@ def test_a_moved_config_keeps_every_key_and_an_edited_one_redoes_its_jobs(tmp_pa
                                                                           capsys):
     """Jobs' keys hold what the configs say (their digests), not where they are."""
     moved = tmp_path / "elsewhere"
-    shutil.copytree(ROOT / "configs/maze_i", moved)
+    shutil.copytree(ROOT / "configs/tasks/maze_i", moved)
+    for stem in ("arp_dt", "arp_dt_plus"):
+        shutil.copy(ROOT / f"configs/methods/{stem}.yaml", moved)
 
-    def keys(folder: Path) -> dict[str, str]:
-        tasks = {"Maze I": {"data": str(folder / "data.yaml"),
+    def keys(folder: Path, methods_folder: Path | None = None) -> dict[str, str]:
+        tasks = {"Maze I": {"data": str(folder / "data.yaml"), "fit": str(folder / "fit.yaml"),
                             "finetune": str(folder / "finetune.yaml")}}
-        methods = {name: str(folder / f"{stem}.yaml") for name, stem in
+        methods = {name: str((methods_folder or folder) / f"{stem}.yaml") for name, stem in
                    (("ARP-DT", "arp_dt"), ("ARP-DT+", "arp_dt_plus"))}
         return planned_jobs(monkeypatch, [
             "quickstart", "--tasks", json.dumps(tasks), "--methods", json.dumps(methods),
             "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data"])
 
-    here = keys(ROOT / "configs/maze_i")
+    here = keys(ROOT / "configs/tasks/maze_i", ROOT / "configs/methods")
     assert keys(moved) == here
     with open(moved / "arp_dt.yaml", "a") as f:
         f.write("seed_everything: 1\n")
@@ -389,19 +393,20 @@ def tiny_experiment(tmp_path: Path) -> dict:
     experiment = {
         "title": "Tiny",
         "tasks": {
-            "Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"),
-                       "finetune": str(ROOT / "configs/maze_i/finetune.yaml")},
-            "Maze III": {"data": str(ROOT / "configs/maze_ii/data.yaml"),
-                         "finetune": str(ROOT / "configs/maze_ii/finetune.yaml"),
+            "Maze I": {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
+                       "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+                       "finetune": str(ROOT / "configs/tasks/maze_i/finetune.yaml")},
+            "Maze III": {"data": str(ROOT / "configs/tasks/maze_ii/data.yaml"),
+                         "fit": str(ROOT / "configs/tasks/maze_ii/fit.yaml"),
+                         "finetune": str(ROOT / "configs/tasks/maze_ii/finetune.yaml"),
                          "envs": {"train": "arp/MazeII-train-v0",
                                   "test": "arp/MazeIII-test-v0"},
-                         "methods": {"InstructRL": [
-                             str(ROOT / "configs/maze_i/instructrl.yaml"), str(overlay)]}},
+                         "methods": {"InstructRL": str(overlay)}},
         },
         "methods": {
-            "ARP-DT+": {"config": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
+            "ARP-DT+": {"config": str(ROOT / "configs/methods/arp_dt_plus.yaml"),
                         "overrides": tiny},
-            "InstructRL": {"config": str(ROOT / "configs/maze_i/instructrl.yaml"),
+            "InstructRL": {"config": str(ROOT / "configs/methods/instructrl.yaml"),
                            "overrides": tiny},
         },
         "orderings": [{"order": "ARP-DT+ >= InstructRL"}],
@@ -635,11 +640,14 @@ def test_augmented_cached_tokens_make_the_base_label_cache_their_copies():
 def test_coinruns_methods_read_the_augmented_copies_its_label_config_caches(method):
     from arp_lightning.experiments.spec import _init_args
 
-    label = yaml.safe_load((ROOT / "configs/coinrun/label.yaml").read_text())
-    _, data = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),), "methods.x")
+    label = yaml.safe_load((ROOT / "configs/tasks/coinrun/label.yaml").read_text())
+    paper_main = (str(ROOT / "configs/tasks/coinrun/fit.yaml"),
+                  str(ROOT / f"configs/methods/{method}.yaml"),
+                  str(ROOT / "configs/tasks/coinrun/augment.yaml"))
+    _, data = _init_args(paper_main, "methods.x")
     assert data["features"] == label["caches"]["patch_tokens"]
     assert data["augment"] == label["caches"]["augment_patch_tokens"]
     # the GPU overlay augments the frames themselves instead, with the same augmentation
-    _, online = _init_args((str(ROOT / f"configs/coinrun/{method}.yaml"),
-                            str(ROOT / "configs/coinrun/online_augment.yaml")), "methods.x")
+    _, online = _init_args((*paper_main, str(ROOT / "configs/tasks/coinrun/online_augment.yaml")),
+                           "methods.x")
     assert online["features"] is None and online["augment"] == data["augment"]

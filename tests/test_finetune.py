@@ -136,7 +136,7 @@ def test_finetune_from_the_cli_then_label_and_online_rewards_agree(stores, tmp_p
         f"      init_args: {{dirpath: {tmp_path}/ckpt, monitor: val/loss, filename: best}}\n"
     )
     cli = run([
-        "fit", "--config", "configs/maze_i/finetune.yaml", "--config", str(overlay),
+        "fit", "--config", "configs/tasks/maze_i/finetune.yaml", "--config", str(overlay),
         "--trainer.max_steps", "3", "--trainer.max_epochs", "1",
         "--trainer.default_root_dir", str(tmp_path), "--trainer.logger", "false",
         "--trainer.enable_progress_bar", "false",

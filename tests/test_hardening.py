@@ -391,7 +391,8 @@ def assert_continued(cli, runs: Path, epochs: int) -> None:
 def test_killed_policy_fit_resumes_in_the_same_run(tmp_path):
     store = str(write_tiny_store(tmp_path / "train.h5"))
     args = [
-        "fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"), "--trainer.max_epochs=2",
+        "fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+        "--config", str(ROOT / "configs/methods/arp_dt.yaml"), "--trainer.max_epochs=2",
         "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
         f"--trainer.logger.init_args.save_dir={tmp_path / 'runs'}",
         "--trainer.logger.init_args.name=dt", f"--data.init_args.train={store}",
@@ -410,7 +411,8 @@ def test_killed_finetuning_resumes_in_the_same_run(tmp_path):
     write_store(tmp_path / "train.h5", lengths=(4, 3, 5))
     write_store(tmp_path / "val.h5", lengths=(3, 2))
     args = [
-        "fit", "--config", str(ROOT / "configs/maze_i/finetune.yaml"), "--trainer.max_epochs=2",
+        "fit", "--config", str(ROOT / "configs/tasks/maze_i/finetune.yaml"),
+        "--trainer.max_epochs=2",
         "--trainer.enable_progress_bar=false", "--trainer.enable_model_summary=false",
         f"--trainer.default_root_dir={tmp_path}",
         f"--trainer.logger.init_args.save_dir={tmp_path / 'runs'}",
@@ -441,7 +443,8 @@ def test_a_second_label_or_a_fit_on_a_store_being_labelled_stops_at_once(tmp_pat
     busy = rf"^arp label: error: {re.escape(str(store))}: in use by `.+`, pid {first.pid}; wait"
     assert re.match(busy, str(info.value.code))
     with pytest.raises(SystemExit, match=r"arp fit: error: .*train\.h5: in use by `.+`, pid"):
-        main(["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+        main(["fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+              "--config", str(ROOT / "configs/methods/arp_dt.yaml"),
               f"--data.init_args.train={store}", f"--data.init_args.val={store}",
               "--data.init_args.features=null", f"--model.init_args.obs_encoder={TINY_CNN}",
               f"--trainer.logger.init_args.save_dir={tmp_path / 'runs'}"])
@@ -453,7 +456,8 @@ def test_a_second_label_or_a_fit_on_a_store_being_labelled_stops_at_once(tmp_pat
                                                           "train.labels"]
 
 
-FIT = ["fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+FIT = ["fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+       "--config", str(ROOT / "configs/methods/arp_dt.yaml"),
        "--trainer.logger.init_args.save_dir=runs", "--trainer.callbacks=[]",
        "--data.init_args.train=data/train.h5", "--data.init_args.val=data/train.h5",
        "--data.init_args.features=null", "--data.init_args.num_workers=0",

@@ -103,7 +103,8 @@ def test_the_installed_commands_run_from_an_empty_folder(wheel, tmp_path):
     assert all(Path(p).is_relative_to(venv) for p in where), where
     assert "mini_clip" in arp("plugins")
     assert "--tasks" in arp("experiment", "--help")
-    assert "ARPDecisionTransformer" in arp("fit", "--config", "configs/maze_i/arp_dt.yaml",
+    assert "ARPDecisionTransformer" in arp("fit", "--config", "configs/tasks/maze_i/fit.yaml",
+                                           "--config", "configs/methods/arp_dt.yaml",
                                            "--print_config")
     last = arp("quickstart", "--dry_run", "true").strip().splitlines()[-1]
     assert last.startswith("arp quickstart: dry run:") and "0 cached" in last, last

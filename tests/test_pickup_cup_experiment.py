@@ -92,12 +92,14 @@ def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(m
     for bad in (0, -1, "twice", True):
         with pytest.raises(ConfigError, match=r"tasks.Pick Up Cup.step_budget: expected a "
                                               r"positive multiple of the scale's max_steps"):
-            parse_tasks({"Pick Up Cup": {"data": str(ROOT / "configs/pickup_cup/data.yaml"),
+            parse_tasks({"Pick Up Cup": {"data": str(ROOT / "configs/tasks/pickup_cup/data.yaml"),
+                                         "fit": str(ROOT / "configs/tasks/pickup_cup/fit.yaml"),
                                          "step_budget": bad}}, Path("/nonexistent"), None)
 
 
 def test_a_quantile_outside_zero_to_one_is_one_line(tmp_path):
-    task = {"data": str(ROOT / "configs/pickup_cup/data.yaml"), "quantile": 50}
+    task = {"data": str(ROOT / "configs/tasks/pickup_cup/data.yaml"),
+            "fit": str(ROOT / "configs/tasks/pickup_cup/fit.yaml"), "quantile": 50}
     with pytest.raises(ConfigError, match=r"tasks.Pick Up Cup.quantile: expected a number in "
                                           r"\[0, 1\], got 50"):
         parse_tasks({"Pick Up Cup": task}, tmp_path, None)
@@ -111,7 +113,7 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
     assert pretrain.name == "pretrain pickup_cup_recovery representation"
     assert "fine-tune CLIP-Adapters with VIP + IDM and relabel (ARP-RSSM+)" in phases
     args = pretrain.args([])[0]
-    assert args[:3] == ["fit", "--config", "configs/pickup_cup/mvmae.yaml"]
+    assert args[:3] == ["fit", "--config", "configs/tasks/pickup_cup/mvmae.yaml"]
     assert "--data.init_args.train=/nonexistent/data/cpu/pickup_cup_recovery/train.h5" in args
     assert not any(a.startswith("--trainer.max_steps") for a in args)  # its own budget
     final = "/nonexistent/runs/cpu/pickup_cup_recovery/pretrain/checkpoints/final.ckpt"
@@ -120,8 +122,8 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
     for fit in fits:
         assert pretrain in fit.deps
         assert f"--model.init_args.vision.mvmae_checkpoint={final}" in fit.settings[0]
-        assert "configs/pickup_cup/mvmae_encoder.yaml" in run_arguments(fit)
-        assert file_digest("configs/pickup_cup/mvmae_encoder.yaml") in fit.settings[0]
+        assert "configs/tasks/pickup_cup/mvmae_encoder.yaml" in run_arguments(fit)
+        assert file_digest("configs/tasks/pickup_cup/mvmae_encoder.yaml") in fit.settings[0]
 
 
 def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(monkeypatch):
@@ -136,25 +138,25 @@ def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(m
                    for job in jobs)
     for fit in {job for run in keypoints.runs for job in run.evaluate.deps}:
         static = run_arguments(fit)
-        assert "configs/pickup_cup/keypoints_encoder.yaml" in static
-        assert "configs/pickup_cup/mvmae_encoder.yaml" not in static
+        assert "configs/tasks/pickup_cup/keypoints_encoder.yaml" in static
+        assert "configs/tasks/pickup_cup/mvmae_encoder.yaml" not in static
         assert not any(a.startswith("--model.init_args.vision.mvmae_checkpoint")
                        for a in static)
 
 
 @pytest.mark.parametrize("pretrain, message", [
     ("mvmae.yaml", r"tasks.Pick Up Cup.pretrain: expected \{config: <arp fit config>, into: "),
-    ({"config": "configs/pickup_cup/mvmae.yaml", "into": "mvmae_checkpoint"},
+    ({"config": "configs/tasks/pickup_cup/mvmae.yaml", "into": "mvmae_checkpoint"},
      r"tasks.Pick Up Cup.pretrain.into: expected a key of the fits' model, model.init_args"),
-    ({"config": "configs/pickup_cup/nowhere.yaml", "into": "model.init_args.x"},
-     r"tasks.Pick Up Cup.pretrain.config: config file 'configs/pickup_cup/nowhere.yaml' not "
+    ({"config": "configs/tasks/pickup_cup/nowhere.yaml", "into": "model.init_args.x"},
+     r"tasks.Pick Up Cup.pretrain.config: config file 'configs/tasks/pickup_cup/nowhere.yaml' not "
      r"found"),
-    ({"configs": "configs/pickup_cup/mvmae.yaml", "into": "model.init_args.x"},
+    ({"configs": "configs/tasks/pickup_cup/mvmae.yaml", "into": "model.init_args.x"},
      r"tasks.Pick Up Cup.pretrain: unknown field 'configs'; expected one of config, into; did"),
 ])
 def test_a_bad_pretrain_entry_is_one_line(tmp_path, monkeypatch, pretrain, message):
     monkeypatch.chdir(ROOT)
-    task = {"data": "configs/pickup_cup/data_recovery.yaml", "pretrain": pretrain}
+    task = {"data": "configs/tasks/pickup_cup/data_recovery.yaml", "pretrain": pretrain}
     with pytest.raises((ConfigError, FileNotFoundError), match=message):
         parse_tasks({"Pick Up Cup": task}, tmp_path, None)
 
@@ -184,13 +186,15 @@ def test_a_tiny_pickup_cup_experiment_pretrains_once_and_fits_on_it(tmp_path, ca
     experiment = {
         "title": "Tiny Pick Up Cup",
         "tasks": {"Pick Up Cup": {
-            "data": str(ROOT / "configs/pickup_cup/data_recovery.yaml"),
+            "data": str(ROOT / "configs/tasks/pickup_cup/data_recovery.yaml"),
+            "fit": str(ROOT / "configs/tasks/pickup_cup/fit.yaml"),
             "envs": {"train": "arp/PickUpCup-train-v0", "test": "arp/PickUpCup-test-v0"},
             "quantile": 0.5,
-            "pretrain": {"config": [str(ROOT / "configs/pickup_cup/mvmae.yaml"), str(tiny_mae)],
+            "pretrain": {"config": [str(ROOT / "configs/tasks/pickup_cup/mvmae.yaml"),
+                                    str(tiny_mae)],
                          "into": "model.init_args.vision.mvmae_checkpoint"}}},
-        "methods": {"RSSM": {"config": [str(ROOT / "configs/pickup_cup/rssm.yaml"),
-                                        str(ROOT / "configs/pickup_cup/mvmae_encoder.yaml"),
+        "methods": {"RSSM": {"config": [str(ROOT / "configs/methods/rssm.yaml"),
+                                        str(ROOT / "configs/tasks/pickup_cup/mvmae_encoder.yaml"),
                                         str(tiny_rssm)]}},
         "out_dir": str(tmp_path / "runs"), "data_dir": str(tmp_path / "data"),
         "episodes": {"train": 3, "val": 2, "test": 1}, "seeds": [0], "max_steps": 2,

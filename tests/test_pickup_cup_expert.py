@@ -23,7 +23,7 @@ from arp_lightning_plugins.experts.pickup_cup_perturbations import (
     draw_perturbation,
 )
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "pickup_cup"
+CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "tasks" / "pickup_cup"
 
 
 def test_the_expert_lifts_the_red_cup_on_train_and_test_levels():
@@ -189,18 +189,16 @@ def test_arp_plugins_lists_the_envs_and_the_expert_without_importing_pybullet(ca
     assert proc.stdout.strip() == "False", proc.stderr
 
 
-def test_the_collect_configs_name_registered_parts_at_paper_and_small_scale():
+def test_the_collect_configs_name_registered_parts():
     paper = yaml.safe_load((CONFIGS / "data.yaml").read_text())
-    small = yaml.safe_load((CONFIGS / "data_small.yaml").read_text())
     recovery = yaml.safe_load((CONFIGS / "data_recovery.yaml").read_text())
     assert paper["splits"]["train"]["episodes"] == 100
-    assert small["splits"]["train"]["episodes"] < 20
     assert recovery["expert"] == {"name": "pickup_cup_script", "perturbed_fraction": 0.5}
     assert recovery["env_kwargs"]["wrist_camera"] is True
-    assert "wrist_camera" not in paper["env_kwargs"] and "wrist_camera" not in small["env_kwargs"]
+    assert "wrist_camera" not in paper["env_kwargs"]
     mixed = yaml.safe_load((CONFIGS / "data_dev_mixed.yaml").read_text())
     assert mixed["keep_failures"] is True and 0 < mixed["expert"]["distractor_fraction"] < 0.5
-    for config in (paper, small, recovery, mixed):
+    for config in (paper, recovery, mixed):
         assert EXPERTS.build(config["expert"]).drives
         envs = [config["env"], *(s["env"] for s in config["splits"].values() if "env" in s)]
         assert all(e in ENVS for e in envs)
@@ -208,7 +206,7 @@ def test_the_collect_configs_name_registered_parts_at_paper_and_small_scale():
 
 def test_cli_collect_writes_float_actions_that_replay(tmp_path):
     splits = "{train: {episodes: 2, seed: 0}, test: {env: arp/PickUpCup-test-v0, episodes: 1}}"
-    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir", str(tmp_path),
+    main(["collect", "--config", str(CONFIGS / "data.yaml"), "--out_dir", str(tmp_path),
           "--splits", splits])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["test.h5", "train.h5"]
     train = TrajectoryStore(tmp_path / "train.h5")
@@ -230,7 +228,7 @@ def test_cli_collect_writes_float_actions_that_replay(tmp_path):
 
 
 def test_cli_collect_with_the_wrist_camera_records_its_frames_beside_the_front_ones(tmp_path):
-    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir", str(tmp_path),
+    main(["collect", "--config", str(CONFIGS / "data.yaml"), "--out_dir", str(tmp_path),
           "--splits", "{train: {episodes: 1, seed: 0}}",
           "--env_kwargs", "{frame_size: 16, wrist_camera: true}"])
     store = TrajectoryStore(tmp_path / "train.h5")
@@ -269,10 +267,10 @@ def test_a_mistake_keeps_the_move_the_expert_meant_as_its_label(kind):
 
 def test_cli_collect_of_recoveries_stores_the_intended_actions_beside_the_executed(tmp_path):
     expert = "{name: pickup_cup_script, perturbed_fraction: 1.0, perturbations: [short]}"
-    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir",
+    main(["collect", "--config", str(CONFIGS / "data.yaml"), "--out_dir",
           str(tmp_path / "mistakes"), "--splits", "{train: {episodes: 2, seed: 0}}",
           "--expert", expert])
-    main(["collect", "--config", str(CONFIGS / "data_small.yaml"), "--out_dir",
+    main(["collect", "--config", str(CONFIGS / "data.yaml"), "--out_dir",
           str(tmp_path / "clean"), "--splits", "{train: {episodes: 2, seed: 0}}"])
     store = TrajectoryStore(tmp_path / "mistakes" / "train.h5")
     clean = TrajectoryStore(tmp_path / "clean" / "train.h5")

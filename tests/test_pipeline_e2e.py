@@ -26,7 +26,8 @@ def test_collect_label_fit_evaluate_report(tmp_path, monkeypatch):
           "--encoder", "{name: mini_clip, checkpoint: null}",
           "--caches.patch_tokens", "mini_clip_patches"])
     main([
-        "fit", "--config", str(ROOT / "configs/maze_i/arp_dt.yaml"),
+        "fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+        "--config", str(ROOT / "configs/methods/arp_dt.yaml"),
         "--trainer.max_epochs=1", "--trainer.callbacks=[]", "--trainer.enable_progress_bar=false",
         "--trainer.logger.init_args.save_dir=runs", "--trainer.logger.init_args.version=tiny",
         "--data.init_args.train=data/train.h5", "--data.init_args.val=data/val.h5",
@@ -87,8 +88,9 @@ def test_quickstart_refuses_an_arp_dt_plus_method_without_fine_tuning(tmp_path):
                                           r"by fine-tuning, but tasks.Maze I has no `finetune`"):
         experiment(ExperimentConfig(
             out_dir=str(tmp_path), data_dir=str(tmp_path / "data"),
-            tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml")}},
-            methods={"ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml")}))
+            tasks={"Maze I": {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
+                              "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml")}},
+            methods={"ARP-DT+": str(ROOT / "configs/methods/arp_dt_plus.yaml")}))
     assert not (tmp_path / "data").exists()  # refused before any work
 
 
@@ -100,16 +102,16 @@ def test_quickstart_at_a_tiny_scale_resumes_after_a_failed_job_then_is_fully_cac
     from tests.tiny_clip import located_weights
 
     checkpoint = located_weights(tmp_path / "mini_clip.safetensors")
-    methods = {"ARP-DT": str(ROOT / "configs/maze_i/arp_dt.yaml"),
-               "ARP-DT+": str(ROOT / "configs/maze_i/arp_dt_plus.yaml"),
-               "InstructRL": str(ROOT / "configs/maze_i/instructrl.yaml")}
+    methods = {"ARP-DT": str(ROOT / "configs/methods/arp_dt.yaml"),
+               "ARP-DT+": str(ROOT / "configs/methods/arp_dt_plus.yaml"),
+               "InstructRL": str(ROOT / "configs/methods/instructrl.yaml")}
     broken = yaml.safe_load(Path(methods["ARP-DT"]).read_text())
-    broken["trainer"] = str(ROOT / "configs/maze_i/trainer.yaml")
     broken["model"]["init_args"]["transformer"]["heads"] = 5  # width 128 is not divisible by 5
     settings = dict(
         out_dir=str(tmp_path / "runs"), data_dir=str(tmp_path / "data"),
-        tasks={"Maze I": {"data": str(ROOT / "configs/maze_i/data.yaml"),
-                          "finetune": str(ROOT / "configs/maze_i/finetune.yaml")}},
+        tasks={"Maze I": {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
+                          "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml"),
+                          "finetune": str(ROOT / "configs/tasks/maze_i/finetune.yaml")}},
         episodes={"train": 4, "val": 2, "test": 2}, mini_clip_checkpoint=str(checkpoint),
         methods={"Broken": _yaml(tmp_path / "broken.yaml", broken), "ARP-DT": methods["ARP-DT"]},
         finetune_epochs=1, seeds=[0], max_epochs=1, eval_episodes=2, eval_batch_size=2, jobs=2,

@@ -159,7 +159,7 @@ def test_reward_map_takes_an_image_reward_with_the_experts_goal_frames(tmp_path)
 
 @pytest.mark.parametrize("task", ["maze_i", "maze_ii", "maze_iii", "coinrun", "pickup_cup"])
 def test_every_shipped_reward_map_config_runs(task, tmp_path):
-    config = Path(__file__).resolve().parents[1] / "configs" / task / "reward_map.yaml"
+    config = Path(__file__).resolve().parents[1] / "configs" / "tasks" / task / "reward_map.yaml"
     main(["reward-map", "--config", str(config), "--levels", "1",
           "--encoder", "{name: mini_clip, checkpoint: null}", "--out_dir", str(tmp_path)])
     results = json.loads((tmp_path / "reward_map.json").read_text())

@@ -33,7 +33,7 @@ class MultiViewFrames(Dataset):
         if missing:
             raise StoreError(f"{self.store.path}: no view '{missing[0]}' (views: "
                              f"{list(self.store.views)}; collect with the camera, e.g. "
-                             "configs/pickup_cup/data_recovery.yaml)")
+                             "configs/tasks/pickup_cup/data_recovery.yaml)")
         self.keys = ("frames", *(view_keys(name)[0] for name in views[1:]))
 
     def __len__(self) -> int:

@@ -25,10 +25,11 @@ class ExperimentConfig:
     """Run an experiment: tasks x methods x seeds, every stage cached, one report.
 
     Attributes:
-        tasks: task name -> ``{data: <arp collect config>, finetune: <fine-tuning config>,
-            envs: {train: id, test: id}, return_weight: lambda, quantile: <the target
-            return's at deployment, default 0.9>, dataset: name, methods: {<method>: <its
-            arp fit config(s) for this task>}, overrides: {dotted.key: value}, pretrain:
+        tasks: task name -> ``{data: <arp collect config>, fit: <arp fit config(s) under
+            every method: trainer, DataModule>, finetune: <fine-tuning config>, envs: {train:
+            id, test: id}, return_weight: lambda, quantile: <the target return's at
+            deployment, default 0.9>, dataset: name, methods: {<method>: <overlay(s) over
+            its configs on this task>}, overrides: {dotted.key: value}, pretrain:
             {config: <arp fit config(s)>, into: model.init_args.<key>}, step_budget}``; tasks
             with the same data share a dataset and its agents. ``pretrain``: a representation
             trained once per dataset on its train / val stores (MV-MWM's autoencoder on Pick

@@ -2,10 +2,11 @@
 
 A **task** (paper, section 4.1) is a training dataset plus the envs its agents are scored
 on; tasks that train on the same demonstrations (CoinRun and CoinRun-bluegem; Maze II and
-Maze III, section 4.3) share one dataset, and so one set of fitted agents. A **method** is
-one ``arp fit`` config, or a config and overlays composed in order (the runner sets the data
-paths, the training instruction and the task's lambda); a task may name its own for a
-method (``tasks.<task>.methods``: CoinRun's, with the paper's augmentation). A **label** is
+Maze III, section 4.3) share one dataset, and so one set of fitted agents. A task's ``fit``
+config holds what its fits share (trainer, DataModule); a **method** is one ``arp fit``
+config, or a config and overlays, composed in order over it (the runner sets the data paths,
+the training instruction and the task's lambda), and then the overlays a task names for the
+method (``tasks.<task>.methods``: CoinRun's, the paper's augmentation). A **label** is
 one way of computing rewards and returns on a dataset: with the frozen encoder, with
 CLIP-Adapters fine-tuned by the task's fine-tuning config (section 3.3), with another reward
 or text. Every mistake is one line naming the field.
@@ -24,8 +25,8 @@ from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error,
 
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
 TARGET_QUANTILE = 0.9  # the target return at deployment: this quantile of the training returns
-TASK_FIELDS = ("data", "dataset", "envs", "finetune", "pretrain", "return_weight", "quantile",
-               "methods", "overrides", "step_budget")
+TASK_FIELDS = ("data", "dataset", "envs", "fit", "finetune", "pretrain", "return_weight",
+               "quantile", "methods", "overrides", "step_budget")
 PRETRAIN_FIELDS = ("config", "into")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
 
@@ -95,8 +96,9 @@ class Pretrain:
 
 @dataclass(frozen=True)
 class Task:
-    """``quantile``: the target return's quantile at deployment (the paper's 0.9; 0.5 on
-    RLBench, appendix D)."""
+    """``fit``: the configs every fit on the task starts from (trainer, DataModule), before
+    the method's; ``methods``: overlays after a method's own configs; ``quantile``: the target
+    return's quantile at deployment (the paper's 0.9; 0.5 on RLBench, appendix D)."""
 
     name: str
     dataset: Dataset
@@ -104,10 +106,11 @@ class Task:
     finetune: str | None
     return_weight: float | None
     overrides: dict[str, Any]
-    methods: dict[str, tuple[str, ...]] = field(default_factory=dict)  # its own configs
+    methods: dict[str, tuple[str, ...]] = field(default_factory=dict)
     quantile: float = TARGET_QUANTILE
     pretrain: Pretrain | None = None
     step_budget: float = 1.0
+    fit: tuple[str, ...] = ()
 
     @property
     def slug(self) -> str:
@@ -116,7 +119,8 @@ class Task:
 
 @dataclass(frozen=True)
 class Method:
-    """``configs``: the ``arp fit`` config and its overlays, composed in order."""
+    """``configs``: the task's fit configs, the method's and the task's overlays for it,
+    composed in order."""
 
     name: str
     configs: tuple[str, ...]
@@ -146,7 +150,7 @@ def dataset_of(entry: dict[str, Any], where: str, data_dir: Path,
     """The dataset a task entry trains on: its collect config, with ``episodes`` per split."""
     if "data" not in entry:
         raise ConfigError(f"{where}.data: missing; give an `arp collect` config "
-                          "(e.g. configs/maze_i/data.yaml)")
+                          "(e.g. configs/tasks/maze_i/data.yaml)")
     data = _read_yaml(entry["data"], f"{where}.data")
     for key in ("env", "expert", "splits"):
         if key not in data:
@@ -166,7 +170,7 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
                 episodes: dict[str, int] | None) -> list[Task]:
     if not tasks:
         raise ConfigError("tasks: give at least one task, e.g. {Maze I: {data: "
-                          "configs/maze_i/data.yaml}}")
+                          "configs/tasks/maze_i/data.yaml}}")
     out, datasets = [], {}
     for name, entry in tasks.items():
         where = f"tasks.{name}"
@@ -185,6 +189,9 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
         finetune = entry.get("finetune")
         if finetune is not None:
             finetune = _resolved(finetune, f"{where}.finetune")
+        fit = _configs(entry["fit"], f"{where}.fit") if "fit" in entry else ()
+        for path in fit:
+            _read_yaml(path, f"{where}.fit")
         methods = {method: _configs(configs, f"{where}.methods.{method}")
                    for method, configs in (entry.get("methods") or {}).items()}
         quantile = entry.get("quantile", TARGET_QUANTILE)
@@ -196,7 +203,8 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
                               f"scale's max_steps, got {budget!r}")
         out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
                         dict(entry.get("overrides") or {}), methods, quantile,
-                        _pretrain(entry.get("pretrain"), f"{where}.pretrain"), float(budget)))
+                        _pretrain(entry.get("pretrain"), f"{where}.pretrain"), float(budget),
+                        fit))
     return out
 
 
@@ -248,12 +256,13 @@ def _init_args(configs: tuple[str, ...], where: str) -> tuple[dict[str, Any], di
 
 def parse_methods(methods: dict[str, Any], tasks: list[Task],
                   fit_overrides: dict[str, Any] | None = None) -> dict[str, list[Method]]:
-    """Per task, its methods in the file's order: each with the configs the task names for
-    it (``tasks.<task>.methods``), else the method's own, and the overrides of its fits: the
-    experiment's ``fit_overrides``, then the task's, then the method's own."""
+    """Per task, its methods in the file's order: each with its configs over the task's
+    ``fit`` and under the task's overlays for it (``tasks.<task>.methods``), and the
+    overrides of its fits: the experiment's ``fit_overrides``, then the task's, then the
+    method's own."""
     if not methods:
         raise ConfigError("methods: give at least one method, e.g. {ARP-DT: "
-                          "configs/maze_i/arp_dt.yaml}")
+                          "configs/methods/arp_dt.yaml}")
     specs = {}
     for name, entry in methods.items():
         where = f"methods.{name}"
@@ -297,11 +306,11 @@ def select_tasks(tasks: list[Task], names: list[str] | None) -> list[Task]:
 
 def _method(name: str, spec: dict[str, Any], task: Task, fit_overrides: dict[str, Any]
             ) -> Method:
-    if name in task.methods:
-        where, configs = f"tasks.{task.name}.methods.{name}", task.methods[name]
-    else:
-        where = f"methods.{name}.config"
-        configs = _configs(spec["config"], where)
+    overlays = task.methods.get(name, ())
+    for path in overlays:
+        _read_yaml(path, f"tasks.{task.name}.methods.{name}")
+    where = f"methods.{name}.config"
+    configs = (*task.fit, *_configs(spec["config"], where), *overlays)
     model, data = _init_args(configs, where)
     overrides = {**fit_overrides, **task.overrides, **(spec.get("overrides") or {})}
     model = {**model, **_section(overrides, "model.init_args.")}

@@ -19,7 +19,7 @@ stochastic latent; the KL is balanced and floored at free nats; the heads read [
 categoricals. Pick Up Cup needs it: the categorical posterior of o_0 collapses to one
 deterministic code (all softmaxes saturated, so no gradient reaches the encoder again) before
 the heads learn to use the cup's position, while a Gaussian's pathwise gradient never
-vanishes (configs/pickup_cup/arp_rssm.yaml).
+vanishes (configs/methods/arp_rssm.yaml).
 
 The frames are encoded by DreamerV2's conv encoder, or, with ``vision.mvmae_checkpoint``,
 through MV-MWM's multi-view masked autoencoder pretrained on the front and wrist cameras

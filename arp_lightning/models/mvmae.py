@@ -13,7 +13,7 @@ patch; the loss is on the hidden patches (:func:`~arp_lightning.losses.masked_pa
 So each view must be predicted from the other: the wrist camera's close view of the gripper
 from the front camera's view of the table, and the reverse.
 
-Sized for a 2-core CPU (configs/pickup_cup/mvmae.yaml): 64 x 64 frames in 8 x 8 patches, 64
+Sized for a 2-core CPU (configs/tasks/pickup_cup/mvmae.yaml): 64 x 64 frames in 8 x 8 patches, 64
 per view. Where ours is smaller than MV-MWM: a linear patch embedding instead of its
 convolutional stem, and single moments instead of its video autoencoding over frame
 sequences.
@@ -136,7 +136,7 @@ class MultiViewMAE(nn.Module):
 
 
 def load_mvmae(checkpoint: str) -> MultiViewMAE:
-    """The autoencoder of a checkpoint of ``arp fit --config configs/pickup_cup/mvmae.yaml``
+    """The autoencoder of a checkpoint of ``arp fit --config configs/tasks/pickup_cup/mvmae.yaml``
     (:class:`~arp_lightning.models.mvmae_pretrain.MVMAEPretraining`)."""
     field = "model.vision.mvmae_checkpoint"
     saved = read_checkpoint(checkpoint, field)
@@ -144,7 +144,7 @@ def load_mvmae(checkpoint: str) -> MultiViewMAE:
              if key.startswith("mae.")}
     if not state:
         raise ConfigError(f"{field}: {checkpoint} holds no multi-view masked autoencoder (a "
-                          "checkpoint of `arp fit --config configs/pickup_cup/mvmae.yaml`)")
+                          "checkpoint of `arp fit --config configs/tasks/pickup_cup/mvmae.yaml`)")
     hparams = saved["hyper_parameters"]
     mae = MultiViewMAE(**{name: hparams[name]
                           for name in inspect.signature(MultiViewMAE).parameters})

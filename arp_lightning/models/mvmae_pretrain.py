@@ -2,7 +2,7 @@
 cameras (MV-MWM, Seo et al. 2023, section 3.1; ARP, appendix D: the same procedure for
 ARP-RSSM and the baseline):
 
-    arp fit --config configs/pickup_cup/mvmae.yaml
+    arp fit --config configs/tasks/pickup_cup/mvmae.yaml
 
 Each step masks a batch with :func:`~arp_lightning.models.mvmae.view_masking` and minimizes
 :func:`~arp_lightning.losses.masked_patch_loss`. Besides the loss, training and validation

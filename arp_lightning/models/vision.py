@@ -29,7 +29,7 @@ class Vision:
             none, as Dreamer); image coordinates that a policy can extrapolate from where a
             flat conv embedding cannot (a cup in an unseen part of the table).
         mvmae_checkpoint: a checkpoint of the multi-view masked autoencoder
-            (``arp fit --config configs/pickup_cup/mvmae.yaml``) to encode the frames with
+            (``arp fit --config configs/tasks/pickup_cup/mvmae.yaml``) to encode the frames with
             instead of the conv encoder (null: the conv encoder); it is read again whenever
             the model is built, so it must stay where it is.
         mvmae_finetune: train the autoencoder with the world model's loss (else frozen, as

@@ -2,7 +2,7 @@
 # plugins/encoders/weights/ (its record beside it: fingerprint, pretraining config, metrics).
 # Retrain it: arp fit --config configs/pretrain/mini_clip.yaml [--config configs/pretrain/mini_clip_tabletop.yaml],
 # then point checkpoint at the export.
-# Overlay on a label config: arp label --config configs/maze_i/label.yaml --config configs/encoders/mini_clip.yaml
+# Overlay on a label config: arp label --config configs/tasks/maze_i/label.yaml --config configs/encoders/mini_clip.yaml
 encoder:
   name: mini_clip                      # checkpoint left out: the shipped weights; null: random
   seed: 0

@@ -13,8 +13,9 @@ seeds: [0, 1, 2]
 accelerator: auto
 tasks:
   CoinRun:
-    data: configs/coinrun/data.yaml
-    finetune: configs/coinrun/finetune.yaml
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01
 labels:
@@ -22,18 +23,18 @@ labels:
   arp_plus_vip: {finetune: {model.init_args.beta: 0.0}}
 methods:
   none:
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     paper: {CoinRun: {train: 89.58 ± 2.08, test: 63.32 ± 2.01, source: Table 5}}
   IDM only:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     label: arp_plus_idm
     paper: {CoinRun: {train: 89.24 ± 6.01, test: 67.34 ± 2.66, source: Table 5}}
   VIP only:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     label: arp_plus_vip
     paper: {CoinRun: {train: 90.28 ± 2.17, test: 70.35 ± 1.01, source: Table 5}}
   both:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     paper: {CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 5}}
 orderings:
   - order: none < IDM only < VIP only < both

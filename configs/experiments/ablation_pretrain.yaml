@@ -14,28 +14,31 @@ seeds: [0, 1, 2]
 accelerator: auto
 tasks:
   CoinRun:
-    data: configs/coinrun/data.yaml
-    finetune: configs/coinrun/finetune.yaml
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01
   Maze I:
-    data: configs/maze_i/data.yaml
-    finetune: configs/maze_i/finetune.yaml
+    data: configs/tasks/maze_i/data.yaml
+    fit: configs/tasks/maze_i/fit.yaml
+    finetune: configs/tasks/maze_i/finetune.yaml
   Maze II:
-    data: configs/maze_ii/data.yaml
-    finetune: configs/maze_ii/finetune.yaml
+    data: configs/tasks/maze_ii/data.yaml
+    fit: configs/tasks/maze_ii/fit.yaml
+    finetune: configs/tasks/maze_ii/finetune.yaml
 labels:
   arp_plus_scratch:
     finetune: {model.init_args.encoder: {name: mini_clip, checkpoint: null}}
 methods:
   ARP-DT+:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     paper:
       CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 4}
       Maze I: {train: 75.47 ± 2.33, test: 36.13 ± 0.78, source: Table 4}
       Maze II: {train: 64.18 ± 3.62, test: 40.95 ± 2.97, source: Table 4}
   ARP-DT+ (scratch):
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     label: arp_plus_scratch
     paper:
       CoinRun: {train: 77.08 ± 1.04, test: 62.48 ± 5.32, source: Table 4}

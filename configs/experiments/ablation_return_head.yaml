@@ -13,24 +13,25 @@ seeds: [0, 1, 2]
 accelerator: auto
 tasks:
   CoinRun:
-    data: configs/coinrun/data.yaml
-    finetune: configs/coinrun/finetune.yaml
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01
 methods:
   ARP-DT (lambda 0):
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     overrides: {model.init_args.return_loss.weight: 0.0}
     paper: {CoinRun: {train: 90.28 ± 4.21, test: 56.32 ± 3.55, source: Table 7}}
   ARP-DT:
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     paper: {CoinRun: {train: 89.58 ± 2.08, test: 63.32 ± 2.01, source: Table 7}}
   ARP-DT+ (lambda 0):
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     overrides: {model.init_args.return_loss.weight: 0.0}
     paper: {CoinRun: {train: 92.01 ± 3.18, test: 56.28 ± 2.01, source: Table 7}}
   ARP-DT+:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     paper: {CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 7}}
 orderings:
   - order: ARP-DT > ARP-DT (lambda 0)

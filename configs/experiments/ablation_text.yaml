@@ -14,14 +14,15 @@ seeds: [0, 1, 2]
 accelerator: auto
 tasks:
   Maze I:
-    data: configs/maze_i/data.yaml
-    finetune: configs/maze_i/finetune.yaml
+    data: configs/tasks/maze_i/data.yaml
+    fit: configs/tasks/maze_i/fit.yaml
+    finetune: configs/tasks/maze_i/finetune.yaml
 labels:
   random_text: {instruction: The weather is sunny and the sky is blue.}
 methods:
-  ARP-DT (instruction): configs/maze_i/arp_dt.yaml
+  ARP-DT (instruction): configs/methods/arp_dt.yaml
   ARP-DT (random text):
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     label: random_text
 orderings:
   - order: ARP-DT (instruction) > ARP-DT (random text)

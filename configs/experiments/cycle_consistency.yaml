@@ -16,23 +16,24 @@ accelerator: auto
 cycle: {levels: 10, attempts: 8, last_steps: 10}
 tasks:
   CoinRun:
-    data: configs/coinrun/data.yaml
-    finetune: configs/coinrun/finetune.yaml
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01
 methods:
   InstructRL:
-    config: configs/maze_i/instructrl.yaml
+    config: configs/methods/instructrl.yaml
     paper:
       CoinRun: {succ_succ_across_levels: 22.66 ± 4.26, fail_fail_across_levels: 14.12 ± 2.18,
                 succ_fail_within_level: 35.09 ± 2.05, source: Table 3}
   ARP-DT:
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     paper:
       CoinRun: {succ_succ_across_levels: 24.75 ± 1.91, fail_fail_across_levels: 24.95 ± 0.46,
                 succ_fail_within_level: 30.18 ± 1.21, source: Table 3}
   ARP-DT+:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     paper:
       CoinRun: {succ_succ_across_levels: 29.07 ± 1.39, fail_fail_across_levels: 24.29 ± 0.90,
                 succ_fail_within_level: 5.65 ± 0.25, source: Table 3}

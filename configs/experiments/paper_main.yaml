@@ -5,8 +5,7 @@
 #   arp experiment ... --dry_run true        # the jobs, and which are cached
 # CoinRun-bluegem scores the CoinRun agents, Maze III the Maze II agents (same dataset, so
 # the same fits); their test envs bring their own instruction (section 4.3). CoinRun trains
-# InstructRL, ARP-DT and ARP-DT+ with its own configs (tasks.CoinRun.methods), the rest of
-# the methods and tasks with the Maze I files.
+# InstructRL, ARP-DT and ARP-DT+ with the paper's augmentation (tasks.CoinRun.methods).
 title: Main results (paper, sections 4.1, 4.3, 4.4)
 notes: >-
   ARP-DT and ARP-DT+ against the text-conditioned InstructRL-style baseline, BC and the
@@ -20,49 +19,52 @@ seeds: [0, 1, 2]
 accelerator: auto
 tasks:
   CoinRun: &coinrun
-    data: configs/coinrun/data.yaml
-    finetune: configs/coinrun/finetune.yaml
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01             # lambda, appendix A: 0.01 CoinRun, 0.001 Maze
-    methods:                        # CoinRun's own configs: the paper's colour jitter and
-      InstructRL: configs/coinrun/instructrl.yaml    # rotation (the others: the Maze I files)
-      ARP-DT: configs/coinrun/arp_dt.yaml
-      ARP-DT+: configs/coinrun/arp_dt_plus.yaml
+    methods:                        # over these methods' configs: the paper's colour jitter
+      InstructRL: configs/tasks/coinrun/augment.yaml    # and rotation
+      ARP-DT: configs/tasks/coinrun/augment.yaml
+      ARP-DT+: configs/tasks/coinrun/augment.yaml
   CoinRun-bluegem:
     <<: *coinrun
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRunBluegem-test-v0}
   Maze I:
-    data: configs/maze_i/data.yaml
-    finetune: configs/maze_i/finetune.yaml
+    data: configs/tasks/maze_i/data.yaml
+    fit: configs/tasks/maze_i/fit.yaml
+    finetune: configs/tasks/maze_i/finetune.yaml
   Maze II: &maze_ii
-    data: configs/maze_ii/data.yaml
-    finetune: configs/maze_ii/finetune.yaml
+    data: configs/tasks/maze_ii/data.yaml
+    fit: configs/tasks/maze_ii/fit.yaml
+    finetune: configs/tasks/maze_ii/finetune.yaml
   Maze III:
     <<: *maze_ii
     envs: {train: arp/MazeII-train-v0, test: arp/MazeIII-test-v0}
 methods:
   InstructRL:
-    config: configs/maze_i/instructrl.yaml
+    config: configs/methods/instructrl.yaml
     paper:
       CoinRun-bluegem: {test: 63.99 ± 3.07, source: Table 1}
       Maze III: {test: 21.21 ± 1.52, source: Table 2}
   ARP-DT:
-    config: configs/maze_i/arp_dt.yaml
+    config: configs/methods/arp_dt.yaml
     paper:
       CoinRun: {train: 89.58 ± 2.08, test: 63.32 ± 2.01, source: Table 5}
       CoinRun-bluegem: {test: 77.05 ± 2.09, source: Table 1}
       Maze III: {test: 33.33 ± 4.01, source: Table 2}
   ARP-DT+:
-    config: configs/maze_i/arp_dt_plus.yaml
+    config: configs/methods/arp_dt_plus.yaml
     paper:
       CoinRun: {train: 90.28 ± 1.59, test: 72.36 ± 3.48, source: Table 4}
       CoinRun-bluegem: {test: 79.06 ± 6.69, source: Table 1}
       Maze I: {train: 75.47 ± 2.33, test: 36.13 ± 0.78, source: Table 4}
       Maze II: {train: 64.18 ± 3.62, test: 40.95 ± 2.97, source: Table 4}
       Maze III: {test: 38.38 ± 3.15, source: Table 2}
-  BC: configs/maze_i/bc.yaml
-  GC-InstructRL: configs/maze_i/gc_instructrl.yaml
-  GC-DT: configs/maze_i/gc_dt.yaml
+  BC: configs/methods/bc.yaml
+  GC-InstructRL: configs/methods/gc_instructrl.yaml
+  GC-DT: configs/methods/gc_dt.yaml
 labels:
   goal_image: {reward: {name: goal_image, normalize: false}}   # GC-DT (appendix B)
 orderings:

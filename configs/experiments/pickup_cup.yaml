@@ -4,17 +4,17 @@
 # as in the paper (Figure 5), as the paper ran it:
 # - the demonstrations mix clean ones with recoveries from a missed grasp, an approach that
 #   stopped short or overshot, and record the wrist camera beside the front one; episodes
-#   allow 50 keypoint moves, room to retry (configs/pickup_cup/data_recovery.yaml);
+#   allow 50 keypoint moves, room to retry (configs/tasks/pickup_cup/data_recovery.yaml);
 # - every world model reads the front frames through MV-MWM's multi-view masked autoencoder,
 #   pretrained once per dataset on both cameras (the task's `pretrain`: the job
-#   "pretrain pickup_cup representation", configs/pickup_cup/mvmae.yaml, whose final
+#   "pretrain pickup_cup representation", configs/tasks/pickup_cup/mvmae.yaml, whose final
 #   checkpoint goes to each fit's model.init_args.vision.mvmae_checkpoint) and fine-tuned with the
-#   world model (configs/pickup_cup/mvmae_encoder.yaml over each method's config);
+#   world model (configs/tasks/pickup_cup/mvmae_encoder.yaml over each method's config);
 # - colour jitter on the world models' frames (the method configs), the 50% return quantile.
 #   arp experiment --config configs/experiments/pickup_cup.yaml --config configs/experiments/scales/cpu.yaml
 # The RSSM reads pixels itself, so the labels cache no features; the return loss keeps the
 # paper's weight 1 (no task lambda). The target return at deployment is the 50% quantile
-# of the training returns (appendix D; the task's `quantile`, as configs/pickup_cup/evaluate.yaml),
+# of the training returns (appendix D; the task's `quantile`, as configs/tasks/pickup_cup/evaluate.yaml),
 # not the 90% of the Procgen tasks.
 title: Pick Up Cup (paper, section 4.2, Figure 5)
 notes: >-
@@ -28,10 +28,11 @@ seeds: [0, 1, 2, 3]         # the paper's four (Figure 5)
 accelerator: auto
 tasks:
   Pick Up Cup:
-    data: configs/pickup_cup/data_recovery.yaml
-    finetune: configs/pickup_cup/finetune.yaml
+    data: configs/tasks/pickup_cup/data_recovery.yaml
+    fit: configs/tasks/pickup_cup/fit.yaml
+    finetune: configs/tasks/pickup_cup/finetune.yaml
     pretrain:               # MV-MWM's representation, once for every fit on this dataset
-      config: configs/pickup_cup/mvmae.yaml
+      config: configs/tasks/pickup_cup/mvmae.yaml
       into: model.init_args.vision.mvmae_checkpoint
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
@@ -47,13 +48,13 @@ tasks:
                             # 0.40, its action loss still falling
 methods:
   RSSM:
-    config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/mvmae_encoder.yaml]
+    config: [configs/methods/rssm.yaml, configs/tasks/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM:
-    config: [configs/pickup_cup/arp_rssm.yaml, configs/pickup_cup/mvmae_encoder.yaml]
+    config: [configs/methods/arp_rssm.yaml, configs/tasks/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM+:
-    config: [configs/pickup_cup/arp_rssm_plus.yaml, configs/pickup_cup/mvmae_encoder.yaml]
+    config: [configs/methods/arp_rssm_plus.yaml, configs/tasks/pickup_cup/mvmae_encoder.yaml]
     paper: {Pick Up Cup: {test: 50.9, source: Figure 5}}
 orderings:
   - order: RSSM < ARP-RSSM+

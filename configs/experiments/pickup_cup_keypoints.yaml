@@ -2,8 +2,8 @@
 # ARP-RSSM+ against the RSSM baseline, 4 seeds, the recovery demos, colour jitter, the 50%
 # return quantile) with the frame encoder that the dev split chose for the test region in
 # place of MV-MWM's multi-view autoencoder: the conv encoder with 16 spatial-softmax keypoints,
-# trained on frames shifted by up to 8 pixels (configs/pickup_cup/keypoints_encoder.yaml over
-# each method's config). On the dev split (configs/pickup_cup/data_dev.yaml: demos with the cup
+# trained on frames shifted by up to 8 pixels (configs/tasks/pickup_cup/keypoints_encoder.yaml over
+# each method's config). On the dev split (configs/tasks/pickup_cup/data_dev.yaml: demos with the cup
 # in the robot's 60% of the table, scored on the 20% beyond, all inside the training region)
 # it is the one design whose first move reaches a part of the table that no demonstration
 # shows; with the multi-view autoencoder, as with the plain conv encoder, every world model's
@@ -22,8 +22,9 @@ seeds: [0, 1, 2, 3]         # the paper's four (Figure 5)
 accelerator: auto
 tasks:
   Pick Up Cup:
-    data: configs/pickup_cup/data_recovery.yaml
-    finetune: configs/pickup_cup/finetune.yaml
+    data: configs/tasks/pickup_cup/data_recovery.yaml
+    fit: configs/tasks/pickup_cup/fit.yaml
+    finetune: configs/tasks/pickup_cup/finetune.yaml
     envs: {train: arp/PickUpCup-train-v0, test: arp/PickUpCup-test-v0}
     quantile: 0.5           # appendix D: the 50% quantile on RLBench
     overrides:              # as configs/experiments/pickup_cup.yaml (its comments say why)
@@ -31,13 +32,13 @@ tasks:
     step_budget: 2
 methods:
   RSSM:
-    config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/keypoints_encoder.yaml]
+    config: [configs/methods/rssm.yaml, configs/tasks/pickup_cup/keypoints_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM:
-    config: [configs/pickup_cup/arp_rssm.yaml, configs/pickup_cup/keypoints_encoder.yaml]
+    config: [configs/methods/arp_rssm.yaml, configs/tasks/pickup_cup/keypoints_encoder.yaml]
     paper: {Pick Up Cup: {test: about 20, source: Figure 5}}
   ARP-RSSM+:
-    config: [configs/pickup_cup/arp_rssm_plus.yaml, configs/pickup_cup/keypoints_encoder.yaml]
+    config: [configs/methods/arp_rssm_plus.yaml, configs/tasks/pickup_cup/keypoints_encoder.yaml]
     paper: {Pick Up Cup: {test: 50.9, source: Figure 5}}
 orderings:
   - order: RSSM < ARP-RSSM+

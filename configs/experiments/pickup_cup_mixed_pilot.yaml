@@ -2,8 +2,8 @@
 # information the frame does not? On the expert demos of every Pick Up Cup experiment each move
 # follows from the frame, and the world models ignore R_t (bench/bench_return_sensitivity.py:
 # another window's returns move the last action 0.08 cm, its frames 10 cm). Here the same
-# recipe is trained on configs/pickup_cup/data_dev.yaml's expert demos and on
-# configs/pickup_cup/data_dev_mixed.yaml's, where a quarter of the episodes lift the
+# recipe is trained on configs/tasks/pickup_cup/data_dev.yaml's expert demos and on
+# configs/tasks/pickup_cup/data_dev_mixed.yaml's, where a quarter of the episodes lift the
 # distractor: from the first frame alone a policy cannot tell which cup to lift, and only the
 # return (the frozen mini-CLIP's reward summed) tells the episodes apart. If the return steers,
 # ARP-RSSM on the mixed demos lifts the distractor less often than the RSSM baseline on them.
@@ -24,14 +24,16 @@ seeds: [0, 1]
 accelerator: auto
 tasks:
   Dev expert demos:
-    data: configs/pickup_cup/data_dev.yaml
+    data: configs/tasks/pickup_cup/data_dev.yaml
+    fit: configs/tasks/pickup_cup/fit.yaml
     envs: {train: arp/PickUpCup-dev-near-v0, test: arp/PickUpCup-dev-far-v0}
     quantile: 0.5           # as configs/experiments/pickup_cup.yaml (appendix D)
     overrides:              # as configs/experiments/pickup_cup.yaml (its comments say why)
       model.init_args.optim.lr: 0.001
     step_budget: 2
   Dev mixed demos:
-    data: configs/pickup_cup/data_dev_mixed.yaml
+    data: configs/tasks/pickup_cup/data_dev_mixed.yaml
+    fit: configs/tasks/pickup_cup/fit.yaml
     envs: {train: arp/PickUpCup-dev-near-v0, test: arp/PickUpCup-dev-far-v0}
     quantile: 0.5
     overrides:
@@ -39,9 +41,9 @@ tasks:
     step_budget: 2
 methods:
   RSSM:
-    config: [configs/pickup_cup/rssm.yaml, configs/pickup_cup/keypoints_encoder.yaml]
+    config: [configs/methods/rssm.yaml, configs/tasks/pickup_cup/keypoints_encoder.yaml]
   ARP-RSSM:
-    config: [configs/pickup_cup/arp_rssm.yaml, configs/pickup_cup/keypoints_encoder.yaml]
+    config: [configs/methods/arp_rssm.yaml, configs/tasks/pickup_cup/keypoints_encoder.yaml]
 orderings:
   - order: ARP-RSSM < RSSM
     metric: train/goal_misgeneralization

@@ -1,7 +1,7 @@
 """The fine-tuned encoder of ARP-DT+: a frozen base with CLIP-Adapters (section 3.3).
 
 ``{name: adapter, checkpoint: runs/.../finetune/best.ckpt}`` loads the adapters kept by
-``arp fit --config configs/<task>/finetune.yaml`` over the base encoder they were trained
+``arp fit --config configs/tasks/<task>/finetune.yaml`` over the base encoder they were trained
 on (recorded in the checkpoint), so ``arp label`` and online evaluation use it like any
 other encoder.
 """

@@ -1,8 +1,0 @@
-# ARP-DT+ labels: the same stores relabelled with the fine-tuned encoder (section 3.3).
-#   arp label --config configs/maze_ii/label.yaml --config configs/maze_ii/label_plus.yaml
-# The adapter checkpoint comes from `arp fit --config configs/maze_ii/finetune.yaml`.
-name: arp_plus
-encoder:
-  name: adapter
-  checkpoint: runs/maze_ii/finetune/checkpoints/best.ckpt
-report_dir: runs/maze_ii/label_plus

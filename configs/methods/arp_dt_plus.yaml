@@ -1,0 +1,33 @@
+# ARP-DT+ (section 3.3): ARP-DT trained on returns from the fine-tuned encoder. On a task:
+#   arp fit --config configs/tasks/maze_i/finetune.yaml
+#   arp label --config configs/tasks/maze_i/label.yaml --config configs/tasks/maze_i/label_plus.yaml
+#   arp fit --config configs/tasks/maze_i/fit.yaml --config configs/methods/arp_dt_plus.yaml
+# Only the reward changes: the label `arp_plus` (whose attributes name the adapter encoder,
+# so evaluation measures online rewards with it too); the policy's inputs are as ARP-DT's.
+model:
+  class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
+  init_args:
+    obs_encoder:               # the frozen mini-CLIP's 8 x 8 patch tokens through a conv pool
+      name: frozen_patch_tokens
+      encoder: {name: mini_clip}
+      channels: 32
+      out_dim: 128
+    conditioning: return
+    transformer:
+      timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
+      width: 128
+      layers: 2
+      heads: 4
+    return_loss:
+      weight: 0.001  # lambda, appendix A: 0.001 Maze, 0.01 CoinRun (a task's return_weight)
+    optim:
+      lr: 0.0005
+      weight_decay: 0.00005
+      warmup_steps: 200
+data:
+  init_args:
+    label: arp_plus
+    features: mini_clip_patches   # arp label --caches.patch_tokens mini_clip_patches
+    context_length: 4         # and frame_stack: the model's too (arp fit links them)
+    frame_stack: 1
+    batch_size: 64

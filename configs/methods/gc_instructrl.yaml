@@ -1,0 +1,36 @@
+# GC-InstructRL (paper, appendix B): InstructRL with the goal frame's features beside every
+# observation; the goal is the last frame of a demonstration of the same level (at test time:
+# the expert's demonstration of the evaluated level).
+#   arp fit --config configs/tasks/maze_i/fit.yaml --config configs/methods/gc_instructrl.yaml \
+#     --model.init_args.instruction "Navigate a maze to collect the yellow cheese."
+model:
+  class_path: arp_lightning.models.arp_dt.ARPDecisionTransformer
+  init_args:
+    obs_encoder:               # the frozen mini-CLIP's 8 x 8 patch tokens through a conv pool
+      name: frozen_patch_tokens
+      encoder: {name: mini_clip}
+      channels: 32
+      out_dim: 128
+    conditioning: text
+    instruction: null           # the task's: the experiments set the store's; arp fit needs
+                                # --model.init_args.instruction "..."
+    text_encoder: {name: mini_clip}
+    transformer:
+      timestep_embedding: false  # with it the policy fits p(a_t | t) and ignores the frame
+      width: 128
+      layers: 2
+      heads: 4
+    return_loss:
+      weight: 0.0  # no return head
+    optim:
+      lr: 0.0005
+      weight_decay: 0.00005
+      warmup_steps: 200
+data:
+  init_args:
+    label: arp
+    features: mini_clip_patches   # arp label --caches.patch_tokens mini_clip_patches
+    context_length: 4         # and frame_stack: the model's too (arp fit links them)
+    frame_stack: 1
+    goal: true                # goal frames: the model is goal_conditioned
+    batch_size: 64

@@ -1,0 +1,10 @@
+# Rollout evaluation for Maze II (section 4.1): expert-normalized score on train and test levels.
+class_path: arp_lightning.callbacks.rollout.RolloutEvaluation
+init_args:
+  envs: {train: arp/MazeII-train-v0, test: arp/MazeII-test-v0}
+  episodes: 100
+  every_n_epochs: 10
+  quantile: 0.9
+  expert: maze_bfs
+  batch_size: 100
+  videos: 2
