@@ -280,4 +280,4 @@ def test_cli_collect_of_recoveries_stores_the_intended_actions_beside_the_execut
     assert np.all(np.any(intended[first] != executed[first], axis=1))  # every first approach
     np.testing.assert_array_equal(intended[first], clean.read("actions")[clean.offsets[:-1]])
     assert store.provenance["intended_actions"] is True
-    assert "intended_actions" not in clean.provenance
+    assert clean.provenance["intended_actions"] is False
