@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from arp_lightning.configs import with_shipped_configs
+from arp_lightning.logs import show_package_logs
 from arp_lightning.registry import PARSER_MODE, REGISTRIES, STAGES, RegistryError, load_stages
 
 LIGHTNING_SUBCOMMANDS = ("fit", "validate", "test")
@@ -88,6 +89,7 @@ def usage() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``arp`` console script: run the command, exit 0 (errors exit with their message)."""
+    show_package_logs()
     run(sys.argv[1:] if argv is None else argv)
     return 0
 

@@ -19,6 +19,8 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.logs import show_package_logs
+
 # A job as a launcher takes it: its log, and a module-level function with its arguments.
 Call = tuple[str | os.PathLike, Callable[..., Any], tuple]
 
@@ -59,6 +61,7 @@ def logged(log: str, fn: Callable[..., Any], args: tuple, kwargs: dict,
     and 2 sent to ``log`` (and ``threads`` torch threads, if given)."""
     if threads is not None:
         _set_torch_threads(threads)
+    show_package_logs()
     path = Path(log)
     path.parent.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
