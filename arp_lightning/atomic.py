@@ -73,6 +73,17 @@ def write_json_atomic(path: str | os.PathLike, value: Any) -> Path:
                              + "\n")
 
 
+def save_figure_atomic(figure: Any, path: str | os.PathLike) -> Path:
+    """Save a matplotlib figure as the image ``path`` (its suffix names the format),
+    atomically, and close it: pyplot keeps every figure it made open until then."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path) as partial:
+        figure.savefig(partial, format=Path(path).suffix.lstrip("."))
+    plt.close(figure)
+    return Path(path)
+
+
 def copy_atomic(source: str | os.PathLike, path: str | os.PathLike) -> Path:
     """Copy the file ``source`` to ``path`` (replacing it), atomically."""
     with atomic_path(path) as partial:

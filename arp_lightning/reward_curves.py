@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torchmetrics.functional import spearman_corrcoef
 
-from arp_lightning.atomic import write_json_atomic
+from arp_lightning.atomic import save_figure_atomic, write_json_atomic
 from arp_lightning.store import TrajectoryStore
 
 
@@ -77,7 +77,6 @@ def write_reward_report(
     stores: list[TrajectoryStore], label: str, report_dir: str | Path, episodes: int = 3
 ) -> dict[str, dict[str, Any]]:
     """PNG reward curves, the same figures in TensorBoard, and ``reward_quality.json``."""
-    import matplotlib.pyplot as plt
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(report_dir)
@@ -87,9 +86,8 @@ def write_reward_report(
         for store in stores:
             stem = Path(store.path).stem
             fig = reward_curve_figure(store, label, episodes)
-            fig.savefig(out / f"reward_curves_{stem}.png")
             writer.add_figure(f"reward_curves/{stem}", fig, close=False)
-            plt.close(fig)
+            save_figure_atomic(fig, out / f"reward_curves_{stem}.png")
             quality[str(store.path)] = q = reward_quality(store, label)
             writer.add_scalar(f"reward_quality/{stem}", q["spearman"])
             last = ", ".join(f"{v:+.3f}" for v in q["lift_before_goal"][:3])

@@ -12,6 +12,7 @@ from arp_lightning.atomic import (
     atomic_path,
     copy_atomic,
     partial_path,
+    save_figure_atomic,
     write_json_atomic,
     write_text_atomic,
 )
@@ -67,3 +68,17 @@ def test_text_json_and_copies(tmp_path):
     copied = copy_atomic(tmp_path / "a.txt", tmp_path / "ledger" / "a.txt")
     assert copied.read_text() == "text\n"
     assert not [p for p in tmp_path.rglob("*.partial")]
+
+
+def test_a_figure_is_saved_whole_and_closed(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    path = save_figure_atomic(fig, tmp_path / "curve.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png"]  # no partial left
+    assert not plt.fignum_exists(fig.number)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from arp_lightning.atomic import write_text_atomic
+from arp_lightning.atomic import save_figure_atomic, write_text_atomic
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
 from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
 
@@ -304,8 +304,7 @@ def experiment_report(
     tasks = list(runs)
     methods = list(dict.fromkeys(m for by_method in runs.values() for m in by_method))
     paper, reward_maps = paper or {}, reward_maps or {}
-    fig = scores_figure(scores, tasks)
-    fig.savefig(folder / "scores.png")
+    save_figure_atomic(scores_figure(scores, tasks), folder / "scores.png")
     write_text_atomic(folder / "results.csv", "\n".join(csv_rows(scores)) + "\n")
     per_task = "\n\n".join(f"### {task}\n\n{results_table(scores[task])}" for task in tasks)
     episodes = sorted({r.get("episodes") for by in scores.values() for rs in by.values()

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from arp_lightning.atomic import write_json_atomic
+from arp_lightning.atomic import save_figure_atomic, write_json_atomic
 from arp_lightning.errors import read_checkpoint
 from arp_lightning.evaluation.evaluate import (
     DEFAULT_ROLLOUT,
@@ -137,7 +137,8 @@ def _log_evaluation(folder: Path, played, metrics: dict[str, float],
             log_rollouts(writer, name, records, 0)
             recorded = [r for r in records if r.frames]
             if recorded:
-                reward_curves_figure(recorded, name).savefig(folder / f"reward_curves_{name}.png")
+                save_figure_atomic(reward_curves_figure(recorded, name),
+                                   folder / f"reward_curves_{name}.png")
 
 
 def _log_scalars(folder: Path, scalars: dict[str, float]) -> None:

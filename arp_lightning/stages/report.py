@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from arp_lightning.atomic import write_text_atomic
+from arp_lightning.atomic import save_figure_atomic, write_text_atomic
 from arp_lightning.registry import stage
 
 COLUMNS = (
@@ -104,7 +104,7 @@ def report(evaluations: dict[str, list[str]], out: str = "runs/report.md") -> No
     folder = out_path.parent
     folder.mkdir(parents=True, exist_ok=True)
     table = results_table(loaded)
-    scores_figure(loaded).savefig(folder / "scores.png")
+    save_figure_atomic(scores_figure(loaded), folder / "scores.png")
     rows = ["method,seed," + ",".join(f"{e}/{m}" for e, m in COLUMNS)]
     for method, runs in loaded.items():
         for r in runs:

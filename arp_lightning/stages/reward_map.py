@@ -35,7 +35,7 @@ import torch
 from torchmetrics.functional import spearman_corrcoef
 from torchmetrics.functional.classification import binary_auroc
 
-from arp_lightning.atomic import write_json_atomic
+from arp_lightning.atomic import save_figure_atomic, write_json_atomic
 from arp_lightning.encoder import EncoderError, build_encoder
 from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.expert import check_drives, env_class, run_episode
@@ -315,13 +315,10 @@ def log_env_map(writer: Any, out: Path, env_id: str, result: dict[str, Any],
                 shown: list) -> Path:
     """The env's figure as ``reward_map_<env>.png`` (returned) and in TensorBoard, with its
     headline figures as scalars."""
-    import matplotlib.pyplot as plt
-
     image = out / f"reward_map_{env_id.replace('/', '_')}.png"
     fig = reward_map_figure(env_id, shown)
-    fig.savefig(image)
     writer.add_figure(f"reward_map/{env_id}", fig, close=False)
-    plt.close(fig)
+    save_figure_atomic(fig, image)
     for key in ("spearman", "goal_vs_distractor_auc", "goal_frame_lift"):
         if result.get(key) is not None:
             writer.add_scalar(f"reward_map/{env_id}/{key}", result[key])
