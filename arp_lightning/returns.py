@@ -2,10 +2,11 @@
 
 Labelling (``arp label``) shifts the per-step rewards by the training store's minimum m
 (:func:`min_normalized`), sums them into returns-to-go (:func:`returns_to_go`, eq. 2) and
-divides by a scale (:func:`auto_return_scale`). Deployment starts from a target return, a
-quantile of the dataset's episode returns (:func:`target_return`), and after acting on o_t
-subtracts the reward measured online, normalized as the labels were
-(:func:`next_return`, :func:`return_decrement`).
+divides by a scale (:func:`auto_return_scale`): m and the scale come from the training store
+(:func:`return_normalization`) and make every store's returns (:func:`normalized_returns`).
+Deployment starts from a target return, a quantile of the dataset's episode returns
+(:func:`target_return`), and after acting on o_t subtracts the reward measured online,
+normalized as the labels were (:func:`next_return`, :func:`return_decrement`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,24 @@ def auto_return_scale(returns: np.ndarray) -> float:
     """The smallest power of ten at least as large as every |R_t| (1 for all-zero returns)."""
     peak = float(np.max(np.abs(returns))) if len(returns) else 0.0
     return 10.0 ** math.ceil(math.log10(peak)) if peak > 0 else 1.0
+
+
+def return_normalization(train_rewards: np.ndarray, offsets: np.ndarray, gamma: float,
+                         subtract_min: bool, return_scale: float | None) -> tuple[float, float]:
+    """A label's m and scale: m the training store's minimum reward (0 without
+    ``subtract_min``); the scale ``return_scale``, else the smallest power of ten over the
+    training store's min-shifted returns-to-go (``offsets``: its episodes)."""
+    offset = float(train_rewards.min()) if subtract_min else 0.0
+    scale = return_scale or auto_return_scale(
+        returns_to_go(min_normalized(train_rewards, offset), offsets, gamma))
+    return offset, scale
+
+
+def normalized_returns(rewards: np.ndarray, offsets: np.ndarray, offset: float, scale: float,
+                       gamma: float) -> np.ndarray:
+    """The label's returns: R_t = sum_{i >= t} gamma^(i - t) (r_i - m) / scale, in the units
+    deployment subtracts (:func:`return_decrement`) from."""
+    return returns_to_go(min_normalized(rewards, offset), offsets, gamma) / scale
 
 
 def target_return(store: TrajectoryStore, label: str, quantile: float) -> float:

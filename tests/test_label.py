@@ -12,7 +12,9 @@ from arp_lightning.encoder import build_encoder
 from arp_lightning.returns import (
     auto_return_scale,
     min_normalized,
+    normalized_returns,
     return_decrement,
+    return_normalization,
     returns_to_go,
 )
 from arp_lightning.reward import RewardModel, build_reward
@@ -49,6 +51,16 @@ def test_returns_to_go_for_gamma_one_and_below():
     assert returns_to_go(shifted, offsets).tolist() == [3.0, 3.0, 2.0, 28.0, 19.0]
     assert auto_return_scale(np.array([3.0, 28.0])) == 100.0
     assert auto_return_scale(np.zeros(3)) == 1.0
+
+
+def test_the_labels_normalization_comes_from_the_training_rewards():
+    r = np.array([1.0, 2.0, 3.0, 10.0, 20.0], np.float32)
+    offsets = np.array([0, 3, 5])
+    assert return_normalization(r, offsets, 1.0, True, None) == (1.0, 100.0)  # max R_t 28
+    assert return_normalization(r, offsets, 1.0, False, None) == (0.0, 100.0)  # max R_t 30
+    assert return_normalization(r, offsets, 1.0, True, 50.0) == (1.0, 50.0)
+    assert normalized_returns(r, offsets, 1.0, 100.0, 1.0).tolist() == pytest.approx(
+        [0.03, 0.03, 0.02, 0.28, 0.19])
 
 
 def test_labels_equal_a_direct_computation(stores, encoder):

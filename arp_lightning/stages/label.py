@@ -41,7 +41,7 @@ from arp_lightning.encoder import build_encoder, patch_key
 from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.fingerprint import fingerprint
 from arp_lightning.registry import stage
-from arp_lightning.returns import auto_return_scale, min_normalized, returns_to_go
+from arp_lightning.returns import normalized_returns, return_normalization
 from arp_lightning.reward import RewardModel, build_reward
 from arp_lightning.stages.label_caches import (
     FEATURE_DTYPES,
@@ -114,10 +114,8 @@ class ReturnSettings:
 
     def normalization(self, train_rewards: np.ndarray, offsets: np.ndarray) -> tuple[float, float]:
         """m and the scale, from the training store's rewards and episode ``offsets``."""
-        offset = float(train_rewards.min()) if self.subtract_min else 0.0
-        scale = self.return_scale or auto_return_scale(
-            returns_to_go(min_normalized(train_rewards, offset), offsets, self.gamma))
-        return offset, scale
+        return return_normalization(train_rewards, offsets, self.gamma, self.subtract_min,
+                                    self.return_scale)
 
 
 @dataclass(frozen=True)
@@ -211,8 +209,7 @@ class Labeller:
         written = force or store.current_attrs("labels", name).get("fingerprint") != \
             attrs["fingerprint"]
         if written:
-            normalized = min_normalized(rewards, offset)
-            return_to_go = returns_to_go(normalized, store.offsets, returns.gamma) / scale
+            return_to_go = normalized_returns(rewards, store.offsets, offset, scale, returns.gamma)
             write_step_group(store.path, "labels", name,
                              {"reward": rewards, "return": return_to_go}, attrs)
         print(f"arp label: {store.path}: labels/{name} "
