@@ -9,7 +9,7 @@ from any folder, also where there is no checkout.
 from __future__ import annotations
 
 import importlib.util
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 SHIPPED_FOLDER = "configs"
@@ -30,19 +30,24 @@ def resolve_config(path: str | Path) -> Path:
     return shipped
 
 
-def with_shipped_configs(argv: Sequence[str]) -> list[str]:
-    """``argv`` with each ``--config FILE`` / ``--config=FILE`` that is not there but shipped
-    read from the shipped copy; the others as given, for the parser to report."""
-    def resolved(value: str) -> str:
-        shipped = None if Path(value).exists() else shipped_copy(Path(value))
-        return value if shipped is None else str(shipped)
-
-    out = list(argv)
+def config_values(argv: Sequence[str]) -> Iterator[tuple[int, str]]:
+    """``(i, file)`` for each ``--config FILE`` / ``--config=FILE`` in ``argv``, ``i`` the
+    index of the argument that holds the file."""
     for i, arg in enumerate(argv):
         if arg.startswith("--config="):
-            out[i] = f"--config={resolved(arg.split('=', 1)[1])}"
+            yield i, arg.split("=", 1)[1]
         elif i > 0 and argv[i - 1] == "--config":
-            out[i] = resolved(arg)
+            yield i, arg
+
+
+def with_shipped_configs(argv: Sequence[str]) -> list[str]:
+    """``argv`` with each ``--config`` file that is not there but shipped read from the
+    shipped copy; the others as given, for the parser to report."""
+    out = list(argv)
+    for i, value in config_values(argv):
+        shipped = None if Path(value).exists() else shipped_copy(Path(value))
+        if shipped is not None:
+            out[i] = f"--config={shipped}" if out[i].startswith("--config=") else str(shipped)
     return out
 
 

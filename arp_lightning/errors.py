@@ -19,6 +19,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from arp_lightning.configs import config_values
+
 TYPE_NAMES = {"NoneType": "null", "str": "a string", "int": "an integer", "float": "a number",
               "bool": "true or false", "list": "a list", "dict": "a mapping"}
 
@@ -168,13 +170,7 @@ def describe_yaml_error(path: Path, exc: Exception) -> str:
 
 def config_files(argv: Sequence[str]) -> list[Path]:
     """The existing files given as ``--config FILE`` / ``--config=FILE`` in ``argv``."""
-    files = []
-    for i, arg in enumerate(argv):
-        value = argv[i + 1] if arg == "--config" and i + 1 < len(argv) else (
-            arg.split("=", 1)[1] if arg.startswith("--config=") else None)
-        if value is not None and Path(value).is_file():
-            files.append(Path(value))
-    return files
+    return [Path(value) for _, value in config_values(argv) if Path(value).is_file()]
 
 
 def check_yaml_files(argv: Sequence[str]) -> None:
