@@ -6,6 +6,12 @@ text embedding, or a goal frame's image embedding). :class:`RewardModel` ties an
 :meth:`RewardModel.rewards` is the single path from frames to rewards used by labelling and
 by online evaluation.
 
+A :class:`StateReward` reads the env's privileged state instead of the frame (an ``info``
+entry of each frame, such as ``goal_distance``): a diagnostic, never a default, that tells
+how much a return-conditioned policy could do with a perfect reward. Its
+:class:`StateRewardModel` takes the place of the reward model in both paths; ``arp label``
+gets the entry by replaying each stored episode (:mod:`arp_lightning.replay`).
+
 Building rewards from configs (plugins in ``plugins/rewards``)::
 
     build_reward({"name": "cosine", "scale": 100.0})
@@ -123,6 +129,69 @@ class RewardModel(torch.nn.Module):
         return joined_fingerprint(self.encoder.fingerprint, self.reward.fingerprint, target)
 
 
+class StateReward:
+    """r_t from the env's own ``info[info_key]`` of o_t (privileged state, not the frame).
+
+    ``diagnostic`` marks it in reports: a ceiling, not a method a deployed agent can use.
+    Subclasses implement :meth:`score` and :meth:`config`.
+    """
+
+    name: ClassVar[str]
+    target: ClassVar[str] = "state"
+    info_key: ClassVar[str]
+    diagnostic: ClassVar[bool] = True
+
+    def score(self, values: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def config(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def __call__(self, values: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Rewards float32 [B] for the ``info_key`` values [B] of B frames."""
+        return self.score(torch.as_tensor(np.asarray(values, np.float32)))
+
+    @property
+    def fingerprint(self) -> str:
+        return fingerprint({"name": self.name, "info_key": self.info_key, **self.config()})
+
+
+class StateRewardModel(torch.nn.Module):
+    """The reward model of a :class:`StateReward`: rewards from the ``info`` of the frames,
+    for ``arp label`` (replayed episodes) and online evaluation (the rollout's env)."""
+
+    target = None
+
+    def __init__(self, reward: StateReward) -> None:
+        super().__init__()
+        self.reward = reward
+
+    @torch.no_grad()
+    def rewards_from_info(self, info: Mapping[str, Any], env_id: str) -> torch.Tensor:
+        """Rewards [B] from a (vector) env's ``info`` of the current frames."""
+        key = self.reward.info_key
+        if key not in info:
+            raise EncoderError(f"reward '{self.reward.name}' reads info[{key!r}], which "
+                               f"{env_id} does not report (it has {sorted(info)})")
+        return self.reward(info[key])
+
+    @property
+    def fingerprint(self) -> str:
+        return joined_fingerprint(self.reward.fingerprint, "env state")
+
+
+AnyReward = Reward | StateReward
+AnyRewardModel = RewardModel | StateRewardModel
+
+
+def reward_model(encoder: Encoder, reward: AnyReward, target: Target | None) -> AnyRewardModel:
+    """The reward model of ``reward``: frames through ``encoder`` against ``target``, or the
+    env's state for a :class:`StateReward` (which needs neither)."""
+    if isinstance(reward, StateReward):
+        return StateRewardModel(reward)
+    return RewardModel(encoder, reward, target)
+
+
 def target_description(target: Target | None) -> str:
     """A JSON-able identity of a target: the text itself, or a digest of a goal frame."""
     if target is None:
@@ -133,11 +202,11 @@ def target_description(target: Target | None) -> str:
     return f"image:{list(array.shape)}:{fingerprint(np.ascontiguousarray(array).tobytes())}"
 
 
-def build_reward(spec: str | Mapping[str, Any], **overrides: Any) -> Reward:
+def build_reward(spec: str | Mapping[str, Any], **overrides: Any) -> AnyReward:
     """A reward from its registry spec (``{"name": "cosine", "scale": 100.0}``)."""
     from arp_lightning.registry import REWARDS
 
     reward = REWARDS.build(spec, **overrides)
-    if not isinstance(reward, Reward):
+    if not isinstance(reward, (Reward, StateReward)):
         raise EncoderError(f"reward spec {spec!r} built a {type(reward).__name__}, not a Reward")
     return reward

@@ -83,7 +83,7 @@ def bench_encoder(spec: dict, frames: int, repeats: int, tmp: Path) -> dict[str,
     quiet = tqdm(disable=True)
 
     def label() -> None:
-        compute_rewards(store, model, batch, quiet)
+        compute_rewards(store, model, encoder, batch, quiet)
 
     pixels = [encoder.preprocess(f) for _, f in store.iter_frames(batch)]
 

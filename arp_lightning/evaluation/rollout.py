@@ -27,7 +27,13 @@ from arp_lightning.encoder import build_encoder, patch_key
 from arp_lightning.evaluation.frame_memo import FrameMemo
 from arp_lightning.models.policy import RolloutContext
 from arp_lightning.returns import next_return
-from arp_lightning.reward import RewardModel, build_reward
+from arp_lightning.reward import (
+    AnyRewardModel,
+    RewardModel,
+    StateReward,
+    StateRewardModel,
+    build_reward,
+)
 
 
 @dataclass
@@ -64,14 +70,17 @@ def decoded_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
 
 def reward_model_from_label(
     attrs: Mapping[str, Any], device: str | torch.device = "cpu"
-) -> RewardModel:
+) -> AnyRewardModel:
     """The encoder + reward + instruction that produced a label, rebuilt for online use.
 
-    An image reward (GC-DT) gets its goal per environment at rollout time instead.
+    An image reward (GC-DT) gets its goal per environment at rollout time instead; a state
+    reward (the diagnostic oracle) needs no encoder, only the rollout env's ``info``.
     """
     attrs = decoded_attrs(attrs)
-    encoder = build_encoder({**attrs["encoder"], "device": str(device)})
     reward = build_reward(attrs["reward"])
+    if isinstance(reward, StateReward):
+        return StateRewardModel(reward)
+    encoder = build_encoder({**attrs["encoder"], "device": str(device)})
     target = attrs["instruction"] if reward.target == "text" else None
     return RewardModel(encoder, reward, target).to(device)
 
@@ -94,7 +103,7 @@ class OnlineReturn:
     measured on o_t by ``reward_model`` and m, scale the label's (``label_attrs``:
     ``reward_offset``, ``return_scale``). Without a reward model the return stays R_0."""
 
-    reward_model: RewardModel | None
+    reward_model: AnyRewardModel | None
     label_attrs: Mapping[str, Any] | None
     initial_return: float
 
@@ -156,6 +165,7 @@ def _rollout_batch(policy: Any, env_id: str, env_kwargs: dict[str, Any],
     """Play the levels of ``chunk`` (episodes ``first_index`` on) together in one vector env
     until every episode has ended."""
     b, device, reward_model = len(chunk), policy.device, online.reward_model
+    frame_model = reward_model if isinstance(reward_model, RewardModel) else None
     envs = gymnasium.make_vec(env_id, num_envs=b, vectorization_mode="vector_entry_point",
                               **env_kwargs)
     try:
@@ -168,8 +178,8 @@ def _rollout_batch(policy: Any, env_id: str, env_kwargs: dict[str, Any],
             policy.embed_goal(policy.goal_inputs(goals)) if policy.hparams.get("goal_conditioned")
             else None
         )
-        reward_targets = _reward_targets(reward_model, goals, env_id)
-        encode = _frame_encoders(policy, reward_model)
+        reward_targets = _reward_targets(frame_model, goals, env_id)
+        encode = _frame_encoders(policy, frame_model)
         current = torch.full((b,), float(online.initial_return), device=device)
         done = np.zeros(b, bool)
         t = 0
@@ -184,10 +194,13 @@ def _rollout_batch(policy: Any, env_id: str, env_kwargs: dict[str, Any],
             actions, hidden = context.act(policy, generator)
             context.actions[:, -1] = actions.to(device)
             rewards = None
-            if reward_model is not None:
+            if frame_model is not None:
                 targets = None if reward_targets is None else reward_targets[active]
-                rewards = _scatter(reward_model.rewards_from_embeddings(image_embeddings, targets),
+                rewards = _scatter(frame_model.rewards_from_embeddings(image_embeddings, targets),
                                    active)
+            elif reward_model is not None:  # a state reward: the env's info of these frames
+                rewards = reward_model.rewards_from_info(info, env_id).to(device)
+            if rewards is not None:
                 current = next_return(current, rewards, online.label_attrs)
             _keep_step(chunk, first_index, keep, obs, rewards, context, hidden, done)
             obs, _, terminated, truncated, info = envs.step(actions.numpy())

@@ -156,7 +156,7 @@ class _Builder:
 
     def fit_and_score(self, task: Task) -> None:
         """Per method and seed the fit, its evaluation and cycle-consistency on ``task``;
-        per label a reward map."""
+        per label of a frame reward a reward map."""
         config, owner = self.ctx.config, f"tasks.{task.name}"
         for method in self.experiment.methods[task.name]:
             labelled = [self.labels[task.dataset.name, method.label]]
@@ -174,7 +174,7 @@ class _Builder:
                          if config.cycle is not None else None)
                 self.runs.append(Run(task, method, seed, evaluate, cycle))
         if config.reward_map_levels > 0:
-            for lb in self.experiment.labels:
+            for lb in (lb for lb in self.experiment.labels if not lb.diagnostic):
                 tuning = self.finetunes.get((task.dataset.name, lb.name))
                 job = self.keep("fit", reward_map_job(task, lb, self.ctx, tuning))
                 self.reward_maps.setdefault(task.name, {})[lb.name] = job

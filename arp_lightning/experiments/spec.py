@@ -144,6 +144,15 @@ class Label:
     finetune: dict[str, Any] | None
     options: dict[str, Any]
 
+    @property
+    def diagnostic(self) -> bool:
+        """Its reward reads the env's privileged state (the oracle): no frame reward to map,
+        and reports mark the methods trained on it."""
+        from arp_lightning.reward import build_reward
+
+        reward = self.options.get("reward")
+        return reward is not None and getattr(build_reward(reward), "diagnostic", False)
+
 
 def dataset_of(entry: dict[str, Any], where: str, data_dir: Path,
                episodes: dict[str, int] | None) -> Dataset:

@@ -37,12 +37,19 @@ import torch
 from tqdm import tqdm
 
 from arp_lightning.data.datamodule import augmented_features_name
-from arp_lightning.encoder import build_encoder, patch_key
+from arp_lightning.encoder import Encoder, build_encoder, patch_key
 from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.fingerprint import fingerprint
 from arp_lightning.registry import stage
+from arp_lightning.replay import replayed_info
 from arp_lightning.returns import normalized_returns, return_normalization
-from arp_lightning.reward import RewardModel, build_reward
+from arp_lightning.reward import (
+    AnyRewardModel,
+    RewardModel,
+    StateRewardModel,
+    build_reward,
+    reward_model,
+)
 from arp_lightning.stages.label_caches import (
     FEATURE_DTYPES,
     NO_CACHES,
@@ -57,37 +64,49 @@ DEFAULT_ENCODER = {"name": "mini_clip"}
 DEFAULT_REWARD = {"name": "cosine", "scale": 100.0}
 
 
+@torch.no_grad()
 def compute_rewards(
-    store: TrajectoryStore, model: RewardModel, batch_size: int, progress: tqdm,
-    patches: bool = False,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Rewards [N], image embeddings [N, D] and, with ``patches``, the vision tower's patch
-    tokens [N, h, w, C] of every step (one pass for all), reading ``batch_size`` frames at a
-    time rounded to a multiple of the encoder's batch size, so its batches always start at
-    the same absolute frame indices.
+    store: TrajectoryStore, model: AnyRewardModel, encoder: Encoder, batch_size: int,
+    progress: tqdm, patches: bool = False,
+) -> tuple[np.ndarray | None, np.ndarray, np.ndarray | None]:
+    """Rewards [N] (None for a state reward: :func:`state_rewards`), image embeddings
+    [N, D] and, with ``patches``, the vision tower's patch tokens [N, h, w, C] of every step
+    (one pass for all), reading ``batch_size`` frames at a time rounded to a multiple of the
+    encoder's batch size, so its batches always start at the same absolute frame indices.
 
     Image rewards without a fixed target use each episode's final frame as its goal.
     """
-    chunk = aligned_batch(batch_size, model.encoder.batch_size)
+    chunk = aligned_batch(batch_size, encoder.batch_size)
+    scores_frames = isinstance(model, RewardModel)
     goals = None
-    if model.reward.target == "image" and model.target is None:
+    if scores_frames and model.reward.target == "image" and model.target is None:
         finals = store.read("final_frames")
         goal_emb = torch.cat([
             model.embed(finals[a : a + chunk]) for a in range(0, len(finals), chunk)
         ])
         goals = goal_emb[store.episode_of_step]
-    own, tokens_key = model.encoder.fingerprint, patch_key(model.encoder.patch_encoder.fingerprint)
+    own, tokens_key = encoder.fingerprint, patch_key(encoder.patch_encoder.fingerprint)
+    embed = model.embed_with_bases if scores_frames else encoder.encode_images_with_bases
     rewards, features, tokens = [], [], []
     for start, frames in store.iter_frames(chunk):
-        out = model.embed_with_bases(frames, patches)
-        target = goals[start : start + len(frames)] if goals is not None else None
-        rewards.append(model.rewards_from_embeddings(out[own], target).cpu().numpy())
+        out = embed(frames, patches)
+        if scores_frames:
+            target = goals[start : start + len(frames)] if goals is not None else None
+            rewards.append(model.rewards_from_embeddings(out[own], target).cpu().numpy())
         features.append(out[own].cpu().numpy())
         if patches:
             tokens.append(out[tokens_key].cpu().numpy().astype(np.float16))
         progress.update(len(frames))
-    return (np.concatenate(rewards).astype(np.float32), np.concatenate(features),
-            np.concatenate(tokens) if patches else None)
+    return (np.concatenate(rewards).astype(np.float32) if scores_frames else None,
+            np.concatenate(features), np.concatenate(tokens) if patches else None)
+
+
+def state_rewards(store: TrajectoryStore, model: StateRewardModel) -> np.ndarray:
+    """A state reward's r_t of every step, from the env's ``info`` of each stored frame
+    (the episodes replayed: :func:`~arp_lightning.replay.replayed_info`)."""
+    with tqdm(total=store.num_steps, desc="arp label: replaying", unit="frame") as progress:
+        values = replayed_info(store, model.reward.info_key, progress=progress.update)
+    return model.reward(values).numpy().astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -142,10 +161,12 @@ class Labeller:
         self.dtypes = {"embedding": caches.features_dtype, "patches": "float16"}
 
     def target_of(self, store: TrajectoryStore) -> str | None:
-        return (self.instruction or store.instruction) if self.reward.target == "text" else None
+        """The instruction (the text target, or the task's for a state reward); None for
+        image rewards, whose goal is each episode's final frame."""
+        return None if self.reward.target == "image" else (self.instruction or store.instruction)
 
-    def model_for(self, store: TrajectoryStore) -> RewardModel:
-        return RewardModel(self.encoder, self.reward, self.target_of(store))
+    def model_for(self, store: TrajectoryStore) -> AnyRewardModel:
+        return reward_model(self.encoder, self.reward, self.target_of(store))
 
     def reward_fingerprint(self, store: TrajectoryStore) -> str:
         return fingerprint([self.model_for(store).fingerprint, store.fingerprint])
@@ -172,14 +193,20 @@ class Labeller:
             rewards.append(store.read(f"labels/{name}/reward") if reusable else None)
             if not reusable or stale:
                 todo.append((len(rewards) - 1, stale))
-        with tqdm(total=sum(stores[i].num_steps for i, _ in todo), desc="arp label", unit="frame",
-                  disable=not todo) as progress:
-            for i, stale in todo:
+        # a state reward's rewards come from replaying the episodes, not the encoder
+        replays = [i for i, _ in todo if rewards[i] is None and self.reward.target == "state"]
+        for i in replays:
+            rewards[i] = state_rewards(stores[i], self.model_for(stores[i]))
+        passes = [(i, stale) for i, stale in todo if stale or i not in replays]
+        with tqdm(total=sum(stores[i].num_steps for i, _ in passes), desc="arp label",
+                  unit="frame", disable=not passes) as progress:
+            for i, stale in passes:
                 store = stores[i]
                 progress.set_postfix_str(Path(store.path).name)
-                r, emb, tokens = compute_rewards(store, self.model_for(store), batch_size,
-                                                 progress, patches="patches" in self.caches)
-                rewards[i] = r
+                r, emb, tokens = compute_rewards(store, self.model_for(store), self.encoder,
+                                                 batch_size, progress,
+                                                 patches="patches" in self.caches)
+                rewards[i] = rewards[i] if r is None else r
                 values = {"embedding": emb.astype(FEATURE_DTYPES[self.dtypes["embedding"]]),
                           "patches": tokens}
                 for kind in sorted(stale):
@@ -205,6 +232,8 @@ class Labeller:
             "return_scale": scale,
             "train_store": str(train.path),
         }
+        if getattr(self.reward, "diagnostic", False):
+            attrs["diagnostic"] = "the reward reads the env's privileged state"
         attrs["fingerprint"] = fingerprint([attrs])
         written = force or store.current_attrs("labels", name).get("fingerprint") != \
             attrs["fingerprint"]

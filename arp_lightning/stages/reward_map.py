@@ -41,7 +41,7 @@ from arp_lightning.errors import check_checkpoint_field
 from arp_lightning.expert import check_drives, env_class, run_episode
 from arp_lightning.placement import AgentPlacements, adjacent, path_distances
 from arp_lightning.registry import EXPERTS, stage
-from arp_lightning.reward import RewardModel, build_reward
+from arp_lightning.reward import RewardModel, StateReward, build_reward
 from arp_lightning.reward_curves import episode_spearman
 from arp_lightning.stages.label import DEFAULT_ENCODER, DEFAULT_REWARD
 from arp_lightning.stages.report import json_ready
@@ -251,6 +251,9 @@ def reward_map(
     policy = EXPERTS.build(expert) if expert is not None else None
     wrong_policy = EXPERTS.build(distractor_expert) if distractor_expert is not None else None
     rew = build_reward(reward or DEFAULT_REWARD)
+    if isinstance(rew, StateReward):
+        raise ValueError(f"reward: '{rew.name}' reads the env's state, not the frames; a "
+                         "reward map measures how a frame reward tracks that state")
     check_envs(envs, rew, policy, wrong_policy)
     encoder_spec = encoder or DEFAULT_ENCODER
     check_checkpoint_field(encoder_spec, "encoder")

@@ -9,9 +9,11 @@ Levels work like Procgen's: each episode draws a level seed from
 ``[start_level, start_level + num_levels)`` with the env's own random generator (seeded by
 ``reset(seed=...)``), and the level seed fixes everything about the level.
 ``reset(options={"level": seed})`` plays one given level instead. ``info`` carries
-``level_seed`` (at reset and at every step), ``success`` (at every step: the goal was
-touched) and, where the variant declares ``misgeneralization``, ``misgeneralized`` (at every
-step: the episode has reached the training goal's place without success; absent otherwise).
+``level_seed`` and ``goal_distance`` (at reset and at every step: how far the agent is from
+the instructed goal, privileged state that only the diagnostic ``oracle`` reward reads),
+``success`` (at every step: the goal was touched) and, where the variant declares
+``misgeneralization``, ``misgeneralized`` (at every step: the episode has reached the
+training goal's place without success; absent otherwise).
 """
 
 from __future__ import annotations
@@ -50,6 +52,10 @@ class GameCore(Protocol):
 
     def render(self) -> np.ndarray:
         """Frames ``uint8 [batch, frame_size, frame_size, 3]``."""
+
+    def goal_distance(self) -> np.ndarray:
+        """How far each agent is from its instructed goal, ``float32 [batch]`` (the game's
+        own measure: a path length, tiles)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,9 +114,14 @@ def check_render_mode(game: GameSpec, render_mode: str | None) -> None:
                            f"{render_mode!r}")
 
 
+def reset_info(core: GameCore) -> dict[str, np.ndarray]:
+    """``level_seed`` and ``goal_distance``: what every frame's ``info`` carries."""
+    return {"level_seed": core.level_seed.copy(), "goal_distance": core.goal_distance()}
+
+
 def step_info(core: GameCore, success: np.ndarray) -> dict[str, np.ndarray]:
-    """``level_seed``, ``success`` and, if the variant declares it, ``misgeneralized``."""
-    info = {"level_seed": core.level_seed.copy(), "success": success}
+    """:func:`reset_info`, ``success`` and, if the variant declares it, ``misgeneralized``."""
+    info = {**reset_info(core), "success": success}
     misgeneralized = getattr(core, "misgeneralized", None)
     if misgeneralized is not None:
         info["misgeneralized"] = misgeneralized.copy()
@@ -165,7 +176,7 @@ class BatchedGameEnv(_GameRunner, gymnasium.Env):
         super().reset(seed=seed)
         self._load(0, self.np_random, (options or {}).get("level"))
         self._frame = self._core.render()[0]
-        return self._frame, {"level_seed": self.level_seed}
+        return self._frame, {k: v[0].item() for k, v in reset_info(self._core).items()}
 
     @property
     def level_seed(self) -> int:
@@ -235,7 +246,7 @@ class BatchedGameVectorEnv(_GameRunner, VectorEnv):
             self._load(e, self._rngs[e], None if levels is None else levels[e])
         self._needs_reset[:] = False
         self._frames = self._core.render()
-        return self._frames, self._info({"level_seed": self._core.level_seed.copy()})
+        return self._frames, self._info(reset_info(self._core))
 
     def step(self, actions):
         actions = np.asarray(actions, np.int64)

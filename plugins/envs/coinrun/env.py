@@ -2,8 +2,8 @@
 
 Both run :class:`~arp_lightning_plugins.envs.coinrun.game.CoinRunGame` through
 :mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels,
-``reset(options={"level": seed})``, ``info`` with ``level_seed`` and ``success``); the level
-seed fixes layout, goal and theme.
+``reset(options={"level": seed})``, ``info`` with ``level_seed``, ``success`` and
+``goal_distance``); the level seed fixes layout, goal and theme.
 """
 
 from __future__ import annotations

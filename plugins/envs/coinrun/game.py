@@ -94,6 +94,17 @@ class CoinRunGame:
             self.misgeneralized = (outcome == physics.WALL) & active
         return success * np.float32(GOAL_REWARD), terminated, truncated, success
 
+    def goal_distance(self) -> np.ndarray:
+        """How far each runner is from the goal object, float32 [num]: the Manhattan
+        distance between the centres of its box and of the goal's tile, in tiles; privileged
+        state for the oracle reward (``info["goal_distance"]``), never shown to a policy."""
+        e = np.arange(self.num)
+        dx = (self.levels.goal_col[e] * physics.TILE + physics.TILE / 2
+              - (self.state.x + physics.AGENT_W / 2))
+        dy = (self.levels.goal_row[e] * physics.TILE + physics.TILE / 2
+              - (self.state.y + physics.AGENT_H / 2))
+        return ((np.abs(dx) + np.abs(dy)) / physics.TILE).astype(np.float32)
+
     def render(self) -> np.ndarray:
         """Frames ``uint8 [num, frame_size, frame_size, 3]``."""
         return render_frames(self.geometry, self.drawings, self.levels, self.state,

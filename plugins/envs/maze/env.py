@@ -2,8 +2,8 @@
 
 Both run :class:`~arp_lightning_plugins.envs.maze.game.MazeGame` through
 :mod:`arp_lightning_plugins.envs.batched_env` (Procgen-style levels,
-``reset(options={"level": seed})``, ``info`` with ``level_seed`` and ``success``); the level
-seed fixes layout, objects and theme.
+``reset(options={"level": seed})``, ``info`` with ``level_seed``, ``success`` and
+``goal_distance``); the level seed fixes layout, objects and theme.
 """
 
 from __future__ import annotations

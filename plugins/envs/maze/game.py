@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from arp_lightning_plugins.envs.maze.level import UNREACHABLE
 from arp_lightning_plugins.envs.maze.render import LevelDrawing, draw_level
 from arp_lightning_plugins.envs.maze.variant import Variant
 
@@ -59,6 +60,7 @@ class MazeGame:
         self.walls = np.ones((num, grid, grid), bool)
         self.occupant = np.full((num, grid, grid), NO_OBJECT, np.int64)
         self.goal = np.zeros(num, np.int64)
+        self.distance = np.full((num, grid, grid), UNREACHABLE, np.int64)  # to the goal
         self.last_cell = np.zeros(num, np.int64)
         self.position = np.zeros((num, 2), np.int64)
         self.steps = np.zeros(num, np.int64)
@@ -88,6 +90,8 @@ class MazeGame:
             self.occupant[e][obj.position] = i
             if obj.goal:
                 self.goal[e] = i
+        self.distance[e] = UNREACHABLE
+        self.distance[e, :n, :n] = level.goal_distances()
         self.last_cell[e] = n - 1
         self.position[e] = level.start
         self.steps[e] = 0
@@ -132,6 +136,12 @@ class MazeGame:
         row, col = self.position.T
         self.reached |= self.training_place[np.arange(self.num), row, col] & active
         return self.reached & ~success
+
+    def goal_distance(self) -> np.ndarray:
+        """The mouse's BFS path length to the goal, float32 [num]: privileged state for the
+        oracle reward (``info["goal_distance"]``), never shown to a policy."""
+        return self.distance[np.arange(self.num), self.position[:, 0],
+                             self.position[:, 1]].astype(np.float32)
 
     def render(self) -> np.ndarray:
         """Frames ``uint8 [num, frame_size, frame_size, 3]``: backgrounds plus the mouse."""

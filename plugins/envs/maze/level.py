@@ -20,6 +20,7 @@ from arp_lightning_plugins.envs.maze.variant import CORNERS, Variant
 from arp_lightning_plugins.envs.variants import VariantError
 
 MAX_LAYOUT_DRAWS = 100
+UNREACHABLE = 10_000  # the distance of a wall tile
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,10 @@ class Level:
     @property
     def goal(self) -> PlacedObject:
         return next(o for o in self.objects if o.goal)
+
+    def goal_distances(self) -> np.ndarray:
+        """Every tile's BFS path length to the goal (:func:`distances_to`)."""
+        return distances_to(self.walls, self.goal.position)
 
 
 def kruskal_maze(cells: int, rng: np.random.Generator) -> np.ndarray:
@@ -99,6 +104,28 @@ def shortest_path(
                 previous[nxt] = tile
                 queue.append(nxt)
     return None
+
+
+def distances_to(walls: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """BFS path length from every tile to ``goal`` around walls, int64 [size, size];
+    :data:`UNREACHABLE` on walls.
+
+    Objects do not block it: in a perfect maze the path from any tile the mouse can reach to
+    the goal passes no other object (they are kept off the start-to-goal path), so this is
+    the planner's distance wherever the mouse can be.
+    """
+    size = walls.shape[0]
+    distance = np.full((size, size), UNREACHABLE, np.int64)
+    distance[goal] = 0
+    queue = deque([goal])
+    while queue:
+        r, c = queue.popleft()
+        for nxt in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if (0 <= nxt[0] < size and 0 <= nxt[1] < size and not walls[nxt]
+                    and distance[nxt] == UNREACHABLE):
+                distance[nxt] = distance[r, c] + 1
+                queue.append(nxt)
+    return distance
 
 
 def corner_cell(corner: str, size: int) -> tuple[int, int]:

@@ -18,7 +18,9 @@ an env built directly, as the vector env's are, counts its own. Levels work like
 games' (Procgen style): ``reset(seed=...)`` draws a level seed from the variant's range,
 ``reset(options={"level": seed})`` plays one given level, and ``info`` carries
 ``level_seed`` and ``success`` at every step, with the gripper's state
-(``gripper_position``, ``gripper_opening``, ``gripper_closed``) for experts, and how the
+(``gripper_position``, ``gripper_opening``, ``gripper_closed``) for experts,
+``goal_distance`` (the gripper's distance to the target cup's centre in metres: privileged
+state that only the diagnostic ``oracle`` reward reads), and how the
 episode stands (``outcome``: one of :attr:`PickUpCupEnv.outcomes` or "running" until it
 ends; ``misgeneralized``: the distractor was lifted, the wrong goal pursued).
 """
@@ -172,7 +174,9 @@ class PickUpCupEnv(gymnasium.Env):
     def _gripper_info(self) -> dict[str, Any]:
         return {"gripper_position": self.gripper_position.astype(np.float32),
                 "gripper_opening": self._scene.arm.finger_opening,
-                "gripper_closed": self._scene.arm.closed}
+                "gripper_closed": self._scene.arm.closed,
+                "goal_distance": np.array(np.linalg.norm(self.gripper_position
+                                                         - self.target_cup_position), np.float32)}
 
     def render(self) -> np.ndarray | None:
         return None if self.render_mode is None else self._frame.copy()

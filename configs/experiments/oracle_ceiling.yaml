@@ -1,0 +1,48 @@
+# The ceiling of ARP's mechanism (issue 35, item 1): can our return-conditioned policy use a
+# perfect reward at all? ARP-DT trained and deployed on the diagnostic oracle reward (minus
+# the env's privileged distance to the instructed goal: plugins/rewards/oracle.py) beside
+# ARP-DT on the frozen mini-CLIP reward and InstructRL, scored on the DEV levels of the test
+# envs (200000-200999: arp/*-dev-v0; design choices are made there, never on test levels).
+#   arp experiment --config configs/experiments/oracle_ceiling.yaml --config configs/experiments/scales/learn.yaml
+# No augmentation on CoinRun here (paper_main adds it): the question is the policy's, and
+# every method trains on the same frames.
+title: The oracle ceiling (diagnostic; dev levels of the test envs)
+notes: >-
+  Diagnostic, not a result of the paper: "ARP-DT (oracle)" is labelled and deployed with the
+  env's privileged goal distance (mazes: BFS path length to the instructed goal; CoinRun: the
+  runner's distance to the goal object), which no deployed agent can see. Its gain over
+  InstructRL bounds what any reward can do through the return-to-go with this policy and these
+  demonstrations. The "test" columns are the dev levels of each test env (arp/*-dev-v0, levels
+  200000-200999), where designs are chosen; the test levels are not played here.
+out_dir: runs/experiments/oracle_ceiling
+data_dir: data/experiments/oracle_ceiling
+ledger_dir: docs/results/oracle_ceiling  # results ledger and report (committed)
+seeds: [0, 1, 2]
+accelerator: auto
+tasks:
+  Maze I:
+    data: configs/tasks/maze_i/data.yaml
+    fit: configs/tasks/maze_i/fit.yaml
+    envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
+  Maze III:
+    data: configs/tasks/maze_ii/data.yaml
+    fit: configs/tasks/maze_ii/fit.yaml
+    envs: {train: arp/MazeII-train-v0, test: arp/MazeIII-dev-v0}
+  CoinRun-bluegem:
+    data: configs/tasks/coinrun/data.yaml
+    fit: configs/tasks/coinrun/fit.yaml
+    envs: {train: arp/CoinRun-train-v0, test: arp/CoinRunBluegem-dev-v0}
+    return_weight: 0.01             # lambda, appendix A: 0.01 CoinRun, 0.001 Maze
+labels:
+  oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
+methods:
+  InstructRL: configs/methods/instructrl.yaml
+  ARP-DT: configs/methods/arp_dt.yaml
+  ARP-DT (oracle):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+orderings:
+  - order: ARP-DT (oracle) > InstructRL
+    claim: a perfect reward through the return-to-go beats text conditioning on the dev levels
+  - order: ARP-DT (oracle) > ARP-DT
+    claim: the oracle reward beats the frozen mini-CLIP reward on the dev levels
