@@ -113,7 +113,7 @@ def test_online_oracle_rewards_come_from_the_rollout_env():
     ).eval()
     online = OnlineReturn(model, attrs, 1.0)
     records = rollout(policy, "arp/MazeI-test-v0", [100003, 100004], online, record=2,
-                       env_kwargs={"max_episode_steps": 6}, keep_info=["goal_distance"])
+                      env_kwargs={"max_episode_steps": 6}, keep_info=["goal_distance"])
     for r in records:
         distances = np.array(r.info["goal_distance"][:-1])  # of the frames acted on
         np.testing.assert_array_equal(r.rewards, -distances)

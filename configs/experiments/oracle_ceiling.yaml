@@ -28,6 +28,10 @@ tasks:
     data: configs/tasks/maze_ii/data.yaml
     fit: configs/tasks/maze_ii/fit.yaml
     envs: {train: arp/MazeII-train-v0, test: arp/MazeIII-dev-v0}
+  Maze I (Boltzmann demos):         # issue 35, item 2: demos whose returns the frame does
+    data: configs/tasks/maze_i/data_boltzmann.yaml  # not determine (detours of many steps)
+    fit: configs/tasks/maze_i/fit.yaml
+    envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
   CoinRun-bluegem:
     data: configs/tasks/coinrun/data.yaml
     fit: configs/tasks/coinrun/fit.yaml
@@ -35,12 +39,19 @@ tasks:
     return_weight: 0.01             # lambda, appendix A: 0.01 CoinRun, 0.001 Maze
 labels:
   oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
+  # the same without the public code's min shift: R_t = -sum of distances, highest for the
+  # shortest way to the goal (with the shift, every step adds r - m >= 0, so a longer
+  # episode has the higher return)
+  oracle_unshifted: {reward: {name: oracle}, subtract_min: false}
 methods:
   InstructRL: configs/methods/instructrl.yaml
   ARP-DT: configs/methods/arp_dt.yaml
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
+  ARP-DT (oracle, unshifted):
+    config: configs/methods/arp_dt.yaml
+    label: oracle_unshifted
 orderings:
   - order: ARP-DT (oracle) > InstructRL
     claim: a perfect reward through the return-to-go beats text conditioning on the dev levels

@@ -1,7 +1,7 @@
 """Built-in experts plugins."""
 
 from arp_lightning.registry import EXPERTS
-from arp_lightning_plugins.experts import coinrun, epsilon_greedy, maze  # noqa: F401
+from arp_lightning_plugins.experts import boltzmann, coinrun, epsilon_greedy, maze  # noqa: F401
 
 EXPERTS.register_lazy(
     "pickup_cup_script", "arp_lightning_plugins.experts.pickup_cup",
