@@ -37,6 +37,7 @@ eval_episodes: 30               # the paper: 100 per env
 eval_batch_size: 30
 eval_env_kwargs: null
 cycle: null                     # cycle-consistency: configs/experiments/cycle_consistency.yaml
+return_sweep: null              # or target-return quantiles, e.g. [0.1, 0.5, 0.9, 1.0]
 reward_map_levels: 0
 accelerator: cpu
 cache_dir: runs/cache/expert

@@ -211,6 +211,24 @@ def test_an_experiment_names_its_tasks_and_lists_every_setting_in_its_help(capsy
     assert "--eval_episodes EVAL_EPISODES levels per env in the evaluation (the paper: 100)" in text
 
 
+def test_the_oracle_ceiling_maps_no_state_reward_and_marks_its_methods(monkeypatch, capsys):
+    from arp_lightning.experiments import runner
+
+    plans, build = [], runner.build_plan
+    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    main(["experiment", "--config", str(ROOT / "configs/experiments/oracle_ceiling.yaml"),
+          "--config", str(ROOT / "configs/experiments/scales/learn.yaml"), "--dry_run", "true",
+          "--out_dir", "/nonexistent/runs", "--data_dir", "/nonexistent/data",
+          "--ledger_dir", "/nonexistent/ledger"])
+    (plan,) = plans
+    assert plan.diagnostic_labels == {"oracle", "oracle_unshifted"}
+    assert plan.diagnostic_methods == ["ARP-DT (oracle)", "ARP-DT (oracle, unshifted)"]
+    assert {label for maps in plan.reward_maps.values() for label in maps} == {"arp"}
+    out = capsys.readouterr().out
+    assert "label maze_i oracle " in out and "fit ARP-DT (oracle) seed 0 on maze_i " in out
+    assert all(run.task.envs["test"].endswith("-dev-v0") for run in plan.runs)
+
+
 def planned_jobs(monkeypatch, args: list[str]) -> dict[str, str]:
     """Every job of ``arp <args> --dry_run true``, by name: its key (lineage)."""
     from arp_lightning.experiments import runner
@@ -321,6 +339,11 @@ def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path)
     assert csv[0].startswith("task,method,seed,train/expert_normalized_score,")
     assert csv[1].startswith("Maze I,ARP-DT,0,0.9,0.4,")
     assert len(csv) == 1 + 8 and (tmp_path / "out/scores.png").is_file()
+    assert "Diagnostic" not in text
+    experiment_report(tmp_path / "marked", runs, diagnostic=["ARP-DT"])
+    marked = (tmp_path / "marked/report.md").read_text()
+    assert "**Diagnostic, not a method: ARP-DT.**" in marked
+    assert marked.index("Diagnostic, not a method") < marked.index("| method |")
 
 
 def test_the_outcome_table_shows_how_episodes_ended_where_the_env_says():

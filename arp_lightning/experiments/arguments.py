@@ -55,7 +55,7 @@ def fit_arguments(task: Task, method: Method, seed: int, run_dir: Path, config: 
     overrides: dict[str, Any] = {}
     if "instruction" in method.model and instruction is not None:
         overrides["model.init_args.instruction"] = instruction
-    has_return_head = (method.model.get("conditioning", "return") == "return"
+    has_return_head = (method.reads_return
                        and ((method.model.get("return_loss") or {}).get("weight") or 0) > 0)
     if task.return_weight is not None and has_return_head:
         overrides["model.init_args.return_loss.weight"] = task.return_weight

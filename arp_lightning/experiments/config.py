@@ -76,6 +76,12 @@ class ExperimentConfig:
         eval_env_kwargs: env keyword arguments of evaluation (e.g. max_episode_steps).
         cycle: ``arp cycle`` settings (levels, attempts, last_steps) to measure
             cycle-consistency on each task's test env; null skips it.
+        return_sweep: target-return quantiles (e.g. ``[0.1, 0.5, 0.9, 1.0]``): the
+            evaluations of return-conditioned methods (ARP-DT(+), GC-DT, ARP-RSSM) also play
+            their levels once per quantile with R_0 = that quantile of the training returns
+            (``arp evaluate --return_quantiles``, section 3.2), and the report shows success
+            against R_0; methods without a return (InstructRL, GC-InstructRL, BC) are not
+            swept. Null: no sweep.
         reward_map_levels: levels per env of each task's reward maps (0 skips them).
         accelerator: the trainer's accelerator (``auto`` uses a GPU where there is one;
             evaluation follows it).
@@ -119,6 +125,7 @@ class ExperimentConfig:
     eval_batch_size: int = 30
     eval_env_kwargs: dict[str, Any] | None = None
     cycle: dict[str, Any] | None = None
+    return_sweep: list[float] | None = None
     reward_map_levels: int = 0
     accelerator: str = "cpu"
     cache_dir: str | None = "runs/cache/expert"
@@ -134,6 +141,10 @@ class ExperimentConfig:
                 raise ConfigError(f"{name} must be at least {least}, got {value}")
         if not self.seeds:
             raise ConfigError("seeds: give at least one seed, e.g. [0, 1]")
+        if self.return_sweep is not None:
+            from arp_lightning.evaluation.return_sweep import sweep_quantiles
+
+            sweep_quantiles(self.return_sweep, "return_sweep")
 
     def _scaled(self, folder: str) -> Path:
         return Path(folder) / self.scale if self.scale else Path(folder)

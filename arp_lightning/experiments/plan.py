@@ -49,10 +49,17 @@ class Plan:
     phases: list[Phase] = field(default_factory=list)
     runs: list[Run] = field(default_factory=list)
     reward_maps: dict[str, dict[str, Job]] = field(default_factory=dict)
+    diagnostic_labels: frozenset[str] = frozenset()  # their rewards read the env's state
 
     @property
     def jobs(self) -> list[Job]:
         return [job for _, phase in self.phases for job in phase]
+
+    @property
+    def diagnostic_methods(self) -> list[str]:
+        """The methods trained on a diagnostic label (the oracle's), in plan order."""
+        return list(dict.fromkeys(run.method.name for run in self.runs
+                                  if run.method.label in self.diagnostic_labels))
 
 
 def build_plan(experiment: Experiment, ctx: Context) -> Plan:
@@ -72,7 +79,8 @@ def build_plan(experiment: Experiment, ctx: Context) -> Plan:
         builder.relabel(dataset)
     for task in experiment.tasks:
         builder.fit_and_score(task)
-    return Plan(_titled(builder, experiment, ctx), builder.runs, builder.reward_maps)
+    return Plan(_titled(builder, experiment, ctx), builder.runs, builder.reward_maps,
+                frozenset(lb.name for lb in experiment.labels if lb.diagnostic))
 
 
 class _Builder:

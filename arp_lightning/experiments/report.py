@@ -1,12 +1,13 @@
 """An experiment's report in the paper's layout (section 4): a row per method, a column per
 task, train and test expert-normalized scores (mean ± std over seeds, in %), the
 goal-misgeneralization rate beside test success, the paper's numbers where it has them,
-cycle-consistency (Table 5's layout), reward maps, and each stated ordering checked.
+cycle-consistency (Table 5's layout), success against the target return where it was swept,
+reward maps, and each stated ordering checked.
 
 Inputs are results (``arp experiment`` reads them from its ledger): per (task, method) the
 evaluation scores (and cycle-consistency table) of every seed, per task and label a reward
-map's figures and plots. Writes ``report.md``, ``results.csv`` and ``scores.png`` into one
-folder.
+map's figures and plots. Writes ``report.md``, ``results.csv`` and ``scores.png`` (and
+``return_sweep.png``) into one folder.
 """
 
 from __future__ import annotations
@@ -23,6 +24,13 @@ import numpy as np
 
 from arp_lightning.atomic import save_figure_atomic, write_text_atomic
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
+from arp_lightning.experiments.sweep_report import (
+    Swept,
+    return_sweep_figure,
+    start_key,
+    success_key,
+    swept,
+)
 from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
 
 CYCLE_ARROWS = {"succ_succ_across_levels": "(succ, succ) across levels ↑",
@@ -150,6 +158,32 @@ def cycle_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], met
         parts += [f"## Cycle-consistency of hidden states on {task} test levels (%)",
                   _table(header, rows)]
     return "\n\n".join(parts)
+
+
+def return_sweep_section(sweeps: dict[str, list[Swept]]) -> str:
+    """Success against the target return R_0 where the evaluations swept it (section 3.2;
+    the Decision Transformer's target-return plot): per task a row per method and env, the
+    success (%) at each quantile with its R_0, and the span (max - min success)."""
+    if not sweeps:
+        return ""
+    parts = ["## Success against the target return R_0 (%)",
+             "The levels of each return-conditioned agent played again from R_0 = each quantile "
+             "of its label's training returns (R_0 in the label's units, mean over seeds); "
+             "span: max - min success over the sweep. A small span: the policy does not read "
+             "its return. Mean ± std over seeds."]
+    for task, found in sweeps.items():
+        quantiles = sorted({q for s in found for q in s.quantiles})
+        header = ["method", "env", *(f"q {q:g}" for q in quantiles), "span"]
+        rows = [[s.method, s.env, *(_sweep_cell(s.seeds, q) for q in quantiles),
+                 percent(s.seeds, "span")] for s in found]
+        parts += [f"### {task}", _table(header, rows)]
+    return "\n\n".join([*parts, "![success against the target return](return_sweep.png)"])
+
+
+def _sweep_cell(seeds: Sequence[dict[str, float]], quantile: float) -> str:
+    """``42.0 ± 3.0 (R_0 0.95)``: success (%) and the mean R_0 at one quantile."""
+    return (f"{percent(seeds, success_key(quantile))} "
+            f"(R_0 {_fmt(_mean(seeds, start_key(quantile)))})")
 
 
 def parse_order(order: str) -> tuple[list[str], list[str]]:
@@ -286,6 +320,16 @@ def csv_rows(scores: dict[str, dict[str, list[dict]]]) -> list[str]:
     return rows
 
 
+def diagnostic_note(methods: Sequence[str]) -> str:
+    """The warning over the tables where some methods are diagnostics, not methods."""
+    if not methods:
+        return ""
+    return (f"**Diagnostic, not a method: {', '.join(methods)}.** Their rewards read the "
+            f"env's privileged state (the oracle: the distance to the instructed goal), in "
+            f"the labels and online, which no deployed agent can see; they bound what a "
+            f"reward can do through the return-to-go.")
+
+
 def experiment_report(
     out_dir: str | Path,
     runs: dict[str, dict[str, list[SeedRun]]],
@@ -294,9 +338,12 @@ def experiment_report(
     reward_maps: dict[str, dict[str, RewardMap]] | None = None,
     title: str = "Results",
     notes: str = "",
+    diagnostic: Sequence[str] = (),
 ) -> str:
-    """Write ``report.md``, ``results.csv`` and ``scores.png`` for ``runs[task][method]``;
-    returns the per-task tables (the quickstart's layout) for the terminal."""
+    """Write ``report.md``, ``results.csv`` and ``scores.png`` (and ``return_sweep.png``
+    where evaluations swept the target return) for ``runs[task][method]``, marking the
+    ``diagnostic`` methods (a reward from the env's privileged state); returns the per-task
+    tables (the quickstart's layout) for the terminal."""
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     scores = {task: {m: [r.scores() for r in seeds] for m, seeds in by_method.items()}
@@ -305,6 +352,9 @@ def experiment_report(
     methods = list(dict.fromkeys(m for by_method in runs.values() for m in by_method))
     paper, reward_maps = paper or {}, reward_maps or {}
     save_figure_atomic(scores_figure(scores, tasks), folder / "scores.png")
+    sweeps = {task: found for task in tasks if (found := swept(scores[task], methods))}
+    if sweeps:
+        save_figure_atomic(return_sweep_figure(sweeps), folder / "return_sweep.png")
     write_text_atomic(folder / "results.csv", "\n".join(csv_rows(scores)) + "\n")
     per_task = "\n\n".join(f"### {task}\n\n{results_table(scores[task])}" for task in tasks)
     episodes = sorted({r.get("episodes") for by in scores.values() for rs in by.values()
@@ -322,10 +372,12 @@ def experiment_report(
         f"{', '.join(map(str, episodes))} episodes per env and seed. The paper's numbers (its "
         f"seeds: 3 on Procgen, 4 on Pick Up Cup; ViT-B/16 CLIP, its scale) are given where "
         f"it prints them; '–' where it shows them only in a figure or not at all.",
+        diagnostic_note(diagnostic),
         score_tables(scores, tasks, methods, paper),
         "![expert-normalized scores](scores.png)",
         outcome_tables(scores, tasks, methods),
         cycle_tables(scores, tasks, methods, paper),
+        return_sweep_section(sweeps),
         orderings_section(scores, orderings or [], tasks, reward_maps) if orderings else "",
         reward_map_section(reward_maps, folder),
         "## Per task: every score (fractions)",

@@ -121,4 +121,4 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
             reward_maps.setdefault(task, {})[label] = RewardMap(result["figures"],
                                                                 job.record.images(result))
     return experiment_report(config.ledger_folder, runs, paper, config.orderings, reward_maps,
-                             config.title, config.notes)
+                             config.title, config.notes, plan.diagnostic_methods)

@@ -134,6 +134,12 @@ class Method:
     def slug(self) -> str:
         return slug(self.name)
 
+    @property
+    def reads_return(self) -> bool:
+        """Whether its policy is conditioned on the return R_t (ARP-DT(+), GC-DT,
+        ARP-RSSM), not on text or nothing (InstructRL, GC-InstructRL, BC)."""
+        return self.model.get("conditioning", "return") == "return"
+
 
 @dataclass(frozen=True)
 class Label:

@@ -172,7 +172,9 @@ def _scored(task: Task, method: Method, seed: int) -> str:
 def evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context,
                  fit: Job) -> Job:
     """Scores on the task's envs; online rewards and text conditioning use each env's own
-    instruction (a new one on CoinRun-bluegem and Maze III, section 4.3)."""
+    instruction (a new one on CoinRun-bluegem and Maze III, section 4.3). With the
+    experiment's ``return_sweep``, a return-conditioned method is also scored against the
+    target return R_0 (section 3.2); without one the job's key is as before."""
     config, folder = ctx.config, run_dir / task.slug
     kwargs = dict(envs=task.envs, episodes=config.eval_episodes,
                   batch_size=config.eval_batch_size, seed=seed, expert=task.dataset.expert,
@@ -181,6 +183,8 @@ def evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Cont
                   hparams={"method": method.name, "task": task.name, "seed": seed,
                            "dataset": task.dataset.slug, "label": method.label},
                   quantile=task.quantile)
+    if config.return_sweep is not None and method.reads_return:
+        kwargs["return_quantiles"] = list(config.return_sweep)
     name = f"evaluate {_scored(task, method, seed)}"
     return Job(
         name=name, marker=folder / "evaluate.marker.json",

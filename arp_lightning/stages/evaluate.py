@@ -17,6 +17,17 @@ from arp_lightning.evaluation.evaluate import (
     evaluate_policy,
     policy_cycle_consistency,
 )
+from arp_lightning.evaluation.return_sweep import (
+    SweepPoint,
+    check_reads_return,
+    initial_returns,
+    return_sweep,
+    span_text,
+    success_span,
+    sweep_figure,
+    sweep_quantiles,
+    sweep_record,
+)
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from arp_lightning.models.arp_rssm import ARPRSSM
 from arp_lightning.registry import stage
@@ -72,9 +83,11 @@ def evaluate(
     device: str = "cpu",
     hparams: dict[str, Any] | None = None,
     rollout: RolloutSettings = DEFAULT_ROLLOUT,
+    return_quantiles: list[float] | None = None,
 ) -> dict[str, Any]:
     """Roll out a checkpoint on train and test envs: success, expert-normalized score, length
-    and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none).
+    and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none);
+    with ``return_quantiles``, the target-return sweep too.
 
     Args:
         ckpt: a checkpoint written by ``arp fit`` (its DataModule names the train store and
@@ -89,11 +102,19 @@ def evaluate(
         hparams: what identifies the run (method, task, seed, ...); written with the scores
             to TensorBoard's HParams tab (the checkpoint and seed by default).
         rollout: how the policy is played (expert, batch size, seed, env kwargs, ...).
+        return_quantiles: after the evaluation, play the same levels once per quantile with
+            R_0 = that quantile of the label's returns (the Decision Transformer's
+            target-return plot, section 3.2): ``return_sweep`` in the JSON (per env its
+            ``success_span`` and points), ``return_sweep.png`` beside it; null: no sweep. A
+            policy not conditioned on a return (InstructRL, BC) is refused in one line.
 
     Returns:
         The scores, as written to ``out``.
     """
     policy, data = load_policy(ckpt, device)
+    if return_quantiles is not None:
+        check_reads_return(policy, ckpt)
+        return_quantiles = sweep_quantiles(return_quantiles)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
     if played_with := deployment.env_kwargs_with(rollout.env_kwargs):
         print(f"arp evaluate: env_kwargs {json.dumps(played_with)}")
@@ -105,9 +126,15 @@ def evaluate(
     scores = json_ready({**metrics, "ckpt": str(ckpt), "episodes": episodes,
                          "seed": rollout.seed, "quantile": quantile,
                          "initial_return": deployment.initial_return})
-    write_json_atomic(out_path, scores)
     for name in envs:
         _print_scores(name, metrics)
+    if return_quantiles is not None:
+        sweep = return_sweep(policy, deployment,
+                             initial_returns(data["train"], data["label"], return_quantiles),
+                             envs, episodes, rollout)
+        scores["return_sweep"] = json_ready(sweep_record(sweep))
+        _log_return_sweep(out_path.parent, sweep)
+    write_json_atomic(out_path, scores)
     print(f"arp evaluate: wrote {out_path}")
     return scores
 
@@ -139,6 +166,23 @@ def _log_evaluation(folder: Path, played, metrics: dict[str, float],
             if recorded:
                 save_figure_atomic(reward_curves_figure(recorded, name),
                                    folder / f"reward_curves_{name}.png")
+
+
+def _log_return_sweep(folder: Path, sweep: dict[str, list[SweepPoint]]) -> None:
+    """The sweep's span per env (printed, and a TensorBoard scalar) and its figure,
+    ``return_sweep.png`` and TensorBoard's ``return_sweep`` image."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from arp_lightning.evaluation.scores import log_scalars
+
+    for name, points in sweep.items():
+        print(f"arp evaluate: return sweep {name}: {span_text(points)}")
+    figure = sweep_figure(sweep)
+    with SummaryWriter(str(folder / "evaluation")) as writer:
+        log_scalars(writer, {f"return_sweep/{name}/success_span": success_span(points)
+                             for name, points in sweep.items()})
+        writer.add_figure("return_sweep", figure, close=False)
+    save_figure_atomic(figure, folder / "return_sweep.png")
 
 
 def _log_scalars(folder: Path, scalars: dict[str, float]) -> None:
