@@ -36,6 +36,12 @@ class Expert(ABC):
     ``intended`` the action it meant where it executed another (None: it meant the one it
     returned). The executed action is what the env played and a world model learns from;
     the intended one is what a policy should imitate, so collection stores both.
+
+    An expert that acts from what the agent sees (an RL agent's policy, as the paper's
+    Procgen demonstrators are: section 4.1) reads it in ``observe``, which
+    :func:`run_episode` calls with the observation ``reset`` or ``step`` returned, before
+    the next ``act``: the observation as the env's wrappers give it, which ``env.unwrapped``
+    does not hold.
     """
 
     drives: tuple[type, ...] = ()
@@ -48,6 +54,9 @@ class Expert(ABC):
 
     def reset(self, env: gymnasium.Env) -> None:  # noqa: B027 (an optional hook)
         """Prepare for a new episode (the default keeps no state)."""
+
+    def observe(self, observation: Any) -> None:  # noqa: B027 (an optional hook)
+        """Read the observation the env just returned (the default ignores it)."""
 
     @abstractmethod
     def act(self, env: gymnasium.Env) -> Any:
@@ -115,24 +124,30 @@ def run_episode(
     seed: int | None = None,
     options: dict[str, Any] | None = None,
     record_frames: bool = True,
+    max_steps: int | None = None,
 ) -> Rollout:
-    """Play one episode with ``policy`` (an :class:`Expert`, or a callable ``obs -> action``)."""
+    """Play one episode with ``policy`` (an :class:`Expert`, or a callable ``obs -> action``);
+    ``max_steps``: cut it there (``truncated``, not a success) unless it ended before."""
     obs, info = env.reset(seed=seed, options=options)
-    if isinstance(policy, Expert):
+    expert = isinstance(policy, Expert)
+    if expert:
         policy.reset(env)
     names = env_views(env) if record_frames else ()
     frames, actions, rewards = [obs] if record_frames else None, [], []
     views = {name: [frame] for name, frame in view_frames(info, names).items()}
-    intended = [] if isinstance(policy, Expert) and policy.records_intended_actions else None
+    intended = [] if expert and policy.records_intended_actions else None
     terminated = truncated = success = False
     while not (terminated or truncated):
-        action = policy.act(env) if isinstance(policy, Expert) else policy(obs)
+        if expert:
+            policy.observe(obs)
+        action = policy.act(env) if expert else policy(obs)
         if intended is not None:
             intended.append(action if policy.intended is None else policy.intended)
         obs, reward, terminated, truncated, step_info = env.step(action)
         actions.append(action)
         rewards.append(reward)
         success = bool(step_info.get("success", False))
+        truncated = truncated or (not terminated and len(actions) == max_steps)
         if record_frames:
             frames.append(obs)
         for name, frame in view_frames(step_info, names).items():

@@ -182,6 +182,7 @@ STAGE_MODULES: tuple[str, ...] = (
     "arp_lightning.stages.label", "arp_lightning.stages.collect",
     "arp_lightning.stages.evaluate", "arp_lightning.stages.report",
     "arp_lightning.experiments.runner", "arp_lightning.stages.reward_map",
+    "arp_lightning.stages.train_expert",
 )
 
 

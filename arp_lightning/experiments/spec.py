@@ -59,7 +59,8 @@ def _read_yaml(path: str, field_name: str) -> dict[str, Any]:
 @dataclass(frozen=True)
 class Dataset:
     """Expert demonstrations of one training env: ``<dir>/<split>.h5``; ``keep_failures``
-    as the collect config's (the episodes the expert failed are stored too)."""
+    and ``max_length`` as the collect config's (the episodes the expert failed are stored
+    too; the length cap of a kept success)."""
 
     name: str
     dir: Path
@@ -68,6 +69,7 @@ class Dataset:
     env_kwargs: dict[str, Any]
     splits: dict[str, dict[str, Any]]
     keep_failures: bool = False
+    max_length: int | None = None
 
     @property
     def slug(self) -> str:
@@ -178,7 +180,8 @@ def dataset_of(entry: dict[str, Any], where: str, data_dir: Path,
     splits = {split: {**value, "episodes": (episodes or {}).get(split, value["episodes"])}
               for split, value in data["splits"].items()}
     return Dataset(name, data_dir / slug(name), data["env"], data["expert"],
-                   dict(data.get("env_kwargs") or {}), splits, bool(data.get("keep_failures")))
+                   dict(data.get("env_kwargs") or {}), splits, bool(data.get("keep_failures")),
+                   data.get("max_length"))
 
 
 def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,

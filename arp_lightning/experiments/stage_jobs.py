@@ -74,15 +74,16 @@ def _markers(dataset: Dataset) -> Path:
 def collect_job(dataset: Dataset, split: str) -> Job:
     """One split's expert demonstrations."""
     settings = dict(dataset.splits[split])
+    cap = {} if dataset.max_length is None else {"max_length": dataset.max_length}
     stored = {**expert_record(EXPERTS.build(dataset.expert)),
-              "keep_failures": dataset.keep_failures}
+              "keep_failures": dataset.keep_failures, **cap}  # no cap: the keys as before
     return Job(
         name=f"collect {dataset.slug}/{split}", marker=_markers(dataset) / f"collect_{split}.json",
         settings=[dataset.env, dataset.expert, dataset.env_kwargs, split, settings,
                   steps.VERSIONS["collect"], stored],
         fn=steps.collect_split,
         args=lambda _: (str(dataset.dir), dataset.env, dataset.expert, dataset.env_kwargs, split,
-                        settings, dataset.keep_failures))
+                        settings, dataset.keep_failures, dataset.max_length))
 
 
 def label_job(dataset: Dataset, lb: Label, ctx: Context, collects: list[Job], after: list[Job],

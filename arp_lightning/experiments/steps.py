@@ -52,12 +52,14 @@ def _groups(stage_fn: Callable[..., Any]) -> dict[str, type]:
 
 
 def collect_split(out_dir: str, env: str, expert: Any, env_kwargs: dict[str, Any], split: str,
-                  settings: dict[str, Any], keep_failures: bool = False) -> dict[str, Any]:
+                  settings: dict[str, Any], keep_failures: bool = False,
+                  max_length: int | None = None) -> dict[str, Any]:
     """One split's expert demonstrations (``arp collect``), ``<out_dir>/<split>.h5``."""
     from arp_lightning.stages.collect import Split, collect
 
     store = collect(env=env, expert=expert, out_dir=out_dir, splits={split: Split(**settings)},
-                    env_kwargs=env_kwargs, keep_failures=keep_failures, overwrite=True)[split]
+                    env_kwargs=env_kwargs, keep_failures=keep_failures, max_length=max_length,
+                    overwrite=True)[split]
     return {"outputs": [str(store.path)], "instruction": store.instruction,
             "provenance": store.fingerprint}
 

@@ -8,6 +8,11 @@ each appearing only once complete (:class:`~arp_lightning.store.StoreWriter`), a
 record their settings (``provenance``: env, ``env_kwargs``, expert, split, fingerprint).
 A rerun with the same settings keeps the stores already finished and collects the rest,
 so an interrupted collection resumes; the stores are locked while they are written.
+
+Episodes the expert fails are drawn again (up to three attempts per episode asked) unless
+``keep_failures``; with ``max_length`` an episode is cut after that many steps and counts
+as a failure, so a stochastic expert's demonstrations are its rollouts that succeed within
+a length cap, as the paper's Procgen demonstrations are (section 4.1).
 """
 
 from __future__ import annotations
@@ -58,11 +63,14 @@ def expert_record(expert: Expert) -> dict[str, Any]:
 
 def provenance(env_id: str, env_kwargs: dict[str, Any], expert: str | dict[str, Any],
                split: Split, instruction: str | None, keep_failures: bool,
-               demonstrator: Expert) -> dict[str, Any]:
-    """What determines a split's store, with its ``fingerprint`` (a digest of the rest)."""
+               demonstrator: Expert, max_length: int | None = None) -> dict[str, Any]:
+    """What determines a split's store, with its ``fingerprint`` (a digest of the rest);
+    ``max_length`` is recorded only where given, so stores collected before it existed
+    keep their fingerprints."""
+    cap = {} if max_length is None else {"max_length": max_length}
     record = {"stage": "collect", "env": env_id, "env_kwargs": env_kwargs, "expert": expert,
               "split": {**asdict(split), "env": env_id}, "instruction": instruction,
-              "keep_failures": keep_failures, **expert_record(demonstrator)}
+              "keep_failures": keep_failures, **cap, **expert_record(demonstrator)}
     return {**record, "fingerprint": fingerprint(record)}
 
 
@@ -91,11 +99,12 @@ def finished_store(path: Path, settings: str) -> CollectedStore | None:
 
 def collect_split(
     path: Path, env: gymnasium.Env, expert: Expert, split: Split, instruction: str,
-    keep_failures: bool, name: str, record: dict[str, Any],
+    keep_failures: bool, name: str, record: dict[str, Any], max_length: int | None = None,
 ) -> Path:
     """Play ``split.episodes`` expert episodes into the store at ``path``, with the extra
     camera views the env renders (:mod:`arp_lightning.views`) beside the frames, and the
-    actions the expert meant beside those it executed where it makes deliberate mistakes."""
+    actions the expert meant beside those it executed where it makes deliberate mistakes;
+    an episode is cut after ``max_length`` steps (a failure) where given."""
     frame_shape = env.observation_space.shape
     with StoreWriter(path, env_id=env.spec.id, instruction=instruction,
                      action_space=env.action_space, frame_shape=frame_shape,
@@ -107,11 +116,13 @@ def collect_split(
             while writer.num_episodes < split.episodes:
                 attempts += 1
                 if attempts > MAX_ATTEMPTS_PER_EPISODE * split.episodes:
+                    within = "" if max_length is None else f" within {max_length} steps"
                     raise ValueError(
-                        f"collect {name}: the expert succeeded on only {writer.num_episodes} "
-                        f"of {attempts - 1} episodes; set keep_failures: true to store failures"
+                        f"collect {name}: the expert succeeded{within} on only "
+                        f"{writer.num_episodes} of {attempts - 1} episodes; set "
+                        "keep_failures: true to store failures"
                     )
-                episode = run_episode(expert, env, seed=seed)
+                episode = run_episode(expert, env, seed=seed, max_steps=max_length)
                 seed = None
                 if not (episode.success or keep_failures):
                     continue
@@ -133,6 +144,7 @@ def collect(
     env_kwargs: dict[str, Any] | None = None,
     instruction: str | None = None,
     keep_failures: bool = False,
+    max_length: int | None = None,
     overwrite: bool = False,
 ) -> dict[str, CollectedStore]:
     """Collect expert demonstrations into one trajectory store per split.
@@ -146,6 +158,9 @@ def collect(
             Pick Up Cup's ``wrist_camera: true`` records its wrist view too).
         instruction: the task's text; default: the env's own ``instruction``.
         keep_failures: store episodes the expert failed too (default: draw another).
+        max_length: the length cap: an episode still running after this many steps is cut
+            there and counts as a failure (kept only with ``keep_failures``, as truncated);
+            default: the env's own step limit alone.
         overwrite: replace existing stores instead of stopping (stores collected with the
             same settings are kept without it).
 
@@ -154,6 +169,8 @@ def collect(
     """
     if not splits:
         raise ValueError("collect: splits is empty; give at least one, e.g. train: {episodes: 10}")
+    if max_length is not None and max_length < 1:
+        raise ValueError(f"collect: max_length must be at least 1 (or null), got {max_length}")
     demonstrator = EXPERTS.build(expert)
     for name, split in splits.items():
         if split.episodes < 1:
@@ -166,7 +183,7 @@ def collect(
     targets = {name: out / f"{name}{STORE_SUFFIX}" for name in splits}
     kwargs = dict(env_kwargs or {})
     records = {name: provenance(split.env or env, kwargs, expert, split, instruction,
-                                keep_failures, demonstrator)
+                                keep_failures, demonstrator, max_length)
                for name, split in splits.items()}
     with StoreLock(targets.values(), exclusive=True):
         done = {} if overwrite else {
@@ -181,20 +198,22 @@ def collect(
                 print(f"collect: {targets[name]} up to date, skipped")
         for name in todo:
             done[name] = _collect_one(targets[name], splits[name], env, kwargs, demonstrator,
-                                      instruction, keep_failures, name, records[name])
+                                      instruction, keep_failures, name, records[name],
+                                      max_length)
     return {name: done[name] for name in splits}
 
 
 def _collect_one(path: Path, split: Split, env: str, env_kwargs: dict[str, Any],
                  demonstrator: Expert, instruction: str | None, keep_failures: bool, name: str,
-                 record: dict[str, Any]) -> CollectedStore:
+                 record: dict[str, Any], max_length: int | None) -> CollectedStore:
     """Make the split's env, check it has an instruction, and play its store."""
     split_env = make_env(split.env or env, env_kwargs, split)
     text = instruction or getattr(split_env.unwrapped, "instruction", None)
     if not text:
         raise ValueError(f"collect: env '{split_env.spec.id}' has no instruction; "
                          "set the instruction field")
-    collect_split(path, split_env, demonstrator, split, text, keep_failures, name, record)
+    collect_split(path, split_env, demonstrator, split, text, keep_failures, name, record,
+                  max_length)
     split_env.close()
     print(f"collect: wrote {path}")
     return CollectedStore(path, text, record["fingerprint"])
