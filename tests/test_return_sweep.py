@@ -16,16 +16,10 @@ from arp_lightning.experiments.report import SeedRun, experiment_report
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
 from arp_lightning.stages.evaluate import evaluate
 from arp_lightning.store import TrajectoryStore, write_step_group
+from tests.test_evaluation import LABEL
 from tests.tiny_store import write_tiny_store
 
 ENVS = {"train": "arp/MazeI-train-v0", "test": "arp/MazeI-test-v0"}
-LABEL = {
-    "encoder": '{"name": "mini_clip", "checkpoint": null}',
-    "reward": '{"name": "cosine", "scale": 100.0}',
-    "instruction": "Navigate a maze to collect the yellow cheese.",
-    "reward_offset": 2.0,
-    "return_scale": 10.0,
-}
 TINY_CNN = {"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2}
 
 
