@@ -67,7 +67,7 @@ def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch
     mixed, clean = jobs["collect pickup_cup_dev_mixed/train"], jobs["collect pickup_cup_dev/train"]
     assert mixed.settings[-1] == {"intended_actions": True, "keep_failures": True}
     assert clean.settings[-1] == {"intended_actions": True, "keep_failures": False}
-    assert mixed.args(None)[-1] is True and clean.args(None)[-1] is False
+    assert mixed.args(None)[-2] is True and clean.args(None)[-2] is False  # then max_length
     always = {"name": "pickup_cup_script", "distractor_fraction": 1.0}
     collect_split(str(tmp_path), "arp/PickUpCup-dev-near-v0", always, {}, "train",
                   {"episodes": 2, "seed": 0}, keep_failures=True)
