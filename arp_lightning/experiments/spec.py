@@ -14,6 +14,7 @@ or text. Every mistake is one line naming the field.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,9 +33,10 @@ METHOD_FIELDS = ("config", "label", "overrides", "paper")
 
 
 def slug(name: str) -> str:
-    """A folder name for a method or task name: ``ARP-DT+`` -> ``arp_dt_plus``."""
-    out = name.lower().replace("+", "_plus").replace("(", "").replace(")", "")
-    return "_".join(part for part in out.replace("-", "_").replace(" ", "_").split("_") if part)
+    """A folder name for a method or task name: ``ARP-DT+`` -> ``arp_dt_plus``,
+    ``ARP-DT (oracle, unshifted)`` -> ``arp_dt_oracle_unshifted``."""
+    out = re.sub(r"[()]", "", name.lower().replace("+", "_plus"))
+    return "_".join(part for part in re.split(r"[^a-z0-9]+", out) if part)
 
 
 def _resolved(path: str, field_name: str) -> str:
