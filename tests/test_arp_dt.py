@@ -124,6 +124,14 @@ def test_return_weight_zero_removes_the_return_head():
     assert tiny_model(return_loss={"weight": 0.001}).return_head is not None
 
 
+def test_a_bias_free_return_embedding_embeds_a_zero_return_as_zero():
+    model = tiny_model(return_loss={"embedding_bias": False})
+    assert model.embed_condition.bias is None
+    width = model.embed_condition.out_features
+    assert torch.equal(model.embed_condition(torch.zeros(3, 1)), torch.zeros(3, width))
+    assert tiny_model().embed_condition.bias is not None  # the Decision Transformer's default
+
+
 def test_warmup_then_cosine():
     assert warmup_cosine(0, 10, 100) == pytest.approx(0.1)
     assert warmup_cosine(9, 10, 100) == pytest.approx(1.0)

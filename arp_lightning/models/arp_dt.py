@@ -67,10 +67,13 @@ class ReturnLoss:
         weight: lambda, the weight of the return-prediction MSE (0.001 Maze, 0.01 CoinRun);
             0 removes the return head.
         scale: returns enter the model, and the head predicts them, divided by it.
+        embedding_bias: the linear embedding of R_t has a bias (the Decision Transformer's);
+            the official ARP code's has none, so R_t = 0 embeds as the zero vector.
     """
 
     weight: float = 0.001
     scale: float = 1.0
+    embedding_bias: bool = True
 
 
 class CausalSelfAttention(nn.Module):
@@ -174,7 +177,7 @@ class ARPDecisionTransformer(pl.LightningModule):
         self.embed_timestep = (nn.Embedding(shape.max_timestep + 1, width)
                                if shape.timestep_embedding else None)
         if conditioning == "return":
-            self.embed_condition = nn.Linear(1, width)
+            self.embed_condition = nn.Linear(1, width, bias=self.return_loss.embedding_bias)
         elif conditioning == "text":
             if text_encoder is None or not instruction:
                 raise ValueError(

@@ -1,0 +1,62 @@
+# What makes the policy read its return (issue 35, item 3): ARP-DT on the diagnostic oracle
+# reward and demonstrations whose returns the frame does not determine (the Boltzmann
+# expert's, issue 35 item 2), with one factor changed at a time against the shipped ARP-DT,
+# scored on the dev levels of Maze I's test env (arp/MazeI-dev-v0, levels 200000-200999).
+#   arp experiment --config configs/experiments/return_factors.yaml --config configs/experiments/scales/learn.yaml
+# The official ARP code differs from ours in these: its policy encoder is not the reward's
+# (here: the IMPALA CNN on pixels), its return embedding has no bias, and it trains 50 epochs
+# (the learn scale: 4); the paper's Table 7 varies the return head's weight lambda. R_t also
+# enters the model divided by return_loss.scale: the labels' returns span about 0.1 (the
+# oracle's, scale 10000), so a 0.1 scale gives the return token the frame tokens' range.
+title: What makes ARP-DT read its return (diagnostic; dev levels)
+notes: >-
+  Diagnostic: every ARP-DT here trains and deploys on the oracle reward (the env's privileged
+  BFS distance to the instructed goal), on the Boltzmann expert's demonstrations, so a return
+  that the policy ignores is the policy's doing, not the reward's or the data's. The "test"
+  columns are the dev levels of Maze I's test env (levels 200000-200999); the test levels are
+  not played here.
+out_dir: runs/experiments/return_factors
+data_dir: data/experiments/oracle_ceiling     # the oracle ceiling's stores and labels
+ledger_dir: docs/results/return_factors  # results ledger and report (committed)
+seeds: [0, 1, 2]
+accelerator: auto
+tasks:
+  Maze I (Boltzmann demos):
+    data: configs/tasks/maze_i/data_boltzmann.yaml
+    fit: configs/tasks/maze_i/fit.yaml
+    envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
+labels:
+  oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
+methods:
+  ARP-DT (oracle):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+  ARP-DT (oracle, R scale 0.1):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides: {model.init_args.return_loss.scale: 0.1}
+  ARP-DT (oracle, no return bias):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides: {model.init_args.return_loss.embedding_bias: false}
+  ARP-DT (oracle, lambda 0.1):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides: {model.init_args.return_loss.weight: 0.1}
+  ARP-DT (oracle, IMPALA CNN):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides:
+      model.init_args.obs_encoder: {name: impala_cnn}
+      data.init_args.features: null
+  ARP-DT (oracle, 3x steps):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides: {trainer.max_steps: 3600}
+orderings:
+  - order: ARP-DT (oracle, R scale 0.1) > ARP-DT (oracle)
+    claim: a return token in the frame tokens' range helps
+  - order: ARP-DT (oracle, no return bias) > ARP-DT (oracle)
+    claim: the official code's bias-free return embedding helps
+  - order: ARP-DT (oracle, IMPALA CNN) > ARP-DT (oracle)
+    claim: a policy encoder that is not the reward's helps
