@@ -1,7 +1,8 @@
-# What makes the policy read its return (issue 35, item 3): ARP-DT on the diagnostic oracle
-# reward and demonstrations whose returns the frame does not determine (the Boltzmann
-# expert's, issue 35 item 2), with one factor changed at a time against the shipped ARP-DT,
-# scored on the dev levels of Maze I's test env (arp/MazeI-dev-v0, levels 200000-200999).
+# What makes the policy read its return (issue 35, item 3): on demonstrations whose returns
+# the frame does not determine (the Boltzmann expert's, issue 35 item 2), the shipped rewards
+# (ARP-DT, ARP-DT+) beside the diagnostic oracle reward, and on the oracle one factor of the
+# policy changed at a time, scored on the dev levels of Maze I's test env (arp/MazeI-dev-v0,
+# levels 200000-200999).
 #   arp experiment --config configs/experiments/return_factors.yaml --config configs/experiments/scales/learn.yaml
 # The official ARP code differs from ours in these: its policy encoder is not the reward's
 # (here: the IMPALA CNN on pixels), its return embedding has no bias, and it trains 50 epochs
@@ -10,9 +11,10 @@
 # oracle's, scale 10000), so a 0.1 scale gives the return token the frame tokens' range.
 title: What makes ARP-DT read its return (diagnostic; dev levels)
 notes: >-
-  Diagnostic: every ARP-DT here trains and deploys on the oracle reward (the env's privileged
-  BFS distance to the instructed goal), on the Boltzmann expert's demonstrations, so a return
-  that the policy ignores is the policy's doing, not the reward's or the data's. The "test"
+  Diagnostic: on the Boltzmann expert's demonstrations, ARP-DT with the frozen mini-CLIP's
+  reward, ARP-DT+ with the fine-tuned one, and ARP-DT on the oracle reward (the env's
+  privileged BFS distance to the instructed goal) with one factor of the policy changed at a
+  time, so that a return the policy ignores is placed on the reward or on the policy. The "test"
   columns are the dev levels of Maze I's test env (levels 200000-200999); the test levels are
   not played here.
 out_dir: runs/experiments/return_factors
@@ -24,10 +26,13 @@ tasks:
   Maze I (Boltzmann demos):
     data: configs/tasks/maze_i/data_boltzmann.yaml
     fit: configs/tasks/maze_i/fit.yaml
+    finetune: configs/tasks/maze_i/finetune.yaml
     envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
 labels:
   oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
 methods:
+  ARP-DT: configs/methods/arp_dt.yaml           # the frozen mini-CLIP's reward
+  ARP-DT+: configs/methods/arp_dt_plus.yaml     # the fine-tuned CLIP-Adapters' reward
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
