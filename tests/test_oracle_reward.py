@@ -126,3 +126,17 @@ def test_the_oracle_is_no_frame_reward():
     with pytest.raises(ValueError, match="reads the env's state"):
         reward_map(["arp/MazeI-test-v0"], levels=1, reward={"name": "oracle"})
     assert build_reward({"name": "oracle"}).diagnostic
+
+
+def test_pick_up_cup_episodes_replay_to_the_gripper_to_cup_distance(tmp_path):
+    collect(env="arp/PickUpCup-train-v0", expert="pickup_cup_script", out_dir=str(tmp_path),
+            splits={"train": Split(episodes=2, seed=0)})
+    store = TrajectoryStore(tmp_path / "train.h5")
+    distances = replayed_info(store, "goal_distance")
+    env = gymnasium.make("arp/PickUpCup-train-v0")
+    _, info = env.reset(options={"level": int(store.level_seeds[0])})
+    target = env.unwrapped.target_cup_position
+    assert distances[0] == pytest.approx(np.linalg.norm(info["gripper_position"] - target),
+                                         abs=1e-6)
+    assert distances[store.episode_slice(0)].min() < 0.01  # the script grasps the cup
+    env.close()
