@@ -19,28 +19,18 @@ sessions, the success rate of the last episodes, the run's settings); TensorBoar
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
-from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import VecEnv
 
-from arp_lightning.atomic import atomic_path, copy_atomic, write_json_atomic
 from arp_lightning.expert import env_class
 from arp_lightning.fingerprint import canonical_json
 from arp_lightning.registry import stage
 
 LAST_CHECKPOINT = "last.zip"
 PROGRESS_FILE = "progress.json"
-TENSORBOARD_RUN = "ppo"
-SUCCESS_WINDOW = 100  # episodes behind progress.json's success rate (SB3's own window)
-# the Nature CNN's three convolutions (8 / 4, 4 / 2, 3 / 1) need this many pixels a side
-NATURE_CNN_MIN_FRAME = 36
 
 
 @dataclass(frozen=True)
@@ -94,93 +84,10 @@ class PPOSettings:
         return {k: v for k, v in asdict(self).items() if k != "n_envs"}
 
 
-def training_env(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
-    """``n_envs`` copies of the env in SB3's ``DummyVecEnv``, each in a ``Monitor`` that keeps
-    every finished episode's ``success`` (read for :func:`success_rate`)."""
-    venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs,
-                        monitor_kwargs={"info_keywords": ("success",)})
-    side = min(venv.observation_space.shape[:2])
-    if side < NATURE_CNN_MIN_FRAME:
-        venv.close()
-        raise ValueError(f"env_kwargs: PPO's CnnPolicy needs frames of at least "
-                         f"{NATURE_CNN_MIN_FRAME} pixels a side, {env_id} gives {side}")
-    return venv
-
-
-def success_rate(model: PPO) -> tuple[float | None, int]:
-    """The fraction of the last (up to :data:`SUCCESS_WINDOW`) finished episodes that
-    succeeded, None before any, and how many episodes that is."""
-    episodes = list(model.ep_info_buffer or ())
-    if not episodes:
-        return None, 0
-    return sum(bool(e["success"]) for e in episodes) / len(episodes), len(episodes)
-
-
-def save_model_atomic(model: PPO, path: Path) -> None:
-    """``model.save`` to ``path``, whole or not at all."""
-    with atomic_path(path) as partial, open(partial, "wb") as out:
-        model.save(out)
-
-
 def read_progress(out: Path) -> dict[str, Any]:
     """``out_dir``'s ``progress.json`` ({} before the first checkpoint)."""
     path = out / PROGRESS_FILE
     return json.loads(path.read_text()) if path.is_file() else {}
-
-
-class Checkpoints(BaseCallback):
-    """Saves a checkpoint and ``last.zip`` every ``every`` timesteps and at the end, each
-    with ``progress.json``; logs the success rate to TensorBoard after each rollout."""
-
-    def __init__(self, out: Path, every: int, settings: dict[str, Any],
-                 total_timesteps: int, earlier_seconds: float) -> None:
-        super().__init__()
-        self.out, self.every, self.settings = out, every, settings
-        self.total_timesteps = total_timesteps
-        self.earlier_seconds = earlier_seconds
-        self.start = time.monotonic()
-        self.start_timesteps = 0
-        self.next_checkpoint = 0
-
-    def _on_training_start(self) -> None:
-        self.start_timesteps = self.num_timesteps
-        self.next_checkpoint = (self.num_timesteps // self.every + 1) * self.every
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next_checkpoint:
-            checkpoint = self.out / f"ppo_{self.num_timesteps}_steps.zip"
-            save_model_atomic(self.model, checkpoint)
-            copy_atomic(checkpoint, self.out / LAST_CHECKPOINT)
-            self.write_progress()
-            self.next_checkpoint = (self.num_timesteps // self.every + 1) * self.every
-        return True
-
-    def _on_rollout_end(self) -> None:
-        rate, _ = success_rate(self.model)
-        if rate is not None:
-            self.logger.record("rollout/success_rate", rate)
-
-    def _on_training_end(self) -> None:
-        save_model_atomic(self.model, self.out / LAST_CHECKPOINT)
-        self.write_progress()
-
-    def write_progress(self) -> None:
-        """Write ``progress.json`` for the model as it is now, print it in one line."""
-        seconds = time.monotonic() - self.start
-        rate, episodes = success_rate(self.model)
-        record = {
-            "timesteps": self.num_timesteps, "total_timesteps": self.total_timesteps,
-            "wall_seconds": round(self.earlier_seconds + seconds, 1),
-            "steps_per_second": round((self.num_timesteps - self.start_timesteps)
-                                      / max(seconds, 1e-9), 1),
-            "success_rate": rate, "episodes": episodes, "checkpoint": LAST_CHECKPOINT,
-            "settings": self.settings,
-        }
-        write_json_atomic(self.out / PROGRESS_FILE, record)
-        shown = "n/a" if rate is None else f"{rate:.2f}"
-        print(f"train-expert: {self.num_timesteps}/{self.total_timesteps} timesteps, "
-              f"success {shown} over {episodes} episodes, "
-              f"{record['steps_per_second']:.0f} steps/s")
 
 
 def run_settings(env: str, env_kwargs: dict[str, Any], ppo: PPOSettings) -> dict[str, Any]:
@@ -194,10 +101,9 @@ def flat_settings(settings: dict[str, Any]) -> dict[str, Any]:
     return {**top, **{f"ppo.{k}": v for k, v in settings.get("ppo", {}).items()}}
 
 
-def check_same_run(out: Path, settings: dict[str, Any]) -> None:
-    """One line unless the run in ``out`` (if any) was trained with ``settings``: resuming
-    with other ones would mix two runs in one checkpoint."""
-    before = read_progress(out).get("settings")
+def check_same_run(out: Path, before: dict[str, Any] | None, settings: dict[str, Any]) -> None:
+    """One line unless the run in ``out`` (if any; ``before``: its settings) was trained with
+    ``settings``: resuming with other ones would mix two runs in one checkpoint."""
     if before is None or before == settings:
         return
     then, now = flat_settings(before), flat_settings(settings)
@@ -214,19 +120,6 @@ def check_device(device: str) -> None:
         torch.device(device)
     except RuntimeError as exc:
         raise ValueError(f"device: expected auto, cpu, cuda or cuda:<n>, got {device!r}") from exc
-
-
-def ppo_model(out: Path, venv: VecEnv, ppo: PPOSettings, seed: int, device: str) -> PPO:
-    """The run's model: resumed from ``last.zip`` if there is one, else a new one."""
-    tensorboard = str(out / "tensorboard")
-    last = out / LAST_CHECKPOINT
-    if not last.is_file():
-        return PPO("CnnPolicy", venv, seed=seed, device=device, tensorboard_log=tensorboard,
-                   stats_window_size=SUCCESS_WINDOW, verbose=0, **ppo.algorithm_kwargs())
-    model = PPO.load(last, env=venv, device=device, tensorboard_log=tensorboard)
-    # a resumed session draws other levels and noise than the first one did
-    model.set_random_seed(seed + model.num_timesteps)
-    return model
 
 
 @stage("train-expert")
@@ -258,6 +151,8 @@ def train_expert(
     Returns:
         The ``progress.json`` record of ``last.zip``.
     """
+    from arp_lightning.ppo_training import TENSORBOARD_RUN, Checkpoints, ppo_model, training_env
+
     env_class(env)
     ppo.check()
     check_device(device)
@@ -267,16 +162,16 @@ def train_expert(
     out = Path(out_dir)
     kwargs = dict(env_kwargs or {})
     settings = run_settings(env, kwargs, ppo)
-    check_same_run(out, settings)
     progress = read_progress(out)
+    check_same_run(out, progress.get("settings"), settings)
     if progress.get("timesteps", 0) >= total_timesteps:
         print(f"train-expert: {out / LAST_CHECKPOINT} has {progress['timesteps']} timesteps, "
               f"up to date")
         return progress
     venv = training_env(env, kwargs, ppo.n_envs, seed + progress.get("timesteps", 0))
-    model = ppo_model(out, venv, ppo, seed, device)
+    model = ppo_model(out, out / LAST_CHECKPOINT, venv, ppo.algorithm_kwargs(), seed, device)
     callback = Checkpoints(out, checkpoint_every, settings, total_timesteps,
-                           progress.get("wall_seconds", 0.0))
+                           progress.get("wall_seconds", 0.0), LAST_CHECKPOINT, PROGRESS_FILE)
     model.learn(total_timesteps - model.num_timesteps, callback=callback,
                 tb_log_name=TENSORBOARD_RUN, reset_num_timesteps=model.num_timesteps == 0)
     venv.close()
