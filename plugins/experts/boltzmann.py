@@ -43,8 +43,6 @@ search per action per step.
 
 from __future__ import annotations
 
-from collections import deque
-
 import gymnasium
 import numpy as np
 
@@ -52,7 +50,7 @@ from arp_lightning.expert import Expert
 from arp_lightning.registry import EXPERTS
 from arp_lightning_plugins.envs.maze.env import MazeEnv
 from arp_lightning_plugins.envs.maze.game import DOWN, LEFT, MOVES, RIGHT, UP
-from arp_lightning_plugins.envs.maze.level import Level
+from arp_lightning_plugins.envs.maze.level import UNREACHABLE, Level, distances_to
 
 STREAM = 31  # seeds the sampled moves apart from other per-level draws (epsilon_greedy: 29)
 MOVE_ACTIONS = np.array([LEFT, DOWN, UP, RIGHT])
@@ -64,17 +62,8 @@ def distance_field(level: Level) -> np.ndarray:
     blocked = level.walls.copy()
     for obj in level.objects:
         blocked[obj.position] = not obj.goal
-    distance = np.full(blocked.shape, np.inf)
-    distance[level.goal.position] = 0
-    queue = deque([level.goal.position])
-    while queue:
-        tile = queue.popleft()
-        for step in MOVES[MOVE_ACTIONS]:
-            r, c = tile[0] + int(step[0]), tile[1] + int(step[1])
-            if (0 <= r < level.size and 0 <= c < level.size and not blocked[r, c]
-                    and distance[r, c] == np.inf):
-                distance[r, c] = distance[tile] + 1
-                queue.append((r, c))
+    distance = distances_to(blocked, level.goal.position).astype(float)
+    distance[distance >= UNREACHABLE] = np.inf
     return distance
 
 

@@ -108,7 +108,7 @@ def shortest_path(
 
 def distances_to(walls: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     """BFS path length from every tile to ``goal`` around walls, int64 [size, size];
-    :data:`UNREACHABLE` on walls.
+    :data:`UNREACHABLE` on walls and on tiles no path leads from.
 
     Objects do not block it: in a perfect maze the path from any tile the mouse can reach to
     the goal passes no other object (they are kept off the start-to-goal path), so this is
