@@ -33,6 +33,15 @@ labels:
 methods:
   ARP-DT: configs/methods/arp_dt.yaml           # the frozen mini-CLIP's reward
   ARP-DT+: configs/methods/arp_dt_plus.yaml     # the fine-tuned CLIP-Adapters' reward
+  ARP-DT (R scale 0.1):                          # the shipped rewards' returns (0-0.2 on
+    config: configs/methods/arp_dt.yaml         # these demos, the oracle's 0-0.5) x 10
+    overrides: {model.init_args.return_loss.scale: 0.1}
+  ARP-DT (R scale 0.02):
+    config: configs/methods/arp_dt.yaml
+    overrides: {model.init_args.return_loss.scale: 0.02}
+  ARP-DT+ (R scale 0.1):
+    config: configs/methods/arp_dt_plus.yaml
+    overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
@@ -59,6 +68,8 @@ methods:
     label: oracle
     overrides: {trainer.max_steps: 3600}
 orderings:
+  - order: ARP-DT (R scale 0.1) > ARP-DT
+    claim: the frozen reward's return, brought into the frame tokens' range, helps
   - order: ARP-DT (oracle, R scale 0.1) > ARP-DT (oracle)
     claim: a return token in the frame tokens' range helps
   - order: ARP-DT (oracle, no return bias) > ARP-DT (oracle)
