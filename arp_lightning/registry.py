@@ -10,6 +10,7 @@ entry point imports its module, whose decorators fill the registries below.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import importlib.metadata as metadata
 import inspect
@@ -40,10 +41,17 @@ class Entry:
         return self.module if self.obj is None else _qualname(self.obj)
 
 
+@functools.cache
+def _distributions_by_package() -> Mapping[str, list[str]]:
+    """Top-level package -> the installed distributions shipping it, read once per process
+    (a scan of every installed distribution's file list, about 0.3 s here)."""
+    return metadata.packages_distributions()
+
+
 def _distribution_of(module_name: str) -> str:
     """The installed distribution that ships a module (falls back to its top package)."""
     top = module_name.split(".")[0]
-    dists = metadata.packages_distributions().get(top)
+    dists = _distributions_by_package().get(top)
     return dists[0] if dists else top
 
 
