@@ -32,6 +32,10 @@ tasks:
     data: configs/tasks/maze_i/data_boltzmann.yaml  # not determine (detours of many steps)
     fit: configs/tasks/maze_i/fit.yaml
     envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
+  Maze I (PPO demos):               # issue 35, item 2: the RL expert's sampled rollouts
+    data: configs/tasks/maze_i/data_ppo.yaml  # (arp train-expert --config configs/tasks/maze_i/ppo.yaml first)
+    fit: configs/tasks/maze_i/fit.yaml
+    envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
   CoinRun-bluegem:
     data: configs/tasks/coinrun/data.yaml
     fit: configs/tasks/coinrun/fit.yaml
