@@ -50,9 +50,16 @@ labels:
 methods:
   InstructRL: configs/methods/instructrl.yaml
   ARP-DT: configs/methods/arp_dt.yaml
+  ARP-DT (R scale 0.1):              # returns enter the model x 10 (return_factors.yaml:
+    config: configs/methods/arp_dt.yaml  # on the Boltzmann demos the return is then read)
+    overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
+  ARP-DT (oracle, R scale 0.1):
+    config: configs/methods/arp_dt.yaml
+    label: oracle
+    overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle, unshifted):
     config: configs/methods/arp_dt.yaml
     label: oracle_unshifted
