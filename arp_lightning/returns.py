@@ -73,6 +73,11 @@ def target_return(store: TrajectoryStore, label: str, quantile: float) -> float:
     return float(np.quantile(initial, quantile))
 
 
+def mean_reward(store: TrajectoryStore, label: str) -> float:
+    """The mean per-step reward r_t of the label over the dataset (in the reward's units)."""
+    return float(np.mean(store.read(f"labels/{label}/reward")))
+
+
 def return_decrement(reward: torch.Tensor | np.ndarray, attrs: dict[str, Any]):
     """(r_t - m) / scale: what deployment subtracts from the return after observing r_t."""
     return (reward - float(attrs["reward_offset"])) / float(attrs["return_scale"])

@@ -111,6 +111,36 @@ def test_batched_rollout_equals_one_env_at_a_time():
         assert np.allclose(a.returns[1:], expected, atol=1e-4)
 
 
+def test_a_constant_reward_control_makes_the_return_count_steps():
+    torch.manual_seed(0)
+    policy = ARPDecisionTransformer(
+        obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
+        transformer={"width": 16, "heads": 2}, sample_actions=False,
+    ).eval()
+    online = OnlineReturn(reward_model_from_label(LABEL), LABEL, 1.0, constant_reward=3.0)
+    for record in rollout(policy, ENV, [100003, 100004], online=online, record=2,
+                          env_kwargs={"max_episode_steps": 6}):
+        # every step subtracts (c - m) / scale = (3 - 2) / 10, whatever the frame shows
+        assert np.allclose(record.returns, 1.0 - 0.1 * np.arange(record.length), atol=1e-6)
+        assert record.rewards == [3.0] * record.length
+
+
+def test_the_mean_reward_control_subtracts_the_labels_mean_reward(tmp_path):
+    from arp_lightning.evaluation.evaluate import Deployment
+    from arp_lightning.returns import mean_reward
+    from arp_lightning.store import write_step_group
+
+    path = write_tiny_store(tmp_path / "s.h5", lengths=(3, 1))
+    write_step_group(path, "labels", "varied", {"reward": np.array([1, 2, 3, 6], np.float32),
+                                                "return": np.zeros(4, np.float32)}, {})
+    store = TrajectoryStore(path)
+    assert mean_reward(store, "varied") == pytest.approx(3.0)
+    store.close()
+    with pytest.raises(ValueError, match=r"^online_rewards: 'average' is not one of measured, "
+                                         r"mean$"):
+        Deployment.from_store(None, str(path), "varied", 0.9, online_rewards="average")
+
+
 def test_aggregate_counts_how_episodes_ended():
     records = [EpisodeRecord(0, True, 3, False, "success"),
                EpisodeRecord(1, False, 9, True, "distractor_lifted"),

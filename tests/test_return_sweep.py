@@ -81,6 +81,22 @@ def test_the_sweep_scores_each_quantile_and_leaves_the_evaluation_as_it_was(tmp_
     assert "arp evaluate: return sweep test: success " in out and " over R_0 2.00 -> 5.70 " in out
 
 
+def test_the_mean_reward_control_reaches_every_rollout_and_the_json(tmp_path, monkeypatch):
+    from arp_lightning.evaluation import evaluate as evaluation
+
+    ckpt = tiny_checkpoint(tmp_path)  # rewards = the returns-to-go: their mean is 45 / 16
+    constants, play = [], evaluation.rollout
+    monkeypatch.setattr(evaluation, "rollout", lambda policy, env_id, levels, online, *a, **k:
+                        constants.append(online.constant_reward) or play(policy, env_id, levels,
+                                                                         online, *a, **k))
+    plain = evaluated(ckpt, tmp_path / "plain/evaluation.json")
+    control = evaluated(ckpt, tmp_path / "mean/evaluation.json", online_rewards="mean",
+                        return_quantiles=[0.5])
+    assert constants == [None, None] + [pytest.approx(45 / 16)] * 4
+    assert "online_rewards" not in plain and control["online_rewards"] == "mean"
+    assert json.loads((tmp_path / "mean/evaluation.json").read_text()) == control
+
+
 def test_the_sweep_is_logged_to_tensorboard(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

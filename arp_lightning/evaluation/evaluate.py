@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal, get_args
 
 import gymnasium
 import numpy as np
@@ -26,9 +26,12 @@ from arp_lightning.evaluation.rollout import (
     rollout,
 )
 from arp_lightning.evaluation.scores import aggregate, expert_normalized_score, expert_reference
-from arp_lightning.returns import target_return
+from arp_lightning.returns import mean_reward, target_return
 from arp_lightning.reward import RewardModel
 from arp_lightning.store import TrajectoryStore
+
+OnlineRewards = Literal["measured", "mean"]
+ONLINE_REWARDS: tuple[str, ...] = get_args(OnlineRewards)
 
 
 @dataclass(frozen=True)
@@ -70,19 +73,25 @@ class Deployment(OnlineReturn):
     instruction: str | None = None
 
     @classmethod
-    def from_store(cls, policy: Any, train_store: str, label: str | None,
-                   quantile: float) -> Deployment:
-        """The label's encoder, reward and normalization; R_0 = the returns' ``quantile``."""
+    def from_store(cls, policy: Any, train_store: str, label: str | None, quantile: float,
+                   online_rewards: OnlineRewards = "measured") -> Deployment:
+        """The label's encoder, reward and normalization; R_0 = the returns' ``quantile``.
+        ``online_rewards``: "measured" (ARP) or "mean", the control that subtracts the
+        label's mean reward at every step whatever the agent sees."""
+        if online_rewards not in ONLINE_REWARDS:
+            raise ValueError(f"online_rewards: '{online_rewards}' is not one of "
+                             f"{', '.join(ONLINE_REWARDS)}")
         store = TrajectoryStore(train_store)
         env_kwargs, instruction = store.env_kwargs, store.instruction
         if label is None:
             store.close()
-            return cls(None, None, 0.0, env_kwargs, instruction)
+            return cls(None, None, 0.0, env_kwargs=env_kwargs, instruction=instruction)
         attrs = decoded_attrs(store.label_attrs(label))
         initial = target_return(store, label, quantile)
+        constant = mean_reward(store, label) if online_rewards == "mean" else None
         store.close()
-        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, env_kwargs,
-                   instruction)
+        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, constant,
+                   env_kwargs, instruction)
 
     def env_kwargs_with(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
         """The collection's env kwargs, with ``overrides`` (the caller's) winning per key."""

@@ -101,11 +101,14 @@ class OnlineReturn:
     """The return a policy is conditioned on at deployment (section 3.2): R_0 =
     ``initial_return``, then R_{t+1} = R_t - (r_t - m) / scale after acting on o_t, with r_t
     measured on o_t by ``reward_model`` and m, scale the label's (``label_attrs``:
-    ``reward_offset``, ``return_scale``). Without a reward model the return stays R_0."""
+    ``reward_offset``, ``return_scale``). Without a reward model the return stays R_0.
+    With a ``constant_reward`` c, every step subtracts (c - m) / scale instead of the measured
+    reward's share: the control in which R_t counts steps and says nothing of what is seen."""
 
     reward_model: AnyRewardModel | None
     label_attrs: Mapping[str, Any] | None
     initial_return: float
+    constant_reward: float | None = None
 
 
 NO_RETURN = OnlineReturn(None, None, 0.0)
@@ -201,6 +204,8 @@ def _rollout_batch(policy: Any, env_id: str, env_kwargs: dict[str, Any],
             elif reward_model is not None:  # a state reward: the env's info of these frames
                 rewards = reward_model.rewards_from_info(info, env_id).to(device)
             if rewards is not None:
+                if online.constant_reward is not None:
+                    rewards = torch.full_like(rewards, online.constant_reward)
                 current = next_return(current, rewards, online.label_attrs)
             _keep_step(chunk, first_index, keep, obs, rewards, context, hidden, done)
             obs, _, terminated, truncated, info = envs.step(actions.numpy())

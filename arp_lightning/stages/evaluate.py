@@ -13,6 +13,7 @@ from arp_lightning.errors import read_checkpoint
 from arp_lightning.evaluation.evaluate import (
     DEFAULT_ROLLOUT,
     Deployment,
+    OnlineRewards,
     RolloutSettings,
     evaluate_policy,
     policy_cycle_consistency,
@@ -84,6 +85,7 @@ def evaluate(
     hparams: dict[str, Any] | None = None,
     rollout: RolloutSettings = DEFAULT_ROLLOUT,
     return_quantiles: list[float] | None = None,
+    online_rewards: OnlineRewards = "measured",
 ) -> dict[str, Any]:
     """Roll out a checkpoint on train and test envs: success, expert-normalized score, length
     and goal-misgeneralization rate (NaN, null in the JSON, where the env declares none);
@@ -107,6 +109,10 @@ def evaluate(
             target-return plot, section 3.2): ``return_sweep`` in the JSON (per env its
             ``success_span`` and points), ``return_sweep.png`` beside it; null: no sweep. A
             policy not conditioned on a return (InstructRL, BC) is refused in one line.
+        online_rewards: "measured": R_t falls by the reward measured on each frame (ARP,
+            section 3.2); "mean": by the label's mean reward at every step, the diagnostic
+            control in which R_t only counts steps (written to the JSON as
+            ``online_rewards``).
 
     Returns:
         The scores, as written to ``out``.
@@ -115,7 +121,8 @@ def evaluate(
     if return_quantiles is not None:
         check_reads_return(policy, ckpt)
         return_quantiles = sweep_quantiles(return_quantiles)
-    deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
+    deployment = Deployment.from_store(policy, data["train"], data["label"], quantile,
+                                       online_rewards)
     if played_with := deployment.env_kwargs_with(rollout.env_kwargs):
         print(f"arp evaluate: env_kwargs {json.dumps(played_with)}")
     envs = envs or MAZE_I_ENVS
@@ -125,7 +132,9 @@ def evaluate(
                     {"ckpt": str(ckpt), "seed": rollout.seed, **(hparams or {})})
     scores = json_ready({**metrics, "ckpt": str(ckpt), "episodes": episodes,
                          "seed": rollout.seed, "quantile": quantile,
-                         "initial_return": deployment.initial_return})
+                         "initial_return": deployment.initial_return,
+                         **({"online_rewards": online_rewards}
+                            if online_rewards != "measured" else {})})
     for name in envs:
         _print_scores(name, metrics)
     if return_quantiles is not None:
