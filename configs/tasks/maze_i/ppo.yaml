@@ -11,9 +11,9 @@
 # the cheese is always in the top-right corner and the mouse starts bottom-left, mazes are
 # 5-13 tiles, and a random policy already succeeds in ~30% of its 500-step episodes (the
 # first checkpoints of a run), so the sparse reward is found from the start. 10M is
-# 40% of Procgen's budget; at ~190 steps/s (2 CPU cores, measured while another job ran)
-# that is ~15 h here, in sessions. If progress.json's success_rate is already high at 5M,
-# stop there; a larger total_timesteps extends a finished run.
+# 40% of Procgen's budget; at 720-890 steps/s (one torch thread beside other jobs on the
+# 2-core dev box) that is about 3.5 h, over sessions. If progress.json's success_rate is
+# already high at 5M, stop there; a larger total_timesteps extends a finished run.
 env: arp/MazeI-train-v0
 out_dir: runs/experts/ppo/maze_i
 env_kwargs: {frame_size: 64}
