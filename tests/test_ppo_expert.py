@@ -3,6 +3,7 @@ actions per level, and `arp collect` keeps only episodes that succeed within a l
 
 import json
 import shutil
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -16,6 +17,7 @@ from arp_lightning.stages.collect import Split, collect
 from arp_lightning.stages.train_expert import PPOSettings, train_expert
 from arp_lightning.store import TrajectoryStore
 
+ROOT = Path(__file__).resolve().parents[1]
 ENV = "arp/MazeI-train-v0"
 TINY = PPOSettings(n_envs=2, n_steps=32, batch_size=32, n_epochs=1)
 # episodes end within 20 steps, so a few hundred timesteps finish some
@@ -112,8 +114,9 @@ def test_the_deterministic_expert_plays_the_most_probable_action_of_each_frame(t
 
 
 def test_expert_errors_are_one_line(trained):
+    untrained = EXPERTS.build({"name": "ppo", "checkpoint": "nope.zip"})  # a plan names it
     with pytest.raises(FileNotFoundError, match="ppo: checkpoint: no file 'nope.zip'"):
-        EXPERTS.build({"name": "ppo", "checkpoint": "nope.zip"})
+        run_episode(untrained, gymnasium.make(ENV))
     expert = EXPERTS.build({"name": "ppo", "checkpoint": str(trained / "last.zip")})
     with pytest.raises(ValueError, match=r"takes observations .*\(3, 64, 64\).*\(48, 48, 3\)"):
         run_episode(expert, gymnasium.make(ENV, frame_size=48))
@@ -171,3 +174,12 @@ def test_an_experiments_collect_job_carries_the_data_configs_length_cap(tmp_path
     assert jobs[0].args(None)[-1] == 16 and jobs[1].args(None)[-1] is None
     assert jobs[0].settings != jobs[1].settings
     assert "max_length" not in jobs[1].settings[-1]  # no cap: the settings as before it
+
+
+def test_an_experiment_plans_the_ppo_demonstrations_before_the_agent_is_trained(
+        tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # no runs/experts/ppo/maze_i/last.zip here
+    main(["experiment", "--config", str(ROOT / "configs/experiments/oracle_ceiling.yaml"),
+          "--config", str(ROOT / "configs/experiments/scales/learn.yaml"),
+          "--only_tasks", '["Maze I (PPO demos)"]', "--dry_run", "true"])
+    assert "to run   collect maze_i_ppo/train" in capsys.readouterr().out

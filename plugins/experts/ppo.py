@@ -14,6 +14,7 @@ the most probable action instead.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -42,18 +43,24 @@ class PPOExpert(Expert):
     """Samples a PPO agent's (stable-baselines3 checkpoint) action from each observation."""
 
     def __init__(self, checkpoint: str, deterministic: bool = False) -> None:
-        if not Path(checkpoint).is_file():
-            raise FileNotFoundError(f"ppo: checkpoint: no file '{checkpoint}' (arp train-expert "
-                                    "writes <out_dir>/last.zip)")
-        self.model = PPO.load(checkpoint, device="cpu")
-        if not isinstance(self.model.action_space, gymnasium.spaces.Discrete):
-            raise ValueError(f"ppo: checkpoint: '{checkpoint}' acts in a "
-                             f"{type(self.model.action_space).__name__} space; the ppo expert "
-                             "samples Discrete actions")
         self.checkpoint = checkpoint
         self.deterministic = deterministic
         self.rng = np.random.default_rng(STREAM)
         self.observation: Any = None
+
+    @functools.cached_property
+    def model(self) -> PPO:
+        """The checkpoint's agent, loaded at the first episode: naming the expert (an
+        experiment's plan, before ``arp train-expert`` has run) needs no file."""
+        if not Path(self.checkpoint).is_file():
+            raise FileNotFoundError(f"ppo: checkpoint: no file '{self.checkpoint}' (arp "
+                                    "train-expert writes <out_dir>/last.zip)")
+        model = PPO.load(self.checkpoint, device="cpu")
+        if not isinstance(model.action_space, gymnasium.spaces.Discrete):
+            raise ValueError(f"ppo: checkpoint: '{self.checkpoint}' acts in a "
+                             f"{type(model.action_space).__name__} space; the ppo expert "
+                             "samples Discrete actions")
+        return model
 
     def reset(self, env: gymnasium.Env) -> None:
         if policy_space(env.observation_space) != self.model.observation_space:
