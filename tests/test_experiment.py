@@ -222,7 +222,8 @@ def test_the_oracle_ceiling_maps_no_state_reward_and_marks_its_methods(monkeypat
           "--ledger_dir", "/nonexistent/ledger"])
     (plan,) = plans
     assert plan.diagnostic_labels == {"oracle", "oracle_unshifted"}
-    assert plan.diagnostic_methods == ["ARP-DT (oracle)", "ARP-DT (oracle, unshifted)"]
+    assert plan.diagnostic_methods == ["ARP-DT (oracle)", "ARP-DT (oracle, R scale 0.1)",
+                                       "ARP-DT (oracle, unshifted)"]
     assert {label for maps in plan.reward_maps.values() for label in maps} == {"arp"}
     out = capsys.readouterr().out
     assert "label maze_i oracle " in out and "fit ARP-DT (oracle) seed 0 on maze_i " in out

@@ -85,13 +85,13 @@ class Deployment(OnlineReturn):
         env_kwargs, instruction = store.env_kwargs, store.instruction
         if label is None:
             store.close()
-            return cls(None, None, 0.0, env_kwargs=env_kwargs, instruction=instruction)
+            return cls(None, None, 0.0, env_kwargs, instruction)
         attrs = decoded_attrs(store.label_attrs(label))
         initial = target_return(store, label, quantile)
         constant = mean_reward(store, label) if online_rewards == "mean" else None
         store.close()
-        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, constant,
-                   env_kwargs, instruction)
+        return cls(reward_model_from_label(attrs, policy.device), attrs, initial, env_kwargs,
+                   instruction, constant_reward=constant)
 
     def env_kwargs_with(self, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
         """The collection's env kwargs, with ``overrides`` (the caller's) winning per key."""

@@ -108,7 +108,7 @@ class OnlineReturn:
     reward_model: AnyRewardModel | None
     label_attrs: Mapping[str, Any] | None
     initial_return: float
-    constant_reward: float | None = None
+    constant_reward: float | None = field(default=None, kw_only=True)
 
 
 NO_RETURN = OnlineReturn(None, None, 0.0)
