@@ -89,12 +89,17 @@ def test_rollout_context_matches_training_windows():
     assert ctx.embeddings[0].tolist() == [[0.0, 0.0], [0.0, 1.0], [1.0, 2.0]]
 
 
-def test_batched_rollout_equals_one_env_at_a_time():
+def _tiny_greedy_policy() -> ARPDecisionTransformer:
+    """A return-conditioned ARP-DT on a tiny CNN that plays its most probable action."""
     torch.manual_seed(0)
-    policy = ARPDecisionTransformer(
+    return ARPDecisionTransformer(
         obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
         transformer={"width": 16, "heads": 2}, sample_actions=False,
     ).eval()
+
+
+def test_batched_rollout_equals_one_env_at_a_time():
+    policy = _tiny_greedy_policy()
     reward_model = reward_model_from_label(LABEL)
     levels = [100003, 100004, 100005]
     kwargs = dict(online=OnlineReturn(reward_model, LABEL, 1.0), record=3,
@@ -112,11 +117,7 @@ def test_batched_rollout_equals_one_env_at_a_time():
 
 
 def test_a_constant_reward_control_makes_the_return_count_steps():
-    torch.manual_seed(0)
-    policy = ARPDecisionTransformer(
-        obs_encoder={"name": "impala_cnn", "channels": [4], "out_dim": 8, "pooled_size": 2},
-        transformer={"width": 16, "heads": 2}, sample_actions=False,
-    ).eval()
+    policy = _tiny_greedy_policy()
     online = OnlineReturn(reward_model_from_label(LABEL), LABEL, 1.0, constant_reward=3.0)
     for record in rollout(policy, ENV, [100003, 100004], online=online, record=2,
                           env_kwargs={"max_episode_steps": 6}):
