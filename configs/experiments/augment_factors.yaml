@@ -41,12 +41,15 @@ tasks:
       ARP-DT (oracle): configs/tasks/coinrun/augment_hue_0_5.yaml
 labels:
   oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
-methods:
+methods:                            # R scale 1, as measured (the methods' configs ship 0.1)
   InstructRL: configs/methods/instructrl.yaml
-  ARP-DT: configs/methods/arp_dt.yaml
+  ARP-DT:
+    config: configs/methods/arp_dt.yaml
+    overrides: {model.init_args.return_loss.scale: 1.0}
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
+    overrides: {model.init_args.return_loss.scale: 1.0}
 orderings:
   - order: ARP-DT > InstructRL
     claim: under the jitter, the frozen reward's return beats text conditioning on the dev levels

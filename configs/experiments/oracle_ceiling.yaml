@@ -5,7 +5,8 @@
 # envs (200000-200999: arp/*-dev-v0; design choices are made there, never on test levels).
 #   arp experiment --config configs/experiments/oracle_ceiling.yaml --config configs/experiments/scales/learn.yaml
 # No augmentation on CoinRun here (paper_main adds it): the question is the policy's, and
-# every method trains on the same frames.
+# every method trains on the same frames. The methods' configs ship R scale 0.1 since this
+# measurement; the rows without "R scale" in their name keep the scale 1 they were measured at.
 title: The oracle ceiling (diagnostic; dev levels of the test envs)
 notes: >-
   Diagnostic, not a result of the paper: "ARP-DT (oracle)" is labelled and deployed with the
@@ -49,13 +50,16 @@ labels:
   oracle_unshifted: {reward: {name: oracle}, subtract_min: false}
 methods:
   InstructRL: configs/methods/instructrl.yaml
-  ARP-DT: configs/methods/arp_dt.yaml
+  ARP-DT:
+    config: configs/methods/arp_dt.yaml
+    overrides: {model.init_args.return_loss.scale: 1.0}
   ARP-DT (R scale 0.1):              # returns enter the model x 10 (return_factors.yaml:
     config: configs/methods/arp_dt.yaml  # on the Boltzmann demos the return is then read)
     overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
+    overrides: {model.init_args.return_loss.scale: 1.0}
   ARP-DT (oracle, R scale 0.1):
     config: configs/methods/arp_dt.yaml
     label: oracle
@@ -63,6 +67,7 @@ methods:
   ARP-DT (oracle, unshifted):
     config: configs/methods/arp_dt.yaml
     label: oracle_unshifted
+    overrides: {model.init_args.return_loss.scale: 1.0}
 orderings:
   - order: ARP-DT (oracle) > InstructRL
     claim: a perfect reward through the return-to-go beats text conditioning on the dev levels

@@ -9,6 +9,8 @@
 # (the learn scale: 4); the paper's Table 7 varies the return head's weight lambda. R_t also
 # enters the model divided by return_loss.scale: the labels' returns span about 0.1 (the
 # oracle's, scale 10000), so a 0.1 scale gives the return token the frame tokens' range.
+# The methods' configs ship scale 0.1 since this measurement; the rows without "R scale" in
+# their name keep the scale 1 they were measured at.
 title: What makes ARP-DT read its return (diagnostic; dev levels)
 notes: >-
   Diagnostic: on the Boltzmann expert's demonstrations, ARP-DT with the frozen mini-CLIP's
@@ -31,8 +33,12 @@ tasks:
 labels:
   oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
 methods:
-  ARP-DT: configs/methods/arp_dt.yaml           # the frozen mini-CLIP's reward
-  ARP-DT+: configs/methods/arp_dt_plus.yaml     # the fine-tuned CLIP-Adapters' reward
+  ARP-DT:                                       # the frozen mini-CLIP's reward
+    config: configs/methods/arp_dt.yaml
+    overrides: {model.init_args.return_loss.scale: 1.0}
+  ARP-DT+:                                      # the fine-tuned CLIP-Adapters' reward
+    config: configs/methods/arp_dt_plus.yaml
+    overrides: {model.init_args.return_loss.scale: 1.0}
   ARP-DT (R scale 0.1):                          # the shipped rewards' returns (0-0.2 on
     config: configs/methods/arp_dt.yaml         # these demos, the oracle's 0-0.5) x 10
     overrides: {model.init_args.return_loss.scale: 0.1}
@@ -45,6 +51,7 @@ methods:
   ARP-DT (oracle):
     config: configs/methods/arp_dt.yaml
     label: oracle
+    overrides: {model.init_args.return_loss.scale: 1.0}
   ARP-DT (oracle, R scale 0.1):
     config: configs/methods/arp_dt.yaml
     label: oracle
@@ -52,21 +59,22 @@ methods:
   ARP-DT (oracle, no return bias):
     config: configs/methods/arp_dt.yaml
     label: oracle
-    overrides: {model.init_args.return_loss.embedding_bias: false}
+    overrides: {model.init_args.return_loss.scale: 1.0, model.init_args.return_loss.embedding_bias: false}
   ARP-DT (oracle, lambda 0.1):
     config: configs/methods/arp_dt.yaml
     label: oracle
-    overrides: {model.init_args.return_loss.weight: 0.1}
+    overrides: {model.init_args.return_loss.scale: 1.0, model.init_args.return_loss.weight: 0.1}
   ARP-DT (oracle, IMPALA CNN):
     config: configs/methods/arp_dt.yaml
     label: oracle
     overrides:
+      model.init_args.return_loss.scale: 1.0
       model.init_args.obs_encoder: {name: impala_cnn}
       data.init_args.features: null
   ARP-DT (oracle, 3x steps):
     config: configs/methods/arp_dt.yaml
     label: oracle
-    overrides: {trainer.max_steps: 3600}
+    overrides: {model.init_args.return_loss.scale: 1.0, trainer.max_steps: 3600}
 orderings:
   - order: ARP-DT (R scale 0.1) > ARP-DT
     claim: the frozen reward's return, brought into the frame tokens' range, helps

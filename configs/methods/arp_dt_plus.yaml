@@ -20,6 +20,8 @@ model:
       heads: 4
     return_loss:
       weight: 0.001  # lambda, appendix A: 0.001 Maze, 0.01 CoinRun (a task's return_weight)
+      scale: 0.1     # R_t / 0.1 in and out of the model: the labels' returns (0.01-0.2) then
+                     # reach the frame tokens' range and are read (bench/RESULTS.md, issue 35)
     optim:
       lr: 0.0005
       weight_decay: 0.00005

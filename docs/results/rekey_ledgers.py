@@ -1,8 +1,14 @@
 """Re-key the committed results ledgers once, after a change that alters how job keys are
 computed but not what the jobs compute (issue 36: fingerprints of config contents instead of
-config paths, the configs grouped by concern, the stages' and models' settings grouped).
+config paths, the configs grouped by concern, the stages' and models' settings grouped; issue
+35: the diagnostic experiments pin the return scale 1 their records were made at, when the
+methods' configs changed to 0.1).
 
     .venv/bin/python docs/results/rekey_ledgers.py --old <commit> [--scale learn] [--check]
+        [--experiments oracle_ceiling return_factors]
+
+Name only experiments whose jobs compute what they did: a job that now computes something
+else must keep its old key, so that its record is stale and the job runs again.
 
 For every experiment file of ``configs/experiments/`` whose ledger this checkout holds, the
 code of ``<commit>`` plans the experiment (in a copy of that commit's tree) and gives each
@@ -29,6 +35,9 @@ EXPERIMENTS = {  # experiment file -> the ledger folder it sets (ledger_dir)
     "pickup_cup": "docs/results/pickup_cup",
     "pickup_cup_keypoints": "docs/results/pickup_cup_keypoints",
     "pickup_cup_mixed_pilot": "docs/results/pickup_cup_mixed_pilot",
+    "oracle_ceiling": "docs/results/oracle_ceiling",
+    "return_factors": "docs/results/return_factors",
+    "augment_factors": "docs/results/augment_factors",
 }
 
 # Run in a tree of the old commit: plan each experiment as its dry run does and print, for
@@ -110,8 +119,10 @@ def main() -> None:
     parser.add_argument("--old", required=True, help="the commit whose keys the records hold")
     parser.add_argument("--scale", default="learn")
     parser.add_argument("--check", action="store_true", help="count, rewrite nothing")
+    parser.add_argument("--experiments", nargs="+", choices=sorted(EXPERIMENTS),
+                        default=sorted(EXPERIMENTS), help="the ledgers to re-key (default: all)")
     args = parser.parse_args()
-    names = [n for n, folder in EXPERIMENTS.items() if (ROOT / folder / args.scale).is_dir()]
+    names = [n for n in args.experiments if (ROOT / EXPERIMENTS[n] / args.scale).is_dir()]
     old, new = old_keys(args.old, args.scale, names), new_keys(args.scale, names)
     moved, stale, unmatched = rekey(old, new, args.check)
     print(f"{'would re-key' if args.check else 're-keyed'} {moved} records, {stale} already "
