@@ -32,6 +32,9 @@ tasks:
     envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
 labels:
   oracle: {reward: {name: oracle}}  # diagnostic: the env's privileged goal distance
+  # without the public code's min shift: R_t = -(the distances to go), a return that does not
+  # count steps (with the shift every step adds r - m >= 0)
+  oracle_unshifted: {reward: {name: oracle}, subtract_min: false}
 methods:
   ARP-DT:                                       # the frozen mini-CLIP's reward
     config: configs/methods/arp_dt.yaml
@@ -56,6 +59,10 @@ methods:
     config: configs/methods/arp_dt.yaml
     label: oracle
     overrides: {model.init_args.return_loss.scale: 0.1}
+  ARP-DT (oracle, unshifted, R scale 0.1):
+    config: configs/methods/arp_dt.yaml
+    label: oracle_unshifted
+    overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle, no return bias):
     config: configs/methods/arp_dt.yaml
     label: oracle
@@ -76,6 +83,8 @@ methods:
     label: oracle
     overrides: {model.init_args.return_loss.scale: 1.0, trainer.max_steps: 3600}
 orderings:
+  - order: ARP-DT (oracle, unshifted, R scale 0.1) > ARP-DT (oracle, R scale 0.1)
+    claim: a return that does not count steps helps
   - order: ARP-DT (R scale 0.1) > ARP-DT
     claim: the frozen reward's return, brought into the frame tokens' range, helps
   - order: ARP-DT (oracle, R scale 0.1) > ARP-DT (oracle)
