@@ -48,11 +48,14 @@ def auto_return_scale(returns: np.ndarray) -> float:
 
 
 def return_normalization(train_rewards: np.ndarray, offsets: np.ndarray, gamma: float,
-                         subtract_min: bool, return_scale: float | None) -> tuple[float, float]:
-    """A label's m and scale: m the training store's minimum reward (0 without
-    ``subtract_min``); the scale ``return_scale``, else the smallest power of ten over the
-    training store's min-shifted returns-to-go (``offsets``: its episodes)."""
-    offset = float(train_rewards.min()) if subtract_min else 0.0
+                         subtract_min: bool, return_scale: float | None,
+                         subtract_max: bool = False) -> tuple[float, float]:
+    """A label's m and scale: m the training store's minimum reward (``subtract_min``), its
+    maximum (``subtract_max``: every r - m <= 0, so a return falls with each step to go
+    instead of counting them up), else 0; the scale ``return_scale``, else the smallest power
+    of ten over the training store's shifted returns-to-go (``offsets``: its episodes)."""
+    offset = (float(train_rewards.min()) if subtract_min
+              else float(train_rewards.max()) if subtract_max else 0.0)
     scale = return_scale or auto_return_scale(
         returns_to_go(min_normalized(train_rewards, offset), offsets, gamma))
     return offset, scale

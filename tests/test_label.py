@@ -59,6 +59,11 @@ def test_the_labels_normalization_comes_from_the_training_rewards():
     assert return_normalization(r, offsets, 1.0, True, None) == (1.0, 100.0)  # max R_t 28
     assert return_normalization(r, offsets, 1.0, False, None) == (0.0, 100.0)  # max R_t 30
     assert return_normalization(r, offsets, 1.0, True, 50.0) == (1.0, 50.0)
+    # the max shift: r - 20 = (-19, -18, -17, -10, 0), so R_t = (-54, -35, -17, -10, 0): the
+    # longer the way to go, the lower the return
+    assert return_normalization(r, offsets, 1.0, False, None, subtract_max=True) == (20.0, 100.0)
+    assert normalized_returns(r, offsets, 20.0, 100.0, 1.0).tolist() == pytest.approx(
+        [-0.54, -0.35, -0.17, -0.10, 0.0])
     assert normalized_returns(r, offsets, 1.0, 100.0, 1.0).tolist() == pytest.approx(
         [0.03, 0.03, 0.02, 0.28, 0.19])
 
@@ -109,6 +114,21 @@ def test_gamma_and_no_min_normalization(stores):
     r = store.read("labels/arp/reward")
     assert store.label_attrs("arp")["reward_offset"] == 0.0
     assert np.allclose(store.read("labels/arp/return"), returns_to_go(r, store.offsets, 0.9) / 10,
+                       atol=1e-5)
+
+
+def test_the_max_shift_gives_returns_that_fall_with_the_steps_to_go(stores):
+    with pytest.raises(ValueError, match="subtract_min and subtract_max"):
+        label([stores[0]], encoder=ENCODER, returns=ReturnSettings(subtract_max=True))
+    label([stores[0]], encoder=ENCODER,
+          returns=ReturnSettings(subtract_min=False, subtract_max=True))
+    store = TrajectoryStore(stores[0])
+    r = store.read("labels/arp/reward")
+    attrs = store.label_attrs("arp")
+    assert attrs["subtract_max"] and attrs["reward_offset"] == pytest.approx(r.max())
+    returns = store.read("labels/arp/return")
+    assert (returns <= 0).all()
+    assert np.allclose(returns, returns_to_go(r - r.max(), store.offsets) / attrs["return_scale"],
                        atol=1e-5)
 
 

@@ -118,15 +118,21 @@ class ReturnSettings:
         gamma: discount of the return-to-go (1 in the paper).
         subtract_min: m = the training store's minimum reward (0 otherwise).
         return_scale: divide returns by this; null picks a power of ten (recorded).
+        subtract_max: m = the training store's maximum reward instead (with subtract_min
+            false): a diagnostic return that does not count the steps to go.
     """
 
     gamma: float = 1.0
     subtract_min: bool = True
     return_scale: float | None = None
+    subtract_max: bool = False
 
     def check(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"returns.gamma: expected 0 < gamma <= 1, got {self.gamma}")
+        if self.subtract_min and self.subtract_max:
+            raise ValueError("returns: subtract_min and subtract_max exclude each other; set "
+                             "subtract_min: false with subtract_max: true")
         if self.return_scale is not None and self.return_scale <= 0:
             raise ValueError("returns.return_scale: expected a positive number or null, got "
                              f"{self.return_scale}")
@@ -134,7 +140,7 @@ class ReturnSettings:
     def normalization(self, train_rewards: np.ndarray, offsets: np.ndarray) -> tuple[float, float]:
         """m and the scale, from the training store's rewards and episode ``offsets``."""
         return return_normalization(train_rewards, offsets, self.gamma, self.subtract_min,
-                                    self.return_scale)
+                                    self.return_scale, self.subtract_max)
 
 
 @dataclass(frozen=True)
@@ -228,6 +234,8 @@ class Labeller:
             "instruction": self.target_of(store) or "goal: each episode's final frame",
             "gamma": returns.gamma,
             "subtract_min": returns.subtract_min,
+            # only when set, so that the labels made before the option keep their fingerprints
+            **({"subtract_max": True} if returns.subtract_max else {}),
             "reward_offset": offset,
             "return_scale": scale,
             "train_store": str(train.path),

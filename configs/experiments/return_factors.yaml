@@ -35,6 +35,9 @@ labels:
   # without the public code's min shift: R_t = -(the distances to go), a return that does not
   # count steps (with the shift every step adds r - m >= 0)
   oracle_unshifted: {reward: {name: oracle}, subtract_min: false}
+  # the frozen mini-CLIP's reward shifted by its maximum (r - max r <= 0): its return, like
+  # the unshifted oracle's (whose maximum is 0, at the goal), falls with the steps to go
+  arp_max_shift: {subtract_min: false, subtract_max: true}
 methods:
   ARP-DT:                                       # the frozen mini-CLIP's reward
     config: configs/methods/arp_dt.yaml
@@ -62,6 +65,10 @@ methods:
   ARP-DT (oracle, unshifted, R scale 0.1):
     config: configs/methods/arp_dt.yaml
     label: oracle_unshifted
+    overrides: {model.init_args.return_loss.scale: 0.1}
+  ARP-DT (max shift, R scale 0.1):
+    config: configs/methods/arp_dt.yaml
+    label: arp_max_shift
     overrides: {model.init_args.return_loss.scale: 0.1}
   ARP-DT (oracle, no return bias):
     config: configs/methods/arp_dt.yaml
