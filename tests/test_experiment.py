@@ -172,6 +172,8 @@ ARP_DT = str(ROOT / "configs/methods/arp_dt.yaml")
      r"orderings\[0\].order: 'GC-DT' is not a method of this experiment \(methods: ARP-DT,"),
     ({"orderings": [{"order": "ARP-DT > InstructRL", "tasks": ["Maze IV"]}]},
      r"orderings\[0\].tasks: 'Maze IV' is not a task of this experiment"),
+    ({"tasks": {"Maze I": {**MAZE_I, "score_expert": "maze_bsf"}}},
+     r"tasks.Maze I.score_expert: unknown expert 'maze_bsf'; registered experts: "),
     ({"max_steps": 0}, r"max_steps must be at least 1, got 0"),
     ({"jobs": 0}, r"jobs must be at least 1, got 0"),
     ({"reward_map_levels": -1}, r"reward_map_levels must be at least 0, got -1"),
@@ -228,6 +230,14 @@ def test_the_oracle_ceiling_maps_no_state_reward_and_marks_its_methods(monkeypat
     out = capsys.readouterr().out
     assert "label maze_i oracle " in out and "fit ARP-DT (oracle) seed 0 on maze_i " in out
     assert all(run.task.envs["test"].endswith("-dev-v0") for run in plan.runs)
+    # the planner normalizes the scores of the agents trained on the PPO agent's demos
+    experts = {job.name: job.settings[0]["expert"] for job in plan.jobs
+               if job.name.startswith("evaluate ARP-DT seed 0 on Maze I ")
+               or job.name == "evaluate ARP-DT seed 0 on Maze I"}
+    assert experts == {"evaluate ARP-DT seed 0 on Maze I": "maze_bfs",
+                       "evaluate ARP-DT seed 0 on Maze I (Boltzmann demos)":
+                           {"name": "boltzmann", "temperature": 0.7, "persistence": 0.9},
+                       "evaluate ARP-DT seed 0 on Maze I (PPO demos)": "maze_bfs"}
 
 
 def planned_jobs(monkeypatch, args: list[str]) -> dict[str, str]:

@@ -23,11 +23,12 @@ import yaml
 
 from arp_lightning.configs import resolve_config
 from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error, did_you_mean
+from arp_lightning.registry import EXPERTS
 
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
 TARGET_QUANTILE = 0.9  # the target return at deployment: this quantile of the training returns
 TASK_FIELDS = ("data", "dataset", "envs", "fit", "finetune", "pretrain", "return_weight",
-               "quantile", "methods", "overrides", "step_budget")
+               "quantile", "methods", "overrides", "step_budget", "score_expert")
 PRETRAIN_FIELDS = ("config", "into")
 METHOD_FIELDS = ("config", "label", "overrides", "paper")
 
@@ -102,7 +103,9 @@ class Pretrain:
 class Task:
     """``fit``: the configs every fit on the task starts from (trainer, DataModule), before
     the method's; ``methods``: overlays after a method's own configs; ``quantile``: the target
-    return's quantile at deployment (the paper's 0.9; 0.5 on RLBench, appendix D)."""
+    return's quantile at deployment (the paper's 0.9; 0.5 on RLBench, appendix D);
+    ``score_expert``: the expert that normalizes the scores, where it is not the
+    demonstrations' own."""
 
     name: str
     dataset: Dataset
@@ -115,10 +118,16 @@ class Task:
     pretrain: Pretrain | None = None
     step_budget: float = 1.0
     fit: tuple[str, ...] = ()
+    score_expert: Any = None
 
     @property
     def slug(self) -> str:
         return slug(self.name)
+
+    @property
+    def scoring_expert(self) -> Any:
+        """The expert whose success on the scored levels normalizes the scores."""
+        return self.dataset.expert if self.score_expert is None else self.score_expert
 
 
 @dataclass(frozen=True)
@@ -221,11 +230,22 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
         if isinstance(budget, bool) or not (isinstance(budget, (int, float)) and budget > 0):
             raise ConfigError(f"{where}.step_budget: expected a positive multiple of the "
                               f"scale's max_steps, got {budget!r}")
+        score_expert = entry.get("score_expert")
+        if score_expert is not None:
+            _check_expert(score_expert, f"{where}.score_expert")
         out.append(Task(name, dataset, dict(envs), finetune, entry.get("return_weight"),
                         dict(entry.get("overrides") or {}), methods, quantile,
                         _pretrain(entry.get("pretrain"), f"{where}.pretrain"), float(budget),
-                        fit))
+                        fit, score_expert))
     return out
+
+
+def _check_expert(spec: Any, where: str) -> None:
+    """``spec`` names a registered expert (a name, or ``{name: ..., <kwargs>}``)."""
+    name = spec.get("name") if isinstance(spec, dict) else spec
+    if not isinstance(name, str) or name not in EXPERTS:
+        raise ConfigError(f"{where}: unknown expert {name!r}; registered experts: "
+                          f"{', '.join(EXPERTS.names())}")
 
 
 def _pretrain(entry: Any, where: str) -> Pretrain | None:

@@ -178,7 +178,7 @@ def evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Cont
     target return R_0 (section 3.2); without one the job's key is as before."""
     config, folder = ctx.config, run_dir / task.slug
     kwargs = dict(envs=task.envs, episodes=config.eval_episodes,
-                  batch_size=config.eval_batch_size, seed=seed, expert=task.dataset.expert,
+                  batch_size=config.eval_batch_size, seed=seed, expert=task.scoring_expert,
                   cache_dir=config.cache_dir, env_kwargs=config.eval_env_kwargs,
                   env_instruction=True,
                   hparams={"method": method.name, "task": task.name, "seed": seed,
@@ -200,7 +200,7 @@ def cycle_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context
               fit: Job) -> Job:
     """Cycle-consistency of the agent's hidden states on the task's test env (section 4.5)."""
     config, folder = ctx.config, run_dir / task.slug
-    kwargs = dict(env=task.envs["test"], seed=seed, expert=task.dataset.expert,
+    kwargs = dict(env=task.envs["test"], seed=seed, expert=task.scoring_expert,
                   batch_size=config.eval_batch_size, cache_dir=config.cache_dir,
                   env_kwargs=config.eval_env_kwargs, env_instruction=True, quantile=task.quantile,
                   **(config.cycle or {}))
@@ -220,7 +220,7 @@ def reward_map_job(task: Task, lb: Label, ctx: Context, tuning: Job | None) -> J
     levels, encoder = ctx.config.reward_map_levels, ctx.encoder
     kwargs = dict(envs=list(dict.fromkeys(task.envs.values())), levels=levels,
                   reward=lb.options.get("reward"), instruction=lb.options.get("instruction"),
-                  expert=task.dataset.expert, env_kwargs=task.dataset.env_kwargs,
+                  expert=task.scoring_expert, env_kwargs=task.dataset.env_kwargs,
                   plot_levels=min(levels, 6))
 
     def args(results: list[dict[str, Any]]) -> tuple:

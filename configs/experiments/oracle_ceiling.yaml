@@ -37,6 +37,8 @@ tasks:
     data: configs/tasks/maze_i/data_ppo.yaml  # (arp train-expert --config configs/tasks/maze_i/ppo.yaml first)
     fit: configs/tasks/maze_i/fit.yaml
     envs: {train: arp/MazeI-train-v0, test: arp/MazeI-dev-v0}
+    score_expert: maze_bfs          # the exact planner normalizes, not the PPO agent (the
+                                    # Boltzmann expert above succeeds on every level, as it does)
   CoinRun-bluegem:
     data: configs/tasks/coinrun/data.yaml
     fit: configs/tasks/coinrun/fit.yaml
