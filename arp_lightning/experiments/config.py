@@ -31,13 +31,14 @@ class ExperimentConfig:
             deployment, default 0.9>, dataset: name, methods: {<method>: <overlay(s) over
             its configs on this task>}, overrides: {dotted.key: value}, pretrain:
             {config: <arp fit config(s)>, into: model.init_args.<key>}, step_budget,
-            score_expert}``; tasks with the same data share a dataset and its agents. ``pretrain``: a representation
-            trained once per dataset on its train / val stores (MV-MWM's autoencoder on Pick
-            Up Cup), whose final checkpoint each fit gets at ``into``. ``step_budget``: the
-            task's fits run this multiple of a scale's ``max_steps`` (default 1; a scale that
-            budgets epochs keeps them). ``score_expert``: the expert whose success on the
-            same levels normalizes the scores and plays the reward maps (default: the data
-            config's; the exact planner where the demonstrations are an RL agent's).
+            score_expert}``; tasks with the same data share a dataset and its agents.
+            ``pretrain``: a representation trained once per dataset on its train / val stores
+            (MV-MWM's autoencoder on Pick Up Cup), whose final checkpoint each fit gets at
+            ``into``. ``step_budget``: the task's fits run this multiple of a scale's
+            ``max_steps`` (default 1; a scale that budgets epochs keeps them).
+            ``score_expert``: the expert whose success on the same levels normalizes the
+            scores and plays the reward maps (default: the data config's; the exact planner
+            where the demonstrations are an RL agent's).
         methods: method name -> its ``arp fit`` config (or a list: a config, then overlays),
             or ``{config, label, overrides, paper: {<task>: {train, test, <cycle pair>,
             source}}}``.
