@@ -70,6 +70,12 @@ methods:
     config: configs/methods/arp_dt.yaml
     label: arp_max_shift
     overrides: {model.init_args.return_loss.scale: 0.1}
+  ARP-DT (R scale 0.1, no return bias, lambda 0.1):  # the factors combined: the official
+    config: configs/methods/arp_dt.yaml             # code's return token, Table 7's lambda
+    overrides:
+      model.init_args.return_loss.scale: 0.1
+      model.init_args.return_loss.embedding_bias: false
+      model.init_args.return_loss.weight: 0.1
   ARP-DT (oracle, no return bias):
     config: configs/methods/arp_dt.yaml
     label: oracle
