@@ -23,7 +23,7 @@ import yaml
 
 from arp_lightning.configs import resolve_config
 from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error, did_you_mean
-from arp_lightning.registry import EXPERTS
+from arp_lightning.registry import EXPERTS, RegistryError
 
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
 TARGET_QUANTILE = 0.9  # the target return at deployment: this quantile of the training returns
@@ -242,10 +242,10 @@ def parse_tasks(tasks: dict[str, dict[str, Any]], data_dir: Path,
 
 def _check_expert(spec: Any, where: str) -> None:
     """``spec`` names a registered expert (a name, or ``{name: ..., <kwargs>}``)."""
-    name = spec.get("name") if isinstance(spec, dict) else spec
-    if not isinstance(name, str) or name not in EXPERTS:
-        raise ConfigError(f"{where}: unknown expert {name!r}; registered experts: "
-                          f"{', '.join(EXPERTS.names())}")
+    try:
+        EXPERTS.get(spec.get("name") if isinstance(spec, dict) else spec)
+    except RegistryError as err:
+        raise ConfigError(f"{where}: {err}") from None
 
 
 def _pretrain(entry: Any, where: str) -> Pretrain | None:
