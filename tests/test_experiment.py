@@ -99,6 +99,33 @@ def test_only_methods_plans_those_methods_with_the_whole_files_jobs(capsys):
     assert not any(name in line for line in core for name in ("fit BC", "GC-DT", "goal_image"))
 
 
+def test_a_selections_jobs_have_the_whole_files_keys(monkeypatch, capsys):
+    """BC alone on CoinRun reads the base label's patch tokens without the augmented copies
+    the file's other methods need: its base label is still made with both, so that a share
+    of the file run on its own leaves every record the whole file's report reads."""
+    from arp_lightning import pipeline
+
+    keys: dict[bool, dict[str, str]] = {}
+
+    def capture(pipe, phases):
+        keys[selection] = {job.name: pipeline.lineage(job) for _, phase in phases
+                           for job in phase}
+        return []
+
+    monkeypatch.setattr(pipeline, "dry_run_lines", capture)
+    for selection in (False, True):
+        main(["experiment", "--config", str(ROOT / "configs/experiments/paper_main.yaml"),
+              "--config", str(ROOT / "configs/experiments/scales/learn.yaml"),
+              "--dry_run", "true", "--out_dir", "/nonexistent/runs", "--data_dir",
+              "/nonexistent/data", "--ledger_dir", "/nonexistent/ledger",
+              *(["--only_methods", '["BC"]', "--only_tasks", '["CoinRun"]'] if selection
+                else [])])
+    capsys.readouterr()
+    share, whole = keys[True], keys[False]
+    assert "label coinrun arp" in share and "fit BC seed 0 on coinrun" in share
+    assert {name: whole[name] for name in share} == share
+
+
 def test_only_tasks_plans_those_tasks_with_the_whole_files_jobs(capsys):
     paper_main = ROOT / "configs/experiments/paper_main.yaml"
     learn = ROOT / "configs/experiments/scales/learn.yaml"

@@ -14,7 +14,6 @@ from pathlib import Path
 
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments.design import Experiment
-from arp_lightning.experiments.labels import label_caches
 from arp_lightning.experiments.spec import BASE_LABEL, Dataset, Method, Task
 from arp_lightning.experiments.stage_jobs import (
     Context,
@@ -122,8 +121,7 @@ class _Builder:
         self.collects[dataset.name] = [
             self.keep("collect", collect_job(dataset, split))
             for split in sorted(dataset.splits, key=lambda split: split != "train")]
-        caches = label_caches([m for t in self.experiment.tasks if t.dataset == dataset
-                               for m in self.experiment.methods[t.name]])
+        caches = self.experiment.caches[dataset.name]
         previous: Job | None = None
         for lb in self.experiment.labels:
             if lb.finetune is None:
