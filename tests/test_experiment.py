@@ -144,7 +144,10 @@ def test_only_tasks_plans_those_tasks_with_the_whole_files_jobs(capsys):
     assert any("fit ARP-DT seed 2 on maze_ii " in line for line in maze_iii)
     assert any("collect" in line and "maze_ii" in line for line in maze_iii)
     assert not any(other in line for line in maze_iii
-                   for other in ("coinrun", "maze_i ", "maze_i/", "Maze I ", "Maze II "))
+                   for other in ("coinrun", "maze_i ", "maze_i/", "Maze I "))
+    # its training env is Maze II's: Maze II's evaluation plays it, Maze III's the test env
+    assert any("evaluate ARP-DT seed 2 on Maze II " in line for line in maze_iii)
+    assert any("evaluate ARP-DT seed 2 on Maze III (test) " in line for line in maze_iii)
 
 
 def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys):
@@ -164,6 +167,50 @@ def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys
     with pytest.raises(SystemExit, match=r"tasks.CoinRun-bluegem: 'fit ARP-DT seed 0 on coinrun' "
                                          r"is made by two tasks with different settings"):
         main(["experiment", "--tasks", json.dumps(tasks), *common])
+
+
+
+def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
+        tmp_path, monkeypatch, capsys):
+    """CoinRun-bluegem scores CoinRun's agents on CoinRun's training env: CoinRun's evaluation
+    plays it, bluegem's only its own test env, and bluegem's row takes its train score from
+    CoinRun's record."""
+    from arp_lightning.experiments import runner
+    from arp_lightning.pipeline import lineage
+
+    coinrun = {"data": str(ROOT / "configs/tasks/coinrun/data.yaml"),
+               "fit": str(ROOT / "configs/tasks/coinrun/fit.yaml")}
+    tasks = {"CoinRun": coinrun,
+             "CoinRun-bluegem": {**coinrun, "envs": {"train": "arp/CoinRun-train-v0",
+                                                     "test": "arp/CoinRunBluegem-test-v0"}}}
+    args = ["experiment", "--tasks", json.dumps(tasks), "--out_dir", str(tmp_path / "runs"),
+            "--data_dir", str(tmp_path / "data"), "--ledger_dir", str(tmp_path / "ledger"),
+            "--seeds", "[0]", "--reward_map_levels", "0",
+            "--methods", f"{{ARP-DT: {ROOT / 'configs/methods/arp_dt.yaml'}}}"]
+    plans, build = [], runner.build_plan
+    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    main([*args, "--dry_run", "true"])
+    planned = [line for line in capsys.readouterr().out.splitlines() if "  evaluate" in line]
+    assert len(planned) == 2
+    assert "to run   evaluate ARP-DT seed 0 on CoinRun " in planned[0]
+    assert "to run   evaluate ARP-DT seed 0 on CoinRun-bluegem (test) " in planned[1]
+    (plan,) = plans
+    first, second = (run.evaluations for run in plan.runs)
+    assert first["train"] is first["test"] is second["train"] is not second["test"]
+    assert second["test"].settings[0]["envs"] == {"test": "arp/CoinRunBluegem-test-v0"}
+
+    def record(job, scores):
+        job.record.save(lineage(job), {"scores": {"seed": 0, **scores}}, 1.0)
+
+    record(first["train"], {"train/expert_normalized_score": 0.9,
+                            "test/expert_normalized_score": 0.6})
+    record(second["test"], {"test/expert_normalized_score": 0.7})
+    main(args)  # both evaluations are recorded: nothing runs, the report is written
+    assert " done in " not in capsys.readouterr().out.replace("arp experiment: done in", "")
+    rows = (tmp_path / "ledger/results.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[:5] for row in rows] == [["CoinRun", "ARP-DT", "0", "0.9", "0.6"],
+                                                    ["CoinRun-bluegem", "ARP-DT", "0", "0.9",
+                                                     "0.7"]]
 
 
 MAZE_I = {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),

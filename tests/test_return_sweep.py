@@ -155,14 +155,14 @@ def test_an_experiments_sweep_reaches_only_return_conditioned_evaluations(monkey
     runs, keys = planned_runs(monkeypatch, ["--return_sweep", "[0.5, 1.0]"])
     swept = set()
     for run in runs:
-        kwargs = run.evaluate.args([{"ckpt": "final.ckpt"}])[2]
+        kwargs = run.evaluations["test"].args([{"ckpt": "final.ckpt"}])[2]
         if "return_quantiles" in kwargs:
             assert kwargs["return_quantiles"] == [0.5, 1.0]
-            swept.add(run.evaluate.name)
-    assert {run.method.name for run in runs if run.evaluate.name in swept} == {"ARP-DT",
+            swept.add(run.evaluations["test"].name)
+    assert {run.method.name for run in runs if run.evaluations["test"].name in swept} == {"ARP-DT",
                                                                               "ARP-DT+"}
     assert {name for name in keys if keys[name] != plain_keys[name]} == swept
-    assert all("return_quantiles" not in run.evaluate.args([{"ckpt": "x"}])[2]
+    assert all("return_quantiles" not in run.evaluations["test"].args([{"ckpt": "x"}])[2]
                for run in plain_runs)
     capsys.readouterr()
 

@@ -3,7 +3,9 @@ fine-tune + relabel, fit + evaluate (+ cycle-consistency and reward maps). Each 
 covers its settings and the results it depends on, so changing a config file, a scale or an
 upstream output reruns exactly the jobs it affects (:mod:`.stage_jobs` makes each job).
 Evaluations, cycle-consistency and reward maps also keep their results in the ledger
-(:mod:`.ledger`), which makes them done whatever is left of the rest.
+(:mod:`.ledger`), which makes them done whatever is left of the rest. An env that two tasks
+score with the same agent and settings (CoinRun-bluegem's training env is CoinRun's) is played
+once, by the first task of the file, and both tasks read that record.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from arp_lightning.experiments.stage_jobs import (
     collect_job,
     cycle_job,
     evaluate_job,
+    evaluation_settings,
     finetune_job,
     fit_job,
     label_job,
@@ -34,12 +37,13 @@ Phase = tuple[str, list[Job]]  # a title and its jobs
 
 @dataclass
 class Run:
-    """One method trained with one seed on one task's dataset, scored on that task."""
+    """One method trained with one seed on one task's dataset, scored on that task:
+    ``evaluations[env name]`` is the job whose record holds the scores on that env."""
 
     task: Task
     method: Method
     seed: int
-    evaluate: Job
+    evaluations: dict[str, Job]
     cycle: Job | None
 
 
@@ -61,12 +65,13 @@ class Plan:
                                   if run.method.label in self.diagnostic_labels))
 
 
-def build_plan(experiment: Experiment, ctx: Context) -> Plan:
-    """Every job of the experiment, in its phase: per dataset the collections, the labels
-    (chained: one writer per store at a time), the fine-tunings and relabels; per task,
-    method and seed the fit (shared by tasks on one dataset), evaluation and
-    cycle-consistency; per task and label a reward map."""
-    builder = _Builder(experiment, ctx)
+def build_plan(experiment: Experiment, ctx: Context, whole: Experiment | None = None) -> Plan:
+    """Every job of the experiment, a share of the ``whole`` file's (None: the experiment
+    is the whole file), in its phase: per dataset the collections, the labels (chained: one
+    writer per store at a time), the fine-tunings and relabels; per task, method and seed the
+    fit (shared by tasks on one dataset), evaluation (an env shared with an earlier task of
+    the file: that task's) and cycle-consistency; per task and label a reward map."""
+    builder = _Builder(experiment, ctx, whole or experiment)
     for dataset in builder.datasets:
         builder.collect_and_label(dataset)
     for task in experiment.tasks:
@@ -86,8 +91,8 @@ class _Builder:
     """The jobs of a plan as they are made, phase by phase, and the jobs later ones depend
     on: each dataset's collections, each (dataset, label)'s label and fine-tuning."""
 
-    def __init__(self, experiment: Experiment, ctx: Context) -> None:
-        self.experiment, self.ctx = experiment, ctx
+    def __init__(self, experiment: Experiment, ctx: Context, whole: Experiment) -> None:
+        self.experiment, self.ctx, self.whole = experiment, ctx, whole
         self.datasets = list({t.dataset.name: t.dataset for t in experiment.tasks}.values())
         self.phases: dict[str, list[Job]] = {k: [] for k in ("collect", "label", "finetune",
                                                               "fit")}
@@ -174,16 +179,51 @@ class _Builder:
                 run_dir = self.ctx.runs / task.dataset.slug / method.slug / f"seed_{seed}"
                 fit = self.keep("fit", fit_job(task, method, seed, run_dir, self.ctx, labelled),
                                 owner)
-                evaluate = self.keep("fit", evaluate_job(task, method, seed, run_dir, self.ctx,
-                                                         fit))
+                evaluations = self.evaluations(task, method, seed, run_dir, fit)
                 cycle = (self.keep("fit", cycle_job(task, method, seed, run_dir, self.ctx, fit))
                          if config.cycle is not None else None)
-                self.runs.append(Run(task, method, seed, evaluate, cycle))
+                self.runs.append(Run(task, method, seed, evaluations, cycle))
         if config.reward_map_levels > 0:
             for lb in (lb for lb in self.experiment.labels if not lb.diagnostic):
                 tuning = self.finetunes.get((task.dataset.name, lb.name))
                 job = self.keep("fit", reward_map_job(task, lb, self.ctx, tuning))
                 self.reward_maps.setdefault(task.name, {})[lb.name] = job
+
+
+    def evaluations(self, task: Task, method: Method, seed: int, run_dir: Path,
+                    fit: Job) -> dict[str, Job]:
+        """Per env of ``task``, the job that scores the agent on it: that of the first task
+        of the whole file that plays the env with this agent (its dataset, the method, the
+        seed) and the same :func:`evaluation_settings` but for ``hparams`` (which only
+        label TensorBoard), each such job playing the envs it is first to play."""
+        def common(other: Task) -> str:
+            other_method = next(m for m in self.whole.methods[other.name]
+                                if m.name == method.name)
+            settings = evaluation_settings(other, other_method, seed, self.ctx)
+            return json.dumps({k: v for k, v in settings.items() if k != "hparams"},
+                              default=str)
+
+        first: dict[tuple[str, str, str], str] = {}  # (env name, id, settings) -> task name
+        tasks = {}
+        for other in self.whole.tasks:
+            if other.dataset == task.dataset and any(
+                    m.name == method.name for m in self.whole.methods[other.name]):
+                tasks[other.name], shared = other, common(other)
+                for name, env_id in other.envs.items():
+                    first.setdefault((name, env_id, shared), other.name)
+            if other.name == task.name:
+                break
+        owner = {name: first[name, env_id, common(task)] for name, env_id in task.envs.items()}
+        jobs = {}
+        for player in map(tasks.get, dict.fromkeys(owner.values())):
+            played = {name: env_id for name, env_id in player.envs.items()
+                      if first[name, env_id, common(player)] == player.name}
+            player_method = next(m for m in self.whole.methods[player.name]
+                                 if m.name == method.name)
+            jobs[player.name] = self.keep("fit", evaluate_job(
+                player, player_method, seed, run_dir, self.ctx, fit, played),
+                f"tasks.{task.name}")
+        return {name: jobs[player] for name, player in owner.items()}
 
 
 def _titled(builder: _Builder, experiment: Experiment, ctx: Context) -> list[Phase]:

@@ -70,7 +70,7 @@ def _run(config: ExperimentConfig, chosen: Experiment, whole: Experiment, launch
     from arp_lightning.pipeline import Pipeline, dry_run_lines
 
     ctx = Context.of(config, launcher.slots(config.jobs))
-    plan = build_plan(chosen, ctx)
+    plan = build_plan(chosen, ctx, whole)
     total = len(plan.phases) + 1
     phases = [(f"[{i}/{total}] {title}", phase) for i, (title, phase) in enumerate(plan.phases, 1)]
     pipeline = Pipeline(prefix, config.jobs, config.torch_threads, launcher)
@@ -105,12 +105,13 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
     runs: dict[str, dict[str, list[SeedRun]]] = {}
     paper = {}
     for run in plan.runs:
-        evaluation = recorded(run.evaluate)
-        if evaluation is None:
+        evaluations = {name: recorded(job) for name, job in run.evaluations.items()}
+        if None in evaluations.values():
             continue
+        scores = task_scores({name: e["scores"] for name, e in evaluations.items()})
         cycle = recorded(run.cycle) if run.cycle is not None else None
         runs.setdefault(run.task.name, {}).setdefault(run.method.name, []).append(
-            SeedRun(run.seed, evaluation["scores"], cycle["table"] if cycle else None))
+            SeedRun(run.seed, scores, cycle["table"] if cycle else None))
         paper[run.method.name] = run.method.paper
     reward_maps: dict[str, dict[str, RewardMap]] = {}
     for task, maps in plan.reward_maps.items():
@@ -122,3 +123,18 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
                                                                 job.record.images(result))
     return experiment_report(config.ledger_folder, runs, paper, config.orderings, reward_maps,
                              config.title, config.notes, plan.diagnostic_methods)
+
+
+def task_scores(played: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A task's scores from the evaluations that played its envs (``played[env name]``, one
+    of them shared with another task): each env's entries (``<env>/...``, its
+    ``return_sweep``) from the evaluation that played it, the rest (checkpoint, seed, target
+    return), which the evaluations share, from the first."""
+    first = next(iter(played.values()))
+    scores = {k: v for k, v in first.items() if "/" not in k and k != "return_sweep"}
+    sweep = {}
+    for name, evaluation in played.items():
+        scores.update({k: v for k, v in evaluation.items() if k.startswith(f"{name}/")})
+        if name in evaluation.get("return_sweep", {}):
+            sweep[name] = evaluation["return_sweep"][name]
+    return {**scores, **({"return_sweep": sweep} if sweep else {})}

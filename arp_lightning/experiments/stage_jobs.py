@@ -170,23 +170,33 @@ def _scored(task: Task, method: Method, seed: int) -> str:
     return f"{method.name} seed {seed} on {task.name}"
 
 
-def evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context,
-                 fit: Job) -> Job:
-    """Scores on the task's envs; online rewards and text conditioning use each env's own
-    instruction (a new one on CoinRun-bluegem and Maze III, section 4.3). With the
-    experiment's ``return_sweep``, a return-conditioned method is also scored against the
-    target return R_0 (section 3.2); without one the job's key is as before."""
-    config, folder = ctx.config, run_dir / task.slug
-    kwargs = dict(envs=task.envs, episodes=config.eval_episodes,
-                  batch_size=config.eval_batch_size, seed=seed, expert=task.scoring_expert,
-                  cache_dir=config.cache_dir, env_kwargs=config.eval_env_kwargs,
-                  env_instruction=True,
-                  hparams={"method": method.name, "task": task.name, "seed": seed,
-                           "dataset": task.dataset.slug, "label": method.label},
-                  quantile=task.quantile)
+def evaluation_settings(task: Task, method: Method, seed: int, ctx: Context) -> dict[str, Any]:
+    """``arp evaluate``'s flat options for the agent on the task, but for its envs: online
+    rewards and text conditioning use each env's own instruction (a new one on
+    CoinRun-bluegem and Maze III, section 4.3). With the experiment's ``return_sweep``, a
+    return-conditioned method is also scored against the target return R_0 (section 3.2);
+    without one the job's key is as before."""
+    config = ctx.config
+    settings = dict(episodes=config.eval_episodes, batch_size=config.eval_batch_size, seed=seed,
+                    expert=task.scoring_expert, cache_dir=config.cache_dir,
+                    env_kwargs=config.eval_env_kwargs, env_instruction=True,
+                    hparams={"method": method.name, "task": task.name, "seed": seed,
+                             "dataset": task.dataset.slug, "label": method.label},
+                    quantile=task.quantile)
     if config.return_sweep is not None and method.reads_return:
-        kwargs["return_quantiles"] = list(config.return_sweep)
+        settings["return_quantiles"] = list(config.return_sweep)
+    return settings
+
+
+def evaluate_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context,
+                 fit: Job, envs: dict[str, str]) -> Job:
+    """Scores on ``envs``: the task's envs that no earlier task scores with the same agent
+    and :func:`evaluation_settings` (CoinRun-bluegem's training env is CoinRun's)."""
+    config, folder = ctx.config, run_dir / task.slug
+    kwargs = {"envs": envs, **evaluation_settings(task, method, seed, ctx)}
     name = f"evaluate {_scored(task, method, seed)}"
+    if envs != task.envs:
+        name += f" ({', '.join(envs)})"
     return Job(
         name=name, marker=folder / "evaluate.marker.json",
         log=folder / "evaluate.log", settings=[kwargs, steps.VERSIONS["evaluate"]],
