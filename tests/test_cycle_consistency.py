@@ -8,6 +8,7 @@ from arp_lightning.evaluation.cycle_consistency import (
     cycle_consistency,
     cycle_consistency_table,
     cycle_consistent_steps,
+    hidden_state_projection,
 )
 
 
@@ -50,3 +51,22 @@ def test_table_pairs_by_level_and_outcome():
 def test_missing_pair_type_is_nan():
     table = cycle_consistency_table([Trajectory(line(5), 0, True)])
     assert all(math.isnan(v) for v in table.values())
+
+
+def test_the_projection_puts_each_trajectorys_last_steps_on_the_first_two_components():
+    direction = torch.tensor([[3.0, 0.0, 4.0]]) / 5.0  # the states vary along this line only
+    succeeded = Trajectory(torch.arange(12.0)[:, None] * direction, level=0, success=True)
+    failed = Trajectory(-torch.arange(4.0)[:, None] * direction, level=0, success=False)
+    projected = hidden_state_projection([succeeded, failed], last_steps=10)
+    assert [(p["level"], p["success"], len(p["points"])) for p in projected] == [
+        (0, True, 10), (0, False, 4)]
+    first = [x for x, _ in projected[0]["points"]]
+    # steps 2..11 and 0..-3 around their mean (4.5), the sign fixed by the largest loading
+    mean = (sum(range(2, 12)) - sum(range(4))) / 14
+    assert first == pytest.approx([i - mean for i in range(2, 12)], abs=1e-4)
+    assert all(abs(y) < 1e-4 for p in projected for _, y in p["points"])
+    assert hidden_state_projection([succeeded, failed], last_steps=10) == projected
+    flat = hidden_state_projection([Trajectory(torch.arange(3.0)[:, None], 1, True)])
+    assert flat == [{"level": 1, "success": True, "points": [[-1.0, 0.0], [0.0, 0.0],
+                                                              [1.0, 0.0]]}]
+    assert hidden_state_projection([]) == []

@@ -18,14 +18,15 @@ from arp_lightning.cli import main
 from arp_lightning.errors import ConfigError
 from arp_lightning.experiments import steps
 from arp_lightning.experiments.arguments import budget_arguments
+from arp_lightning.experiments.orderings import check_ordering, gaps_within_spread, ordering_verdict
 from arp_lightning.experiments.report import (
+    RewardMap,
     SeedRun,
-    check_ordering,
     experiment_report,
-    gaps_within_spread,
     orderings_section,
     outcome_tables,
 )
+from arp_lightning.experiments.sensitivity_report import sensitivity_tables
 from arp_lightning.pipeline import Job, Pipeline
 from tests.test_jobs import fail, write_text
 
@@ -455,12 +456,20 @@ def test_an_ordering_inside_the_seed_spread_is_called_a_tie():
         "BC": [{"test/expert_normalized_score": v} for v in (0.10, 0.10, 0.11)]}}
     ordering = {"order": "ARP-DT > InstructRL > BC"}
     assert check_ordering(scores, ordering, "Maze III")[0] == "holds"
+    assert ordering_verdict(scores, ordering, "Maze III") == ("a tie at these seeds (the means "
+                                                              "hold)")
     assert gaps_within_spread(scores, ordering, "Maze III") == [
         "ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against std 0.029"]
-    text = orderings_section(scores, [ordering], ["Maze III"], {})
-    assert text.splitlines()[-1] == ("    - within one seed std (a tie at these seeds): "
-                                     "ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against "
-                                     "std 0.029")
+    text = orderings_section(scores, [ordering], ["Maze III"], {}).splitlines()
+    assert text[2:4] == [
+        "  - Maze III: ARP-DT 0.267 > InstructRL 0.257 > BC 0.103: **a tie at these seeds "
+        "(the means hold)**",
+        "    - within one seed std: ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against std "
+        "0.029"]
+    reversed_tie = {"order": "InstructRL > ARP-DT"}
+    assert ordering_verdict(scores, reversed_tie, "Maze III") == ("a tie at these seeds (the "
+                                                                  "means do not)")
+    assert ordering_verdict(scores, {"order": "ARP-DT > BC"}, "Maze III") == "holds"
     # equal means are equal, whatever float32 made of the seeds' fractions
     tied = {"CoinRun": {"ARP-DT": [{"test/expert_normalized_score": np.float32(v)}
                                    for v in (0.68, 0.58, 0.66)],
@@ -470,6 +479,35 @@ def test_an_ordering_inside_the_seed_spread_is_called_a_tie():
     assert check_ordering(tied, {"order": "ARP-DT >= InstructRL"}, "CoinRun")[0] == "holds"
     one_seed = {"Maze III": {m: runs[:1] for m, runs in scores["Maze III"].items()}}
     assert gaps_within_spread(one_seed, ordering, "Maze III") == []
+    assert ordering_verdict(one_seed, ordering, "Maze III") == "holds"  # no spread: no tie
+
+
+def test_an_ordering_that_fails_shows_the_return_sensitivity_and_goal_misgeneralization():
+    def run(score, misgen, tv=None):
+        out = {"test/expert_normalized_score": score, "test/goal_misgeneralization": misgen}
+        if tv is not None:
+            out.update({"return_sensitivity/permuted/tv": tv,
+                        "return_sensitivity/frame/tv": 0.3})
+        return out
+
+    scores = {"Maze II": {"ARP-DT": [run(0.20, 0.30, 0.01), run(0.22, 0.32, 0.03)],
+                          "InstructRL": [run(0.40, 0.10), run(0.42, 0.12)]}}
+    maps = {"Maze II": {"arp": RewardMap({"arp/MazeII-test-v0": {"spearman": 0.25}}, [])}}
+    ordering = {"order": "ARP-DT > InstructRL", "claim": "ARP beats text"}
+    assert ordering_verdict(scores, ordering, "Maze II") == "does not hold"
+    assert orderings_section(scores, [ordering], ["Maze II"], maps).splitlines()[1:] == [
+        "- **ARP beats text** (test/expert_normalized_score):",
+        "  - Maze II: ARP-DT 0.210 > InstructRL 0.410: **does not hold**",
+        "    - return sensitivity (another window's R_t): ARP-DT tv 0.020 (frames 0.300)",
+        "    - test goal misgeneralization: ARP-DT 0.310, InstructRL 0.110",
+        "    - reward maps: arp on arp/MazeII-test-v0: Spearman 0.250",
+    ]
+    table = sensitivity_tables(scores, ["Maze II"], ["ARP-DT", "InstructRL"]).splitlines()
+    assert table[-3:] == ["| method | distance | another window's R_t | R_t + 1 std | another "
+                          "window's frames |", "|---|---|---|---|---|",
+                          "| ARP-DT | tv | 0.020 ± 0.010 | n/a | 0.300 ± 0.000 |"]
+    assert sensitivity_tables({"Maze II": {"InstructRL": scores["Maze II"]["InstructRL"]}},
+                              ["Maze II"], ["InstructRL"]) == ""
 
 
 def test_an_ordering_without_a_measurement_is_not_judged():
@@ -525,7 +563,7 @@ def tiny_experiment(tmp_path: Path) -> dict:
         "fit_overrides": {"model.init_args.optim.weight_decay": 0.0001}, "eval_episodes": 2,
         "eval_batch_size": 2, "eval_env_kwargs": {"max_episode_steps": 10},
         "cycle": {"levels": 2, "attempts": 2}, "reward_map_levels": 1,
-        "cache_dir": str(tmp_path / "cache"), "jobs": 2,
+        "return_sensitivity": 8, "cache_dir": str(tmp_path / "cache"), "jobs": 2,
     }
     return experiment
 
@@ -596,6 +634,19 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
     assert (ledger / "jobs/maze_iii/reward_map/arp_plus/reward_map_arp_MazeIII-test-v0.png"
             ).is_file()
     assert "](jobs/maze_iii/reward_map/arp_plus/reward_map_arp_MazeIII-test-v0.png)" in report
+    # the compared hidden states, per method on their first two components, beside Table 3
+    projection = cycle["result"]["table"]["projection"]
+    assert projection and all(len(p) == 2 for t in projection for p in t["points"])
+    assert {t["success"] for t in projection} <= {True, False}
+    assert (ledger / "cycle_maze_iii.png").is_file()
+    assert "![hidden states on Maze III](cycle_maze_iii.png)" in report
+    # one return sensitivity per return-conditioned agent, read by the report
+    sensitivity = json.loads((ledger / "jobs/maze_i/arp_dt_plus/seed_0.return_sensitivity.json"
+                              ).read_text())["result"]["sensitivity"]
+    assert set(sensitivity) == {"permuted", "shifted", "frame"}
+    assert not (ledger / "jobs/maze_ii/instructrl/seed_0.return_sensitivity.json").exists()
+    assert "## Return sensitivity: does the action read R_t?" in report
+    assert f"| ARP-DT+ | tv | {sensitivity['permuted']['tv']:.3f} |" in report
 
     csv = (ledger / "results.csv").read_text()
     for folder in ("runs", "data", "cache"):  # a new machine: only the ledger is left

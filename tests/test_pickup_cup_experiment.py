@@ -36,10 +36,10 @@ def test_pickup_cup_runs_four_seeds_and_deploys_from_the_median_return(monkeypat
     plan = planned(monkeypatch, "pickup_cup")
     assert sorted({run.seed for run in plan.runs}) == [0, 1, 2, 3]
     for run in plan.runs:
-        assert run.evaluate.settings[0]["quantile"] == 0.5
+        assert run.evaluations["test"].settings[0]["quantile"] == 0.5
         assert run.cycle is None or run.cycle.settings[0]["quantile"] == 0.5
     maze = planned(monkeypatch, "paper_main")
-    assert all(run.evaluate.settings[0]["quantile"] == 0.9 for run in maze.runs)
+    assert all(run.evaluations["test"].settings[0]["quantile"] == 0.9 for run in maze.runs)
 
 
 def test_recovery_stores_are_collected_anew_for_their_intended_actions_and_no_others(
@@ -78,7 +78,8 @@ def test_the_mixed_pilot_keeps_the_episodes_that_lift_the_distractor(monkeypatch
 
 def test_the_world_models_train_twice_a_scales_step_budget_and_keep_its_epochs(monkeypatch):
     def budgets(name, scale):
-        fits = {job for run in planned(monkeypatch, name, scale).runs for job in run.evaluate.deps}
+        fits = {job for run in planned(monkeypatch, name, scale).runs
+                for job in run.evaluations["test"].deps}
         return {arg for fit in fits for arg in fit.settings[0]
                 if arg.startswith(("--trainer.max_steps", "--trainer.max_epochs"))}
 
@@ -116,7 +117,7 @@ def test_every_world_model_reads_the_one_pretrained_multi_view_autoencoder(monke
     assert "--data.init_args.train=/nonexistent/data/cpu/pickup_cup_recovery/train.h5" in args
     assert not any(a.startswith("--trainer.max_steps") for a in args)  # its own budget
     final = "/nonexistent/runs/cpu/pickup_cup_recovery/pretrain/checkpoints/final.ckpt"
-    fits = {job for run in plan.runs for job in run.evaluate.deps}
+    fits = {job for run in plan.runs for job in run.evaluations["test"].deps}
     assert len(fits) == 12  # 3 methods x 4 seeds, one autoencoder for all
     for fit in fits:
         assert pretrain in fit.deps
@@ -132,10 +133,10 @@ def test_the_keypoints_experiment_is_the_paper_one_with_the_dev_splits_encoder(m
                                                                     "pickup_cup_keypoints")
     assert [(r.method.name, r.seed) for r in keypoints.runs] == [(r.method.name, r.seed)
                                                                 for r in paper.runs]
-    assert all(run.evaluate.settings[0]["quantile"] == 0.5 for run in keypoints.runs)
+    assert all(run.evaluations["test"].settings[0]["quantile"] == 0.5 for run in keypoints.runs)
     assert not any(job.name.startswith("pretrain") for _, jobs in keypoints.phases
                    for job in jobs)
-    for fit in {job for run in keypoints.runs for job in run.evaluate.deps}:
+    for fit in {job for run in keypoints.runs for job in run.evaluations["test"].deps}:
         static = run_arguments(fit)
         assert "configs/tasks/pickup_cup/keypoints_encoder.yaml" in static
         assert "configs/tasks/pickup_cup/mvmae_encoder.yaml" not in static

@@ -103,7 +103,7 @@ class CycleConsistencyEvaluation(pl.Callback):
             return
         was_training = pl_module.training
         pl_module.eval()
-        self.last_table = policy_cycle_consistency(
+        self.last_table, _ = policy_cycle_consistency(
             pl_module, _deployment(trainer, pl_module, self.quantile), self.env, self.levels,
             self.attempts, self.last_steps, self.settings,
         )

@@ -2,7 +2,9 @@
 
 For trajectories tau1, tau2 of hidden states h and a step i of tau1, j is i's nearest
 neighbour in tau2 and k is j's nearest neighbour in tau1; i is cycle-consistent if
-|i - k| <= 1. Each trajectory contributes its last ``last_steps`` steps.
+|i - k| <= 1. Each trajectory contributes its last ``last_steps`` steps. Those steps on the
+first two principal components of them all are the picture the paper draws of succeeding
+and failing episodes (section 4.5).
 """
 
 from __future__ import annotations
@@ -66,3 +68,28 @@ def cycle_consistency_table(
                                      for a, b in ps])) if ps else float("nan")
         for name, ps in pairs.items()
     }
+
+
+def hidden_state_projection(trajectories: Sequence[Trajectory],
+                            last_steps: int = 10) -> list[dict]:
+    """The last ``last_steps`` hidden states of each trajectory on the first two principal
+    components of all of them: ``[{level, success, points: [[x, y], ...]}, ...]``. Each
+    component's sign is fixed (its largest loading positive), so a rerun draws the same
+    picture; a width of one gives y = 0."""
+    if not trajectories:
+        return []
+    tails = [t.hidden[-last_steps:].double() for t in trajectories]
+    states = torch.cat(tails)
+    centred = states - states.mean(dim=0)
+    _, _, components = torch.linalg.svd(centred, full_matrices=False)
+    components = components[:2]
+    largest = components.gather(1, components.abs().argmax(dim=1, keepdim=True))
+    points = centred @ (components * largest.sign()).T
+    if points.shape[1] == 1:
+        points = torch.cat([points, torch.zeros_like(points)], dim=1)
+    out, start = [], 0
+    for trajectory, tail in zip(trajectories, tails, strict=True):
+        out.append({"level": int(trajectory.level), "success": bool(trajectory.success),
+                    "points": points[start : start + len(tail)].round(decimals=4).tolist()})
+        start += len(tail)
+    return out

@@ -210,8 +210,9 @@ def policy_cycle_consistency(
     attempts: int = 8,
     last_steps: int = 10,
     settings: RolloutSettings = DEFAULT_ROLLOUT,
-) -> dict[str, float]:
-    """Cycle-consistency of the policy's hidden states on ``levels`` test levels (appendix D).
+) -> tuple[dict[str, float], list[Trajectory]]:
+    """Cycle-consistency of the policy's hidden states on ``levels`` test levels (appendix D),
+    and the trajectories it compares.
 
     Each level is played ``attempts`` times with sampled actions; its first success and
     first failure (where they exist) enter the three pair types of the paper's Table 5.
@@ -233,4 +234,4 @@ def policy_cycle_consistency(
     table["levels_with_both"] = float(sum((lv, True) in chosen and (lv, False) in chosen
                                           for lv in set(level_ids)))
     table["success_rate"] = float(np.mean([r.success for r in records]))
-    return table
+    return table, list(chosen.values())

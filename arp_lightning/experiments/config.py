@@ -16,7 +16,7 @@ from arp_lightning.errors import ConfigError
 
 # The fields that count something (at least one) or may be zero.
 AT_LEAST_ONE = ("finetune_epochs", "max_epochs", "max_steps", "checkpoint_every", "eval_episodes",
-                "eval_batch_size", "jobs", "torch_threads")
+                "eval_batch_size", "return_sensitivity", "jobs", "torch_threads")
 AT_LEAST_ZERO = ("num_workers", "reward_map_levels")
 
 
@@ -85,6 +85,11 @@ class ExperimentConfig:
             (``arp evaluate --return_quantiles``, section 3.2), and the report shows success
             against R_0; methods without a return (InstructRL, GC-InstructRL, BC) are not
             swept. Null: no sweep.
+        return_sensitivity: validation windows on which each return-conditioned agent's
+            action is compared under another window's return-to-go (``arp
+            return-sensitivity``, section 3.2): whether the reward can reach the action at
+            all. The report tables it and puts it beside every ordering that fails. Null
+            skips it.
         reward_map_levels: levels per env of each task's reward maps (0 skips them).
         accelerator: the trainer's accelerator (``auto`` uses a GPU where there is one;
             evaluation follows it).
@@ -129,6 +134,7 @@ class ExperimentConfig:
     eval_env_kwargs: dict[str, Any] | None = None
     cycle: dict[str, Any] | None = None
     return_sweep: list[float] | None = None
+    return_sensitivity: int | None = None
     reward_map_levels: int = 0
     accelerator: str = "cpu"
     cache_dir: str | None = "runs/cache/expert"

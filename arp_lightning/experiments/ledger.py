@@ -6,6 +6,9 @@ Layout, under ``<ledger_dir>[/<scale>]/``::
 
     jobs/<task>/<method>/seed_<n>.json          an evaluation's scores
     jobs/<task>/<method>/seed_<n>.cycle.json    its cycle-consistency table
+    jobs/<dataset>/<method>/seed_<n>.return_sensitivity.json
+                                                the agent's return sensitivity (one per
+                                                  agent, whichever tasks score it)
     jobs/<task>/reward_map/<label>.json         a reward map's figures (its plots in the
     jobs/<task>/reward_map/<label>/*.png          folder of the same name)
     report.md, results.csv, scores.png          the report
@@ -114,6 +117,10 @@ class Ledger:
 
     def cycle(self, task: Task, method: Method, seed: int, job: str) -> Record:
         return Record(self._jobs(task) / method.slug / f"seed_{seed}.cycle.json", job)
+
+    def return_sensitivity(self, dataset: str, method: Method, seed: int, job: str) -> Record:
+        return Record(self.folder / "jobs" / dataset / method.slug /
+                      f"seed_{seed}.return_sensitivity.json", job)
 
     def reward_map(self, task: Task, label: str, job: str) -> Record:
         return Record(self._jobs(task) / "reward_map" / f"{slug(label)}.json", job)

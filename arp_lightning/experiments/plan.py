@@ -29,6 +29,7 @@ from arp_lightning.experiments.stage_jobs import (
     pretrain_job,
     relabel_job,
     reward_map_job,
+    sensitivity_job,
 )
 from arp_lightning.pipeline import Job
 
@@ -45,6 +46,7 @@ class Run:
     seed: int
     evaluations: dict[str, Job]
     cycle: Job | None
+    sensitivity: Job | None
 
 
 @dataclass
@@ -70,7 +72,8 @@ def build_plan(experiment: Experiment, ctx: Context, whole: Experiment | None = 
     is the whole file), in its phase: per dataset the collections, the labels (chained: one
     writer per store at a time), the fine-tunings and relabels; per task, method and seed the
     fit (shared by tasks on one dataset), evaluation (an env shared with an earlier task of
-    the file: that task's) and cycle-consistency; per task and label a reward map."""
+    the file: that task's), cycle-consistency and, for a return-conditioned method, the
+    return sensitivity (one per agent); per task and label a reward map."""
     builder = _Builder(experiment, ctx, whole or experiment)
     for dataset in builder.datasets:
         builder.collect_and_label(dataset)
@@ -182,7 +185,10 @@ class _Builder:
                 evaluations = self.evaluations(task, method, seed, run_dir, fit)
                 cycle = (self.keep("fit", cycle_job(task, method, seed, run_dir, self.ctx, fit))
                          if config.cycle is not None else None)
-                self.runs.append(Run(task, method, seed, evaluations, cycle))
+                sensitivity = (self.keep("fit", sensitivity_job(task, method, seed, run_dir,
+                                                                self.ctx, fit), owner)
+                               if config.return_sensitivity and method.reads_return else None)
+                self.runs.append(Run(task, method, seed, evaluations, cycle, sensitivity))
         if config.reward_map_levels > 0:
             for lb in (lb for lb in self.experiment.labels if not lb.diagnostic):
                 tuning = self.finetunes.get((task.dataset.name, lb.name))

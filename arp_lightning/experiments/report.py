@@ -1,29 +1,41 @@
 """An experiment's report in the paper's layout (section 4): a row per method, a column per
 task, train and test expert-normalized scores (mean ± std over seeds, in %), the
 goal-misgeneralization rate beside test success, the paper's numbers where it has them,
-cycle-consistency (Table 5's layout), success against the target return where it was swept,
-reward maps, and each stated ordering checked.
+cycle-consistency (Table 3's layout, and its picture of the hidden states), the return
+sensitivity, success against the target return where it was swept, reward maps, and each
+stated ordering checked (holds, does not hold, a tie at these seeds), with what may explain
+those that fail beside them.
 
 Inputs are results (``arp experiment`` reads them from its ledger): per (task, method) the
-evaluation scores (and cycle-consistency table) of every seed, per task and label a reward
-map's figures and plots. Writes ``report.md``, ``results.csv`` and ``scores.png`` (and
-``return_sweep.png``) into one folder.
+evaluation scores (and cycle-consistency table, return sensitivity) of every seed, per task
+and label a reward map's figures and plots. Writes ``report.md``, ``results.csv`` and
+``scores.png`` (and ``return_sweep.png``, ``cycle_<task>.png``) into one folder.
 """
 
 from __future__ import annotations
 
-import math
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from arp_lightning.atomic import save_figure_atomic, write_text_atomic
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
+from arp_lightning.experiments.cycle_report import cycle_figures, cycle_tables
+from arp_lightning.experiments.orderings import (
+    DEFAULT_METRIC,
+    check_ordering,
+    gaps_within_spread,
+    ordering_verdict,
+    parse_order,
+)
+from arp_lightning.experiments.seed_stats import fmt, markdown_table, mean, paper_cell, percent
+from arp_lightning.experiments.sensitivity_report import (
+    SENSITIVITY,
+    sensitivity_line,
+    sensitivity_tables,
+)
 from arp_lightning.experiments.sweep_report import (
     Swept,
     return_sweep_figure,
@@ -33,28 +45,27 @@ from arp_lightning.experiments.sweep_report import (
 )
 from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
 
-CYCLE_ARROWS = {"succ_succ_across_levels": "(succ, succ) across levels ↑",
-                "fail_fail_across_levels": "(fail, fail) across levels ↑",
-                "succ_fail_within_level": "(succ, fail) within a level ↓"}
-RELATIONS = {">=": np.greater_equal, ">": np.greater, "<=": np.less_equal, "<": np.less}
-DEFAULT_METRIC = "test/expert_normalized_score"
 MISGENERALIZATION = "test/goal_misgeneralization"
 
 
 @dataclass(frozen=True)
 class SeedRun:
-    """One seed's results for one (task, method): ``arp evaluate``'s scores and ``arp
-    cycle``'s table."""
+    """One seed's results for one (task, method): ``arp evaluate``'s scores, ``arp
+    cycle``'s table and the agent's ``arp return-sensitivity``."""
 
     seed: int
     evaluation: dict[str, Any]
     cycle: dict[str, Any] | None = None
+    sensitivity: dict[str, dict[str, float]] | None = None
 
     def scores(self) -> dict[str, Any]:
-        """The evaluation's scores, with the cycle-consistency table as ``cycle/<pair>``."""
+        """The evaluation's scores, with the cycle-consistency table as ``cycle/<pair>`` and
+        the return sensitivity as ``return_sensitivity/<variant>/<distance>``."""
         scores = dict(self.evaluation)
         if self.cycle is not None:
             scores.update({f"cycle/{k}": self.cycle.get(k) for k in PAIR_TYPES})
+        for variant, distances in (self.sensitivity or {}).items():
+            scores.update({f"{SENSITIVITY}/{variant}/{k}": v for k, v in distances.items()})
         return scores
 
 
@@ -68,38 +79,6 @@ class RewardMap:
     def image(self, env_id: str) -> Path | None:
         name = f"reward_map_{env_id.replace('/', '_')}.png"
         return next((p for p in self.images if p.name == name), None)
-
-
-def _values(runs: Sequence[dict[str, Any]], key: str) -> list[float]:
-    return [float(r[key]) for r in runs if r.get(key) is not None and not math.isnan(r[key])]
-
-
-def _mean(runs: Sequence[dict[str, Any]], key: str) -> float | None:
-    values = _values(runs, key)
-    return float(np.mean(values)) if values else None
-
-
-def percent(runs: Sequence[dict[str, Any]], key: str, factor: float = 100.0) -> str:
-    """Mean ± std over seeds in %, e.g. ``63.3 ± 2.0`` ("n/a": nothing measured)."""
-    values = [v * factor for v in _values(runs, key)]
-    if not values:
-        return "n/a"
-    if len(values) == 1:
-        return f"{values[0]:.1f}"
-    return f"{np.mean(values):.1f} ± {np.std(values):.1f}"
-
-
-def _paper(paper: dict[str, dict[str, Any]], method: str, task: str, key: str) -> str:
-    """The paper's number for a cell, with where it is printed: ``72.36 ± 3.48 (Table 6)``."""
-    entry = paper.get(method, {}).get(task, {})
-    if key not in entry:
-        return "–"
-    return f"{entry[key]} ({entry['source']})" if entry.get("source") else str(entry[key])
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
 
 
 def score_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
@@ -117,14 +96,14 @@ def score_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], met
             runs = scores.get(task, {}).get(method, [])
             test_row += [percent(runs, "test/expert_normalized_score"),
                          percent(runs, MISGENERALIZATION),
-                         _paper(paper, method, task, "test")]
+                         paper_cell(paper, method, task, "test")]
             train_row += [percent(runs, "train/expert_normalized_score"),
-                          _paper(paper, method, task, "train")]
+                          paper_cell(paper, method, task, "train")]
         test_rows.append(test_row)
         train_rows.append(train_row)
     return "\n\n".join([
-        "## Test envs: expert-normalized score (%)", _table(test_header, test_rows),
-        "## Train envs: expert-normalized score (%)", _table(train_header, train_rows)])
+        "## Test envs: expert-normalized score (%)", markdown_table(test_header, test_rows),
+        "## Train envs: expert-normalized score (%)", markdown_table(train_header, train_rows)])
 
 
 def outcome_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str],
@@ -138,25 +117,7 @@ def outcome_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str],
         if keys:
             header = ["method", *(k.replace("/outcome/", " ").replace("_", " ") for k in keys)]
             rows = [[m, *(percent(scores[task].get(m, []), k) for k in keys)] for m in methods]
-            parts += [f"## {task}: how the episodes ended (%)", _table(header, rows)]
-    return "\n\n".join(parts)
-
-
-def cycle_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
-                 paper: dict[str, dict[str, Any]]) -> str:
-    """Table 5's layout per task with cycle-consistency results: a row per pair type, a
-    column per method (ours, then the paper's)."""
-    parts = []
-    for task in tasks:
-        by_method = scores.get(task, {})
-        if not any(f"cycle/{PAIR_TYPES[0]}" in r for m in methods for r in by_method.get(m, [])):
-            continue  # not measured on this task
-        header = ["pair"] + [h for m in methods for h in (m, f"{m} paper")]
-        rows = [[CYCLE_ARROWS[pair]] + [cell for m in methods for cell in (
-            percent(by_method.get(m, []), f"cycle/{pair}", factor=1.0),
-            _paper(paper, m, task, pair))] for pair in PAIR_TYPES]
-        parts += [f"## Cycle-consistency of hidden states on {task} test levels (%)",
-                  _table(header, rows)]
+            parts += [f"## {task}: how the episodes ended (%)", markdown_table(header, rows)]
     return "\n\n".join(parts)
 
 
@@ -176,89 +137,43 @@ def return_sweep_section(sweeps: dict[str, list[Swept]]) -> str:
         header = ["method", "env", *(f"q {q:g}" for q in quantiles), "span"]
         rows = [[s.method, s.env, *(_sweep_cell(s.seeds, q) for q in quantiles),
                  percent(s.seeds, "span")] for s in found]
-        parts += [f"### {task}", _table(header, rows)]
+        parts += [f"### {task}", markdown_table(header, rows)]
     return "\n\n".join([*parts, "![success against the target return](return_sweep.png)"])
 
 
 def _sweep_cell(seeds: Sequence[dict[str, float]], quantile: float) -> str:
     """``42.0 ± 3.0 (R_0 0.95)``: success (%) and the mean R_0 at one quantile."""
     return (f"{percent(seeds, success_key(quantile))} "
-            f"(R_0 {_fmt(_mean(seeds, start_key(quantile)))})")
-
-
-def parse_order(order: str) -> tuple[list[str], list[str]]:
-    """``"ARP-DT+ >= ARP-DT > InstructRL"`` -> (methods, relations)."""
-    parts = re.split(r"\s+(>=|<=|>|<)\s+", order.strip())
-    return parts[0::2], parts[1::2]
-
-
-def check_ordering(scores: dict[str, dict[str, list[dict]]], ordering: dict[str, Any],
-                   task: str) -> tuple[str, str]:
-    """(verdict, the numbers): "holds" / "does not hold" / "n/a" for one task."""
-    names, relations = parse_order(ordering["order"])
-    metric = ordering.get("metric", DEFAULT_METRIC)
-    means = [_mean(scores.get(task, {}).get(name, []), metric) for name in names]
-    numbers = " ".join(
-        [f"{names[0]} {_fmt(means[0])}"]
-        + [f"{rel} {name} {_fmt(m)}" for rel, name, m in zip(relations, names[1:], means[1:],
-                                                               strict=True)])
-    if any(m is None for m in means):
-        return "n/a (not measured)", numbers
-    # scores are fractions of episodes: compare the means, not their float32 rounding noise
-    rounded = [round(m, 6) for m in means]
-    holds = all(bool(RELATIONS[rel](a, b))
-                for rel, a, b in zip(relations, rounded[:-1], rounded[1:], strict=True))
-    return ("holds" if holds else "does not hold"), numbers
-
-
-def gaps_within_spread(scores: dict[str, dict[str, list[dict]]], ordering: dict[str, Any],
-                       task: str) -> list[str]:
-    """The ordering's steps whose two means lie closer than the larger of their seed stds
-    (``ARP-DT 0.267 > InstructRL 0.257, gap 0.010 against std 0.029``): at these seeds such
-    a step, holding or not, is a tie."""
-    names, relations = parse_order(ordering["order"])
-    metric = ordering.get("metric", DEFAULT_METRIC)
-    values = [_values(scores.get(task, {}).get(name, []), metric) for name in names]
-    close = []
-    for i, rel in enumerate(relations):
-        (a, b), (x, y) = names[i : i + 2], values[i : i + 2]
-        if len(x) < 2 or len(y) < 2:
-            continue  # one seed has no spread to compare with
-        mean_a, mean_b = np.mean(x), np.mean(y)
-        gap, spread = abs(mean_a - mean_b), max(np.std(x), np.std(y))
-        if gap < spread:
-            close.append(f"{a} {_fmt(mean_a)} {rel} {b} {_fmt(mean_b)}, gap "
-                         f"{_fmt(gap)} against std {_fmt(spread)}")
-    return close
-
-
-def _fmt(value: float | None) -> str:
-    return "n/a" if value is None else f"{value:.3f}"
+            f"(R_0 {fmt(mean(seeds, start_key(quantile)))})")
 
 
 def orderings_section(scores: dict[str, dict[str, list[dict]]], orderings: list[dict[str, Any]],
                       tasks: list[str], reward_maps: dict[str, dict[str, RewardMap]]) -> str:
-    """Each stated ordering per task, with the numbers and the steps that are ties at these
-    seeds; where it does not hold, the test goal-misgeneralization rates and the reward
-    maps' figures that may explain it."""
+    """Each stated ordering per task, with the numbers, its verdict (holds, does not hold, a
+    tie at these seeds) and the steps that are ties; where it does not hold, beside it what
+    may explain it: the methods' return sensitivity, their test goal-misgeneralization
+    rates and the reward maps' figures."""
     lines = ["## The paper's orderings, measured (means over seeds)"]
     for ordering in orderings:
         names, _ = parse_order(ordering["order"])
         metric = ordering.get("metric", DEFAULT_METRIC)
         lines.append(f"- **{ordering.get('claim', ordering['order'])}** ({metric}):")
         for task in ordering.get("tasks") or tasks:
-            verdict, numbers = check_ordering(scores, ordering, task)
+            verdict = ordering_verdict(scores, ordering, task)
+            _, numbers = check_ordering(scores, ordering, task)
             lines.append(f"  - {task}: {numbers}: **{verdict}**")
             if close := gaps_within_spread(scores, ordering, task):
-                lines.append(f"    - within one seed std (a tie at these seeds): "
-                             f"{'; '.join(close)}")
-            if verdict == "does not hold":
-                by_method = scores.get(task, {})
-                rates = ", ".join(f"{n} {_fmt(_mean(by_method.get(n, []), MISGENERALIZATION))}"
-                                  for n in names)
-                lines.append(f"    - test goal misgeneralization: {rates}")
-                if maps := reward_map_summary(reward_maps.get(task, {})):
-                    lines.append(f"    - reward maps: {maps}")
+                lines.append(f"    - within one seed std: {'; '.join(close)}")
+            if verdict == "holds" or verdict.startswith("n/a"):
+                continue
+            by_method = scores.get(task, {})
+            if sensitivity := sensitivity_line(by_method, names):
+                lines.append(f"    - return sensitivity (another window's R_t): {sensitivity}")
+            rates = ", ".join(f"{n} {fmt(mean(by_method.get(n, []), MISGENERALIZATION))}"
+                              for n in names)
+            lines.append(f"    - test goal misgeneralization: {rates}")
+            if maps := reward_map_summary(reward_maps.get(task, {})):
+                lines.append(f"    - reward maps: {maps}")
     return "\n".join(lines)
 
 
@@ -268,8 +183,8 @@ def reward_map_summary(maps: dict[str, RewardMap]) -> str:
     for label, reward_map in maps.items():
         for env_id, result in reward_map.figures.items():
             auc = result.get("goal_vs_distractor_auc")
-            parts.append(f"{label} on {env_id}: Spearman {_fmt(result.get('spearman'))}"
-                         + ("" if auc is None else f", goal-vs-distractor AUC {_fmt(auc)}"))
+            parts.append(f"{label} on {env_id}: Spearman {fmt(result.get('spearman'))}"
+                         + ("" if auc is None else f", goal-vs-distractor AUC {fmt(auc)}"))
     return "; ".join(parts)
 
 
@@ -280,12 +195,12 @@ def reward_map_section(reward_maps: dict[str, dict[str, RewardMap]], folder: Pat
         for label, reward_map in maps.items():
             for env_id, result in reward_map.figures.items():
                 auc = result.get("goal_vs_distractor_auc")
-                rows.append([label, env_id, _fmt(result.get("spearman")), _fmt(auc)])
+                rows.append([label, env_id, fmt(result.get("spearman")), fmt(auc)])
                 if (png := reward_map.image(env_id)) is not None:
                     images.append(f"![{label} {env_id}]({os.path.relpath(png, folder)})")
         if rows:
-            parts += [f"### {task}", _table(["label", "env", "Spearman", "goal-vs-distractor AUC"],
-                                            rows), "\n".join(images)]
+            header = ["label", "env", "Spearman", "goal-vs-distractor AUC"]
+            parts += [f"### {task}", markdown_table(header, rows), "\n".join(images)]
     if not parts:
         return ""
     return "\n\n".join(["## Reward maps (reward against minus the distance to the goal; "
@@ -376,7 +291,8 @@ def experiment_report(
         score_tables(scores, tasks, methods, paper),
         "![expert-normalized scores](scores.png)",
         outcome_tables(scores, tasks, methods),
-        cycle_tables(scores, tasks, methods, paper),
+        cycle_tables(scores, tasks, methods, paper, cycle_figures(runs, folder)),
+        sensitivity_tables(scores, tasks, methods),
         return_sweep_section(sweeps),
         orderings_section(scores, orderings or [], tasks, reward_maps) if orderings else "",
         reward_map_section(reward_maps, folder),

@@ -110,8 +110,10 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
             continue
         scores = task_scores({name: e["scores"] for name, e in evaluations.items()})
         cycle = recorded(run.cycle) if run.cycle is not None else None
+        sensitivity = recorded(run.sensitivity) if run.sensitivity is not None else None
         runs.setdefault(run.task.name, {}).setdefault(run.method.name, []).append(
-            SeedRun(run.seed, scores, cycle["table"] if cycle else None))
+            SeedRun(run.seed, scores, cycle["table"] if cycle else None,
+                    sensitivity["sensitivity"] if sensitivity else None))
         paper[run.method.name] = run.method.paper
     reward_maps: dict[str, dict[str, RewardMap]] = {}
     for task, maps in plan.reward_maps.items():

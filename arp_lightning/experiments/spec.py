@@ -23,6 +23,7 @@ import yaml
 
 from arp_lightning.configs import resolve_config
 from arp_lightning.errors import ConfigError, check_fields, describe_yaml_error, did_you_mean
+from arp_lightning.experiments.orderings import parse_order
 from arp_lightning.registry import EXPERTS, RegistryError
 
 BASE_LABEL = "arp"  # always made; it also writes the feature caches the methods read
@@ -368,8 +369,6 @@ def _check_name(name: str, known: Any, where: str, kind: str) -> None:
 def check_orderings(orderings: list[dict[str, Any]] | None, methods: list[str],
                     tasks: list[str]) -> None:
     """Every ordering names methods and tasks of the experiment."""
-    from arp_lightning.experiments.report import parse_order
-
     for i, ordering in enumerate(orderings or []):
         where = f"orderings[{i}]"
         if not isinstance(ordering, dict) or not isinstance(ordering.get("order"), str):

@@ -1,7 +1,8 @@
 """One :class:`~arp_lightning.pipeline.Job` per stage run of an experiment: what it runs
 (:mod:`.steps`), where it writes, what its key covers (its settings: the configs' digests,
 the mini-CLIP weights' fingerprint, the stage's version in ``steps.VERSIONS``) and, for
-evaluations, cycle-consistency and reward maps, its record in the ledger.
+evaluations, cycle-consistency, return sensitivity and reward maps, its record in the
+ledger.
 
 Layout: stores in ``<data>/<dataset>/<split>.h5``; per dataset ``<runs>/<dataset>/`` holds
 the label reports, the fine-tuned adapters (``finetune_<label>/``), a pretrained
@@ -223,6 +224,22 @@ def cycle_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context
                               kwargs, config.accelerator))
 
 
+def sensitivity_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: Context,
+                    fit: Job) -> Job:
+    """How far the agent's action moves with its return-to-go on its validation windows
+    (section 3.2), once per agent, whichever tasks score it."""
+    config, dataset = ctx.config, task.dataset.slug
+    kwargs = dict(windows=config.return_sensitivity, seed=0)
+    name = f"return sensitivity {method.name} seed {seed} on {dataset}"
+    return Job(
+        name=name, marker=run_dir / "return_sensitivity.marker.json",
+        log=run_dir / "return_sensitivity.log",
+        settings=[kwargs, steps.VERSIONS["return_sensitivity"]], fn=_sensitivity_call,
+        deps=[fit], record=ctx.ledger.return_sensitivity(dataset, method, seed, name),
+        args=lambda results: (str(run_dir / "return_sensitivity.json"), results[0]["ckpt"],
+                              kwargs, config.accelerator))
+
+
 def reward_map_job(task: Task, lb: Label, ctx: Context, tuning: Job | None) -> Job:
     """Label ``lb``'s reward along the expert's episodes on the task's envs, with the frozen
     encoder or the label's fine-tuned CLIP-Adapters (``tuning``)."""
@@ -261,6 +278,11 @@ def _evaluate_call(out: str, ckpt: str, kwargs: dict[str, Any],
 
 def _cycle_call(out: str, ckpt: str, kwargs: dict[str, Any], accelerator: str) -> dict[str, Any]:
     return steps.cycle(out, ckpt=ckpt, device=device(accelerator), **kwargs)
+
+
+def _sensitivity_call(out: str, ckpt: str, kwargs: dict[str, Any],
+                      accelerator: str) -> dict[str, Any]:
+    return steps.return_sensitivity(out, ckpt=ckpt, device=device(accelerator), **kwargs)
 
 
 def _reward_map_call(out_dir: str, encoder: dict[str, Any],

@@ -23,7 +23,8 @@ from arp_lightning.fingerprint import file_digest
 # the jobs it affects are redone (it is part of every job's settings, and so of the results
 # ledger's fingerprints).
 VERSIONS = {"collect": 1, "label": 1, "finetune": 1, "pretrain": 1, "fit": 1, "evaluate": 1,
-            "cycle": 1, "reward_map": 1}
+            "cycle": 2, "reward_map": 1,
+            "return_sensitivity": 1}
 
 
 def stage_arguments(stage_fn: Callable[..., Any], options: dict[str, Any]) -> dict[str, Any]:
@@ -133,6 +134,14 @@ def cycle(out: str, **kwargs: Any) -> dict[str, Any]:
 
     table = cycle_stage(out=out, **stage_arguments(cycle_stage, kwargs))
     return {"outputs": [out], "table": table}
+
+
+def return_sensitivity(out: str, **kwargs: Any) -> dict[str, Any]:
+    """``arp return-sensitivity``: how far the agent's action moves with its return-to-go on
+    its validation windows."""
+    from arp_lightning.stages.evaluate import return_sensitivity as sensitivity_stage
+
+    return {"outputs": [out], "sensitivity": sensitivity_stage(out=out, **kwargs)}
 
 
 def reward_map(out_dir: str, **kwargs: Any) -> dict[str, Any]:

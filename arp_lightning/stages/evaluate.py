@@ -1,5 +1,6 @@
-"""``arp evaluate`` and ``arp cycle``: score a checkpoint on train/test envs, or measure the
-cycle-consistency of its hidden states (paper, sections 4.1 and 4.5)."""
+"""``arp evaluate``, ``arp cycle`` and ``arp return-sensitivity``: score a checkpoint on
+train/test envs, measure the cycle-consistency of its hidden states (paper, sections 4.1 and
+4.5), or how far its action moves with its return-to-go (section 3.2)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from typing import Any
 
 from arp_lightning.atomic import save_figure_atomic, write_json_atomic
 from arp_lightning.errors import read_checkpoint
+from arp_lightning.evaluation.cycle_consistency import hidden_state_projection
 from arp_lightning.evaluation.evaluate import (
     DEFAULT_ROLLOUT,
     Deployment,
@@ -18,6 +20,7 @@ from arp_lightning.evaluation.evaluate import (
     evaluate_policy,
     policy_cycle_consistency,
 )
+from arp_lightning.evaluation.return_sensitivity import return_sensitivity as sensitivity
 from arp_lightning.evaluation.return_sweep import (
     SweepPoint,
     check_reads_return,
@@ -215,7 +218,9 @@ def cycle(
     device: str = "cpu",
     rollout: RolloutSettings = DEFAULT_ROLLOUT,
 ) -> dict[str, Any]:
-    """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5).
+    """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5),
+    with the compared steps on the first two principal components (``projection``: per
+    trajectory its level, outcome and points), the section 4.5 picture.
 
     Args:
         ckpt: a checkpoint written by ``arp fit``.
@@ -234,13 +239,50 @@ def cycle(
     """
     policy, data = load_policy(ckpt, device)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile)
-    table = policy_cycle_consistency(policy, deployment, env, levels, attempts, last_steps,
-                                     rollout)
+    table, trajectories = policy_cycle_consistency(policy, deployment, env, levels, attempts,
+                                                   last_steps, rollout)
     out_path = Path(out) if out else _run_dir(ckpt) / "cycle_consistency.json"
-    written = json_ready({**table, "ckpt": str(ckpt), "env": env, "seed": rollout.seed})
+    written = json_ready({**table, "ckpt": str(ckpt), "env": env, "seed": rollout.seed,
+                          "projection": hidden_state_projection(trajectories, last_steps)})
     write_json_atomic(out_path, written)
     _log_scalars(out_path.parent / "evaluation", {f"cycle/{k}": v for k, v in table.items()})
     for key, value in table.items():
         print(f"arp cycle: {key}: {value:.1f}")
     print(f"arp cycle: wrote {out_path}")
     return written
+
+
+@stage("return-sensitivity")
+def return_sensitivity(ckpt: str, windows: int = 1024, seed: int = 0, out: str | None = None,
+                       device: str = "cpu") -> dict[str, Any]:
+    """How far a return-conditioned policy's action moves with its return-to-go, on its
+    validation windows (section 3.2; :mod:`arp_lightning.evaluation.return_sensitivity`).
+
+    Args:
+        ckpt: a checkpoint written by ``arp fit`` of a policy conditioned on the return.
+        windows: validation windows compared (fewer where the store has fewer).
+        seed: draws the windows and the other windows whose returns and frames are swapped in.
+        out: results JSON (default: ``<run>/return_sensitivity.json``); TensorBoard scalars
+            go beside it.
+        device: torch device.
+
+    Returns:
+        ``{permuted, shifted, frame}`` -> ``{tv, argmax_changed}`` (``{l2}`` for continuous
+        actions), as written to ``out``.
+    """
+    policy, data = load_policy(ckpt, device)
+    try:
+        measured = sensitivity(policy, data, windows, seed)
+    except ValueError as exc:
+        raise ValueError(f"ckpt: {ckpt}: {exc}") from None
+    out_path = Path(out) if out else _run_dir(ckpt) / "return_sensitivity.json"
+    write_json_atomic(out_path, {**measured, "ckpt": str(ckpt), "windows": windows,
+                                 "seed": seed})
+    _log_scalars(out_path.parent / "evaluation",
+                 {f"return_sensitivity/{kind}/{k}": v for kind, metrics in measured.items()
+                  for k, v in metrics.items()})
+    for kind, metrics in measured.items():
+        print(f"arp return-sensitivity: {kind}: "
+              + ", ".join(f"{k} {v:.3f}" for k, v in metrics.items()))
+    print(f"arp return-sensitivity: wrote {out_path}")
+    return measured

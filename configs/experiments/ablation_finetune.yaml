@@ -6,11 +6,12 @@ notes: >-
   One policy (ARP-DT, lambda 0.01) trained on returns from four reward models: the frozen
   mini-CLIP, and CLIP-Adapters fine-tuned with L_IDM only (beta * L_IDM), L_VIP only
   (beta = 0) and L_VIP + 1.5 L_IDM.
-out_dir: runs/experiments/ablation_finetune
-data_dir: data/experiments/ablation_finetune
+out_dir: runs/experiments/ablations    # shared by the ablations: one CoinRun / Maze dataset,
+data_dir: data/experiments/ablations   # label and fine-tuning for all of them
 ledger_dir: docs/results/ablation_finetune  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
+return_sensitivity: 1024
 tasks:
   CoinRun:
     data: configs/tasks/coinrun/data.yaml

@@ -7,11 +7,12 @@ notes: >-
   ARP-DT+ (scratch) fine-tunes the same CLIP-Adapters (L_VIP + beta L_IDM) over a mini-CLIP
   with random weights, so its reward owes nothing to pre-training; the policy's own
   observation features are the pretrained encoder's in both rows (only the reward differs).
-out_dir: runs/experiments/ablation_pretrain
-data_dir: data/experiments/ablation_pretrain
+out_dir: runs/experiments/ablations    # shared by the ablations: one CoinRun / Maze dataset,
+data_dir: data/experiments/ablations   # label and fine-tuning for all of them
 ledger_dir: docs/results/ablation_pretrain  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
+return_sensitivity: 1024
 tasks:
   CoinRun:
     data: configs/tasks/coinrun/data.yaml

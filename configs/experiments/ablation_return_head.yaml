@@ -6,11 +6,12 @@ notes: >-
   lambda weighs MSE(R_hat_t, R_t) in L = CE(a_t) + lambda MSE (appendix A); lambda = 0 trains
   no return head. Both with the frozen encoder's rewards (ARP-DT) and the fine-tuned ones
   (ARP-DT+).
-out_dir: runs/experiments/ablation_return_head
-data_dir: data/experiments/ablation_return_head
+out_dir: runs/experiments/ablations    # shared by the ablations: one CoinRun / Maze dataset,
+data_dir: data/experiments/ablations   # label and fine-tuning for all of them
 ledger_dir: docs/results/ablation_return_head  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
+return_sensitivity: 1024
 tasks:
   CoinRun:
     data: configs/tasks/coinrun/data.yaml

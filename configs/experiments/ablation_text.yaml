@@ -7,11 +7,12 @@ notes: >-
   The paper's random text is "NeurIPS 2023 will be held again at the New Orleans Ernest N.
   Morial Convention Center"; ours is the sentence of configs/rewards/random_text.yaml. The
   paper shows this ablation only as a figure, so there is no paper column.
-out_dir: runs/experiments/ablation_text
-data_dir: data/experiments/ablation_text
+out_dir: runs/experiments/ablations    # shared by the ablations: one CoinRun / Maze dataset,
+data_dir: data/experiments/ablations   # label and fine-tuning for all of them
 ledger_dir: docs/results/ablation_text  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
+return_sensitivity: 1024
 tasks:
   Maze I:
     data: configs/tasks/maze_i/data.yaml

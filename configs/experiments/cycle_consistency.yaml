@@ -3,24 +3,32 @@
 # steps of (succ, succ) and (fail, fail) pairs across levels and (succ, fail) pairs within a
 # level.
 #   arp experiment --config configs/experiments/cycle_consistency.yaml --config configs/experiments/scales/cpu.yaml
+# The agents are paper_main's CoinRun agents (the paper measures the agents of its main
+# results): the same runs and stores folders and the same CoinRun task, so that its fits are
+# paper_main's, made once.
 title: Cycle-consistency of hidden states (paper, section 4.5, Table 3)
 notes: >-
   InstructRL, ARP-DT and ARP-DT+ on CoinRun; higher is better for the pairs across levels,
   lower for (succ, fail) within a level. Levels where the policy never succeeds (or never
   fails) in `attempts` tries give no within-level pair.
-out_dir: runs/experiments/cycle_consistency
-data_dir: data/experiments/cycle_consistency
+out_dir: runs/experiments/paper_main    # paper_main's: its agents
+data_dir: data/experiments/paper_main
 ledger_dir: docs/results/cycle_consistency  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
 cycle: {levels: 10, attempts: 8, last_steps: 10}
+return_sensitivity: 1024
 tasks:
-  CoinRun:
+  CoinRun:                          # paper_main's CoinRun, augmentation and all
     data: configs/tasks/coinrun/data.yaml
     fit: configs/tasks/coinrun/fit.yaml
     finetune: configs/tasks/coinrun/finetune.yaml
     envs: {train: arp/CoinRun-train-v0, test: arp/CoinRun-test-v0}
     return_weight: 0.01
+    methods:
+      InstructRL: configs/tasks/coinrun/augment.yaml
+      ARP-DT: configs/tasks/coinrun/augment.yaml
+      ARP-DT+: configs/tasks/coinrun/augment.yaml
 methods:
   InstructRL:
     config: configs/methods/instructrl.yaml

@@ -17,6 +17,7 @@ data_dir: data/experiments/paper_main
 ledger_dir: docs/results/paper_main  # results ledger and report (committed)
 seeds: [0, 1, 2]
 accelerator: auto
+return_sensitivity: 1024         # validation windows per return-conditioned agent (section 3.2)
 tasks:
   CoinRun: &coinrun
     data: configs/tasks/coinrun/data.yaml
