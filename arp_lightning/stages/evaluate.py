@@ -255,8 +255,10 @@ def cycle(
 @stage("return-sensitivity")
 def return_sensitivity(ckpt: str, windows: int = 1024, seed: int = 0, out: str | None = None,
                        device: str = "cpu") -> dict[str, Any]:
-    """How far a return-conditioned policy's action moves with its return-to-go, on its
-    validation windows (section 3.2; :mod:`arp_lightning.evaluation.return_sensitivity`).
+    """How far a return-conditioned policy's action moves with its return-to-go (R_t).
+
+    Measured on its validation windows (section 3.2;
+    :mod:`arp_lightning.evaluation.return_sensitivity`).
 
     Args:
         ckpt: a checkpoint written by ``arp fit`` of a policy conditioned on the return.
