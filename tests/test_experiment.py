@@ -214,6 +214,21 @@ def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
                                                      "0.7"]]
 
 
+
+def test_a_tasks_scores_take_each_env_from_the_evaluation_that_played_it():
+    from arp_lightning.experiments.runner import task_scores
+
+    shared = {"seed": 0, "initial_return": 0.3, "train/success_rate": 0.9,
+              "test/success_rate": 0.6, "test/outcome/x": 0.1,
+              "return_sweep": {"train": {"success_span": 0.2}, "test": {"success_span": 0.1}}}
+    own = {"seed": 0, "initial_return": 0.3, "test/success_rate": 0.7,
+           "return_sweep": {"test": {"success_span": 0.05}}}
+    assert task_scores({"train": shared, "test": own}) == {
+        "seed": 0, "initial_return": 0.3, "train/success_rate": 0.9, "test/success_rate": 0.7,
+        "return_sweep": {"train": {"success_span": 0.2}, "test": {"success_span": 0.05}}}
+    assert task_scores({"train": shared, "test": shared}) == shared
+
+
 MAZE_I = {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
           "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml")}
 ARP_DT = str(ROOT / "configs/methods/arp_dt.yaml")
