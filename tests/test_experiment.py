@@ -229,6 +229,22 @@ def test_a_tasks_scores_take_each_env_from_the_evaluation_that_played_it():
     assert task_scores({"train": shared, "test": shared}) == shared
 
 
+
+def test_rekeying_an_evaluation_that_now_plays_fewer_envs_keeps_only_theirs():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rekey_ledgers",
+                                                  ROOT / "docs/results/rekey_ledgers.py")
+    rekey_ledgers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rekey_ledgers)
+    result = {"scores": {"seed": 1, "train/success_rate": 0.9, "test/success_rate": 0.7,
+                         "test/outcome/x": 0.2, "return_sweep": {"train": 1, "test": 2}}}
+    assert rekey_ledgers.played_only(result, ["test"]) == {"scores": {
+        "seed": 1, "test/success_rate": 0.7, "test/outcome/x": 0.2, "return_sweep": {"test": 2}}}
+    assert rekey_ledgers.played_only(result, None) == result
+    assert rekey_ledgers.played_only({"table": {}}, ["test"]) == {"table": {}}
+
+
 MAZE_I = {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
           "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml")}
 ARP_DT = str(ROOT / "configs/methods/arp_dt.yaml")

@@ -2,7 +2,8 @@
 computed but not what the jobs compute (issue 36: fingerprints of config contents instead of
 config paths, the configs grouped by concern, the stages' and models' settings grouped; issue
 35: the diagnostic experiments pin the return scale 1 their records were made at, when the
-methods' configs changed to 0.1).
+methods' configs changed to 0.1; issue 37: an env two tasks score with the same agent is
+played once, so CoinRun-bluegem's and Maze III's evaluations play only their test env).
 
     .venv/bin/python docs/results/rekey_ledgers.py --old <commit> [--scale learn] [--check]
         [--experiments oracle_ceiling return_factors]
@@ -14,8 +15,10 @@ For every experiment file of ``configs/experiments/`` whose ledger this checkout
 code of ``<commit>`` plans the experiment (in a copy of that commit's tree) and gives each
 recorded job's old key; this checkout's code plans it again and gives the new key. A record
 whose fingerprint is its job's old key (it was up to date before) gets the new key; a record
-that was already stale stays stale. Records are rewritten atomically; ``--check`` only
-counts. The same job in both plans is matched by its record's path.
+that was already stale stays stale. An evaluation that now plays fewer envs (the others are
+an earlier task's) keeps only those envs' scores: each env is played with its own seed, so its
+scores are what the evaluation of that env alone gives. Records are rewritten atomically;
+``--check`` only counts. The same job in both plans is matched by its record's path.
 """
 
 from __future__ import annotations
@@ -53,7 +56,9 @@ def capture(pipe, phases):
     for _, phase in phases:
         for job in phase:
             if job.record is not None:
-                keys[str(job.record.path)] = pipeline.lineage(job)
+                settings = job.settings[0] if isinstance(job.settings[0], dict) else {}
+                envs = settings.get("envs") if job.name.startswith("evaluate ") else None
+                keys[str(job.record.path)] = [pipeline.lineage(job), envs and list(envs)]
     return []
 
 pipeline.dry_run_lines = capture
@@ -65,8 +70,9 @@ print("KEYS " + json.dumps(keys))
 """
 
 
-def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, str]:
-    """Record path -> job key, as the code of ``commit`` computes them."""
+def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, list]:
+    """Record path -> [job key, an evaluation's env names], as the code of ``commit``
+    computes them."""
     with tempfile.TemporaryDirectory() as tmp:
         archive = Path(tmp) / "tree.tar"
         subprocess.run(["git", "archive", "-o", str(archive), commit], cwd=ROOT, check=True)
@@ -81,21 +87,23 @@ def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, str]:
     return json.loads(out.split("KEYS ", 1)[1])
 
 
-def new_keys(scale: str, names: list[str]) -> dict[str, str]:
-    """Record path -> job key, as this checkout's code computes them."""
+def new_keys(scale: str, names: list[str]) -> dict[str, list]:
+    """Record path -> [job key, an evaluation's env names], as this checkout's code computes
+    them."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     out = subprocess.run([sys.executable, "-c", OLD_KEYS, scale, *names], cwd=ROOT, env=env,
                          check=True, capture_output=True, text=True).stdout
     return json.loads(out.split("KEYS ", 1)[1])
 
 
-def rekey(old: dict[str, str], new: dict[str, str], check: bool) -> tuple[int, int, int]:
-    """Give every record that matched its old key the new one; returns (re-keyed, already
-    stale, planned by one side only)."""
+def rekey(old: dict[str, list], new: dict[str, list], check: bool) -> tuple[int, int, int]:
+    """Give every record that matched its old key the new one (an evaluation that plays
+    fewer envs now: only theirs kept); returns (re-keyed, already stale, planned by one side
+    only)."""
     from arp_lightning.atomic import write_json_atomic
 
     moved = stale = unmatched = 0
-    for path, key in sorted(old.items()):
+    for path, (key, _) in sorted(old.items()):
         record = ROOT / path
         if not record.is_file():
             continue
@@ -103,15 +111,28 @@ def rekey(old: dict[str, str], new: dict[str, str], check: bool) -> tuple[int, i
             unmatched += 1
             print(f"not planned any more: {path}")
             continue
+        new_key, envs = new[path]
         entry = json.loads(record.read_text())
-        if entry["fingerprint"] not in (key, new[path]):
+        if entry["fingerprint"] not in (key, new_key):
             stale += 1
             continue
         moved += 1
-        if not check and entry["fingerprint"] != new[path]:
-            write_json_atomic(record, {**entry, "fingerprint": new[path]})
+        if not check and entry["fingerprint"] != new_key:
+            write_json_atomic(record, {**entry, "fingerprint": new_key,
+                                       "result": played_only(entry["result"], envs)})
     unmatched += len(set(new) - set(old))
     return moved, stale, unmatched
+
+
+def played_only(result: dict, envs: list[str] | None) -> dict:
+    """An evaluation's result with only the scores of ``envs`` (None: all of them)."""
+    if envs is None or "scores" not in result:
+        return result
+    scores = {k: v for k, v in result["scores"].items()
+              if "/" not in k or k.split("/", 1)[0] in envs}
+    if "return_sweep" in scores:
+        scores["return_sweep"] = {e: v for e, v in scores["return_sweep"].items() if e in envs}
+    return {**result, "scores": scores}
 
 
 def main() -> None:
