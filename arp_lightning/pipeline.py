@@ -47,9 +47,21 @@ def up_to_date(marker: Path, key: str) -> dict[str, Any] | None:
     return None
 
 
-def write_marker(marker: Path, key: str, result: dict[str, Any]) -> None:
+def write_marker(marker: Path, key: str, result: dict[str, Any],
+                 seconds: float | None = None) -> None:
+    timing = {} if seconds is None else {"wall_s": round(seconds, 1)}
     write_json_atomic(marker, {"key": key, "outputs": result.get("outputs", []),
-                               "result": result})
+                               "result": result, **timing})
+
+
+def marker_seconds(marker: Path, key: str) -> float | None:
+    """How long the job that wrote ``marker`` with ``key`` ran (None: another key, or not
+    said)."""
+    try:
+        saved = json.loads(marker.read_text())
+    except (OSError, ValueError):
+        return None
+    return saved.get("wall_s") if saved.get("key") == key else None
 
 
 STATES = {"recorded": "recorded in the ledger", "cached": "up to date",
@@ -109,6 +121,7 @@ class Pipeline:
     torch_threads: int = 1
     launcher: Any = field(default_factory=Local)
     results: dict[Job, dict[str, Any]] = field(default_factory=dict)
+    seconds: dict[Job, float] = field(default_factory=dict)
     unneeded: set[Job] = field(default_factory=set)
     _launcher: Any = None
 
@@ -222,11 +235,32 @@ class Pipeline:
             failures.append(f"{job.name} failed with {type(exc).__name__}: {first_line} "
                             f"(all of it in {log})")
             return
-        write_marker(job.marker, key, result)
+        write_marker(job.marker, key, result, seconds)
+        self.seconds[job] = seconds
         if job.record is not None:
-            job.record.save(lineage(job), result, seconds)
+            job.record.save(lineage(job), result, seconds, self.upstream_seconds(job))
         self.results[job] = result
         print(f"{self.prefix}:   {done_line(job, result, seconds)} (log: {log})")
+
+
+    def upstream_seconds(self, job: Job) -> dict[str, float]:
+        """``{job name: seconds}`` of every job upstream of ``job`` whose run time is known:
+        it ran here, or its up-to-date marker says it (what the job's result cost)."""
+        out: dict[str, float] = {}
+        stack, seen = list(job.deps), set()
+        while stack:
+            dep = stack.pop()
+            if dep in seen:
+                continue
+            seen.add(dep)
+            seconds = self.seconds.get(dep)
+            if seconds is None and all(d in self.results for d in dep.deps):
+                seconds = marker_seconds(dep.marker,
+                                         dep.key([self.results[d] for d in dep.deps]))
+            if seconds is not None:
+                out[dep.name] = round(seconds, 1)
+            stack.extend(dep.deps)
+        return out
 
 
 def fresh_attempt(folder: Path, key: str, resume: bool) -> None:

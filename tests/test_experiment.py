@@ -245,6 +245,29 @@ def test_rekeying_an_evaluation_that_now_plays_fewer_envs_keeps_only_theirs():
     assert rekey_ledgers.played_only({"table": {}}, ["test"]) == {"table": {}}
 
 
+
+def test_the_cost_counts_each_job_once_and_says_which_records_lack_their_upstream():
+    from arp_lightning.experiments.cost_report import cost_section
+
+    fit = {"fit ARP-DT seed 0 on coinrun": 300.0, "label coinrun arp": 100.0}
+    entries = [
+        {"job": "evaluate ARP-DT seed 0 on CoinRun", "wall_s": 60.0, "upstream_wall_s": fit,
+         "machine": "vm: x86_64, 2 CPUs"},
+        {"job": "evaluate ARP-DT seed 0 on CoinRun-bluegem (test)", "wall_s": 30.0,
+         "upstream_wall_s": fit, "machine": "vm: x86_64, 2 CPUs"},
+        {"job": "reward map CoinRun arp", "wall_s": 20.0, "machine": "gpu: x86_64, 16 CPUs"},
+    ]
+    text = cost_section(entries)
+    assert "machines: gpu: x86_64, 16 CPUs; vm: x86_64, 2 CPUs." in text
+    assert ("1 of the 3 records were made before the ledger kept the time of the jobs "
+            "upstream of them") in text
+    assert text.splitlines()[-7:] == ["| stage | jobs | wall (s) |", "|---|---|---|",
+                                      "| label | 1 | 100 |", "| fit | 1 | 300 |",
+                                      "| evaluate | 2 | 90 |", "| reward map | 1 | 20 |",
+                                      "| total | 5 | 510 |"]
+    assert cost_section([]) == ""
+
+
 MAZE_I = {"data": str(ROOT / "configs/tasks/maze_i/data.yaml"),
           "fit": str(ROOT / "configs/tasks/maze_i/fit.yaml")}
 ARP_DT = str(ROOT / "configs/methods/arp_dt.yaml")
@@ -660,6 +683,11 @@ def test_a_tiny_two_task_experiment_end_to_end_through_the_cli(tmp_path, capsys)
     assert record["job"] == "evaluate InstructRL seed 0 on Maze III"
     assert record["result"] == {"scores": scores} and record["wall_s"] > 0
     assert record["commit"] and record["machine"] and len(record["fingerprint"]) == 16
+    upstream = record["upstream_wall_s"]  # what the result cost: its fit, labels, collections
+    assert upstream["fit InstructRL seed 0 on maze_ii"] > 0
+    assert {"label maze_ii arp", "collect maze_ii/train"} <= set(upstream)
+    assert "## Cost (wall time of the jobs behind these records)" in report
+    assert re.search(r"\| fit \| 4 \| [\d,]+ \|", report)  # each fit once
     cycle = json.loads((ledger / "jobs/maze_iii/instructrl/seed_0.cycle.json").read_text())
     assert set(cycle["result"]["table"]) >= {"succ_succ_across_levels"}
     assert (ledger / "jobs/maze_iii/reward_map/arp_plus/reward_map_arp_MazeIII-test-v0.png"

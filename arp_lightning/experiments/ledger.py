@@ -14,7 +14,9 @@ Layout, under ``<ledger_dir>[/<scale>]/``::
     report.md, results.csv, scores.png          the report
 
 A record holds ``job`` (its name), ``fingerprint``, ``result``, ``commit`` (``git describe``
-of the code that ran it), ``wall_s``, ``machine`` and ``finished`` (UTC). The fingerprint is
+of the code that ran it), ``wall_s``, ``upstream_wall_s`` (the run time of each job upstream
+of it that ran then or whose marker said it: its fit, labels, collections), ``machine`` and
+``finished`` (UTC). The fingerprint is
 the job's :func:`~arp_lightning.pipeline.lineage`: its settings and those of every job it
 depends on (the config files' digests, the mini-CLIP weights' fingerprint, each stage's
 version in :data:`~arp_lightning.experiments.steps.VERSIONS`), never a file a new machine
@@ -74,20 +76,27 @@ class Record:
     def load(self, fingerprint: str) -> dict[str, Any] | None:
         """The recorded result; None where there is no record or a stale one. A record that
         cannot be read is one line naming its file."""
+        entry = self.entry(fingerprint)
+        return None if entry is None else entry["result"]
+
+    def entry(self, fingerprint: str) -> dict[str, Any] | None:
+        """The whole record (its result, wall time, machine, ...), as :meth:`load`."""
         if not self.path.is_file():
             return None
         try:
             entry = json.loads(self.path.read_text())
-            saved, result = entry["fingerprint"], entry["result"]
+            saved, _ = entry["fingerprint"], entry["result"]
         except (ValueError, KeyError, TypeError) as exc:
             reason = f"no {exc}" if isinstance(exc, KeyError) else one_line(exc)
             raise ConfigError(f"{self.path}: not a readable ledger record ({reason}); delete "
                               "it to redo its job") from None
-        return result if saved == fingerprint else None
+        return entry if saved == fingerprint else None
 
-    def save(self, fingerprint: str, result: dict[str, Any], seconds: float) -> None:
+    def save(self, fingerprint: str, result: dict[str, Any], seconds: float,
+             upstream: dict[str, float] | None = None) -> None:
         """Record a finished job's result: everything but its ``outputs`` (files of this
-        machine), with its ``images`` copied beside the record."""
+        machine), with its ``images`` copied beside the record, and the run time of the jobs
+        upstream of it (``upstream``: job name -> seconds)."""
         kept = {k: v for k, v in result.items() if k != "outputs"}
         if "images" in kept:
             for image in map(Path, kept["images"]):
@@ -95,7 +104,8 @@ class Record:
             kept["images"] = [Path(p).name for p in kept["images"]]
         write_json_atomic(self.path, {
             "job": self.job, "fingerprint": fingerprint, "result": kept, "commit": commit(),
-            "wall_s": round(seconds, 1), "machine": machine(),
+            "wall_s": round(seconds, 1), "upstream_wall_s": upstream or {},
+            "machine": machine(),
             "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
 
     def images(self, result: dict[str, Any]) -> list[Path]:

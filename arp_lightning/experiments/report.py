@@ -22,6 +22,7 @@ from typing import Any
 
 from arp_lightning.atomic import save_figure_atomic, write_text_atomic
 from arp_lightning.evaluation.cycle_consistency import PAIR_TYPES
+from arp_lightning.experiments.cost_report import cost_section
 from arp_lightning.experiments.cycle_report import cycle_figures, cycle_tables
 from arp_lightning.experiments.orderings import (
     DEFAULT_METRIC,
@@ -254,11 +255,13 @@ def experiment_report(
     title: str = "Results",
     notes: str = "",
     diagnostic: Sequence[str] = (),
+    costs: Sequence[dict[str, Any]] = (),
 ) -> str:
     """Write ``report.md``, ``results.csv`` and ``scores.png`` (and ``return_sweep.png``
     where evaluations swept the target return) for ``runs[task][method]``, marking the
-    ``diagnostic`` methods (a reward from the env's privileged state); returns the per-task
-    tables (the quickstart's layout) for the terminal."""
+    ``diagnostic`` methods (a reward from the env's privileged state) and stating the wall
+    time and machines of the records' jobs (``costs``: the ledger's entries); returns the
+    per-task tables (the quickstart's layout) for the terminal."""
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     scores = {task: {m: [r.scores() for r in seeds] for m, seeds in by_method.items()}
@@ -298,6 +301,7 @@ def experiment_report(
         reward_map_section(reward_maps, folder),
         "## Per task: every score (fractions)",
         per_task,
+        cost_section(list(costs)),
     ]
     text = "\n\n".join(s for s in sections if s) + "\n"
     write_text_atomic(folder / "report.md", text)

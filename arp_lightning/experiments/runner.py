@@ -123,8 +123,10 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
                 continue
             reward_maps.setdefault(task, {})[label] = RewardMap(result["figures"],
                                                                 job.record.images(result))
+    recorded_jobs = [job for job in plan.jobs if job.record is not None]
+    costs = [entry for job in recorded_jobs if (entry := job.record.entry(lineage(job)))]
     return experiment_report(config.ledger_folder, runs, paper, config.orderings, reward_maps,
-                             config.title, config.notes, plan.diagnostic_methods)
+                             config.title, config.notes, plan.diagnostic_methods, costs)
 
 
 def task_scores(played: dict[str, dict[str, Any]]) -> dict[str, Any]:
