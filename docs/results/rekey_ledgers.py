@@ -58,7 +58,8 @@ def capture(pipe, phases):
             if job.record is not None:
                 settings = job.settings[0] if isinstance(job.settings[0], dict) else {}
                 envs = settings.get("envs") if job.name.startswith("evaluate ") else None
-                keys[str(job.record.path)] = [pipeline.lineage(job), envs and list(envs)]
+                keys[str(job.record.path)] = [pipeline.lineage(job), envs and list(envs),
+                                              job.name]
     return []
 
 pipeline.dry_run_lines = capture
@@ -71,8 +72,8 @@ print("KEYS " + json.dumps(keys))
 
 
 def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, list]:
-    """Record path -> [job key, an evaluation's env names], as the code of ``commit``
-    computes them."""
+    """Record path -> [job key, an evaluation's env names, job name], as the code of
+    ``commit`` computes them."""
     with tempfile.TemporaryDirectory() as tmp:
         archive = Path(tmp) / "tree.tar"
         subprocess.run(["git", "archive", "-o", str(archive), commit], cwd=ROOT, check=True)
@@ -88,8 +89,8 @@ def old_keys(commit: str, scale: str, names: list[str]) -> dict[str, list]:
 
 
 def new_keys(scale: str, names: list[str]) -> dict[str, list]:
-    """Record path -> [job key, an evaluation's env names], as this checkout's code computes
-    them."""
+    """Record path -> [job key, an evaluation's env names, job name], as this checkout's
+    code computes them."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     out = subprocess.run([sys.executable, "-c", OLD_KEYS, scale, *names], cwd=ROOT, env=env,
                          check=True, capture_output=True, text=True).stdout
@@ -98,12 +99,12 @@ def new_keys(scale: str, names: list[str]) -> dict[str, list]:
 
 def rekey(old: dict[str, list], new: dict[str, list], check: bool) -> tuple[int, int, int]:
     """Give every record that matched its old key the new one (an evaluation that plays
-    fewer envs now: only theirs kept); returns (re-keyed, already stale, planned by one side
-    only)."""
+    fewer envs now: only theirs kept, under the job's new name, ``rekeyed_from`` the old one,
+    whose ``wall_s`` it keeps); returns (re-keyed, already stale, planned by one side only)."""
     from arp_lightning.atomic import write_json_atomic
 
     moved = stale = unmatched = 0
-    for path, (key, _) in sorted(old.items()):
+    for path, (key, _, old_name) in sorted(old.items()):
         record = ROOT / path
         if not record.is_file():
             continue
@@ -111,14 +112,15 @@ def rekey(old: dict[str, list], new: dict[str, list], check: bool) -> tuple[int,
             unmatched += 1
             print(f"not planned any more: {path}")
             continue
-        new_key, envs = new[path]
+        new_key, envs, name = new[path]
         entry = json.loads(record.read_text())
         if entry["fingerprint"] not in (key, new_key):
             stale += 1
             continue
         moved += 1
         if not check and entry["fingerprint"] != new_key:
-            write_json_atomic(record, {**entry, "fingerprint": new_key,
+            renamed = {"job": name, "rekeyed_from": old_name} if name != old_name else {}
+            write_json_atomic(record, {**entry, "fingerprint": new_key, **renamed,
                                        "result": played_only(entry["result"], envs)})
     unmatched += len(set(new) - set(old))
     return moved, stale, unmatched
