@@ -38,6 +38,7 @@ eval_batch_size: 30
 eval_env_kwargs: null
 cycle: null                     # cycle-consistency: configs/experiments/cycle_consistency.yaml
 return_sweep: null              # or target-return quantiles, e.g. [0.1, 0.5, 0.9, 1.0]
+return_sensitivity: 1024        # validation windows: does each ARP agent's action read R_t?
 reward_map_levels: 0
 accelerator: cpu
 cache_dir: runs/cache/expert

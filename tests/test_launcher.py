@@ -58,8 +58,10 @@ def test_the_submitit_launcher_gives_the_local_ones_ledger_and_report_and_resume
                                 "fit InstructRL seed 2 on maze_i"]
     assert done[2:] == ["evaluate InstructRL seed 2 on Maze I"]
     assert len(records(there)) == 3 and records(there) == records(here)
-    for name in ("report.md", "results.csv"):
-        assert (there / name).read_text() == (here / name).read_text()
+    assert (there / "results.csv").read_text() == (here / "results.csv").read_text()
+    cost = "## Cost"  # each job's wall time, as it ran: the only part that differs
+    report_here, report_there = ((folder / "report.md").read_text() for folder in (here, there))
+    assert cost in report_here and report_there.split(cost)[0] == report_here.split(cost)[0]
     assert (tmp_path / "runs/tiny/maze_i/instructrl/seed_2/fit.log").is_file()  # its own log
     assert len(list((tmp_path / "runs/tiny/submitit").glob("*_log.out"))) == 3  # submitit's
 

@@ -72,7 +72,7 @@ def test_the_quickstart_plans_its_shipped_config_which_sets_every_setting(tmp_pa
     out = capsys.readouterr().out
     assert ("fit and evaluate ARP-DT, ARP-DT+, InstructRL on Maze I (seeds 0, 1; 2 at a time)"
             in out)
-    assert out.endswith("18 jobs, 0 cached, recorded or not needed, 18 to run; report "
+    assert out.endswith("22 jobs, 0 cached, recorded or not needed, 22 to run; report "
                         "runs/quickstart/report.md\n")
     assert list(tmp_path.iterdir()) == []  # a dry run writes nothing
 
