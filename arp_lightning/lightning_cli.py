@@ -188,9 +188,18 @@ class ArpLightningCLI(LightningCLI):
 
     def before_instantiate_classes(self) -> None:
         """``ckpt_path: last`` becomes the file found (after Lightning has read the model
-        settings of an explicit checkpoint file, which ``last`` does not override)."""
-        if self._resumed_from is not None:
-            self.config[self.config.subcommand].ckpt_path = str(self._resumed_from)
+        settings of an explicit checkpoint file, which ``last`` does not override). The
+        settings Lightning read from a checkpoint file hold the values the links gave the
+        model (the action space's, also those its class does not take, e.g. ARP-DT's
+        ``action_dim``): they are left to the links, which give them again."""
+        if self._resumed_from is None:
+            return
+        cfg = self.config[self.config.subcommand]
+        cfg.ckpt_path = str(self._resumed_from)
+        model = cfg.get("model")
+        extra = model.get("dict_kwargs") if isinstance(model, Namespace) else None
+        for key in (*ACTION_LINKS, *PARSED_LINKS) if extra else ():
+            extra.pop(key, None)
 
     def instantiate_trainer(self, **kwargs: Any) -> pl.Trainer:
         """Open and lock the DataModule's stores first (``open_stores``), so a missing or

@@ -372,11 +372,12 @@ def _checkpointing(init_args: dict, marker: Path | None = None) -> str:
     return f"--trainer.callbacks={json.dumps(callbacks)}"
 
 
-def killed_fit_resumed(args: list[str], checkpoint: dict, marker: Path):
+def killed_fit_resumed(args: list[str], checkpoint: dict, marker: Path, resume=lambda: "last"):
     """Kill ``arp fit <args>`` after its first epoch, then resume it with ``--ckpt_path
-    last``; returns the resumed LightningCLI."""
+    <resume()>`` (``last``, or the file, as ``arp experiment`` gives it); returns the resumed
+    LightningCLI."""
     kill_when(marker, [*args, _checkpointing(checkpoint, marker)])
-    return run([*args, _checkpointing(checkpoint), "--ckpt_path", "last"])
+    return run([*args, _checkpointing(checkpoint), "--ckpt_path", str(resume())])
 
 
 def assert_continued(cli, runs: Path, epochs: int) -> None:
@@ -388,7 +389,10 @@ def assert_continued(cli, runs: Path, epochs: int) -> None:
     assert len(list((runs / "version_0").glob("events.out.tfevents.*"))) == 2
 
 
-def test_killed_policy_fit_resumes_in_the_same_run(tmp_path):
+@pytest.mark.parametrize("given", ["last", "the file"])
+def test_killed_policy_fit_resumes_in_the_same_run(tmp_path, given):
+    """From ``last`` or from the checkpoint file itself, whose settings Lightning reads back
+    (with the action space's values the links gave, which ARP-DT does not all take)."""
     store = str(write_tiny_store(tmp_path / "train.h5"))
     args = [
         "fit", "--config", str(ROOT / "configs/tasks/maze_i/fit.yaml"),
@@ -401,9 +405,11 @@ def test_killed_policy_fit_resumes_in_the_same_run(tmp_path):
         f"--model.init_args.obs_encoder={TINY_CNN}", "--model.init_args.transformer.width=16",
         "--model.init_args.transformer.heads=2",
     ]
-    cli = killed_fit_resumed(args, {}, tmp_path / "paused")
+    path = tmp_path / "runs/dt/version_0/checkpoints/last.ckpt"
+    cli = killed_fit_resumed(args, {}, tmp_path / "paused",
+                             lambda: "last" if given == "last" else path)
     assert_continued(cli, tmp_path / "runs" / "dt", 2)
-    last = torch.load(tmp_path / "runs/dt/version_0/checkpoints/last.ckpt", weights_only=True)
+    last = torch.load(path, weights_only=True)
     assert last[LOGGER_VERSION_KEY] == 0 and last["epoch"] == 1
 
 
