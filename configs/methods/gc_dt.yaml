@@ -18,6 +18,8 @@ model:
       heads: 4
     return_loss:
       weight: 0.001  # lambda, appendix A: 0.001 Maze, 0.01 CoinRun (a task's return_weight)
+      scale: 0.1     # as ARP-DT's: at 1 its returns (0.002-0.66) went unread, TV 0.000 on
+                     # every paper_main task (bench/RESULTS.md, issue 37)
     optim:
       lr: 0.0005
       weight_decay: 0.00005
