@@ -405,7 +405,8 @@ def test_a_moved_config_keeps_every_key_and_an_edited_one_redoes_its_jobs(tmp_pa
     edited = keys(moved)
     changed = {name for name in here if edited[name] != here[name]}
     assert changed == {f"{stage} ARP-DT seed {seed} on {where}" for seed in (0, 1)
-                       for stage, where in (("fit", "maze_i"), ("evaluate", "Maze I"))}
+                       for stage, where in (("fit", "maze_i"), ("evaluate", "Maze I"),
+                                            ("return sensitivity", "maze_i"))}
     capsys.readouterr()
 
 
