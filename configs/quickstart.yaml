@@ -46,3 +46,4 @@ jobs: 2                         # jobs at once, each its own process and log
 torch_threads: 1                # per job; a job running alone uses jobs * torch_threads
 launcher: local                 # or {name: submitit, ...}: the README's "On a cluster (SLURM)"
 dry_run: false
+report_only: false              # write the report from the records, run nothing

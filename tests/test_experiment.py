@@ -205,6 +205,11 @@ def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
 
     record(first["train"], {"train/expert_normalized_score": 0.9,
                             "test/expert_normalized_score": 0.6})
+    main([*args, "--report_only", "true"])  # the records so far, nothing run
+    assert " done in " not in capsys.readouterr().out.replace("arp experiment: done in", "")
+    rows = (tmp_path / "ledger/results.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[:5] for row in rows] == [["CoinRun", "ARP-DT", "0", "0.9", "0.6"]]
+    assert not (tmp_path / "runs").exists()
     record(second["test"], {"test/expert_normalized_score": 0.7})
     main(args)  # both evaluations are recorded: nothing runs, the report is written
     assert " done in " not in capsys.readouterr().out.replace("arp experiment: done in", "")

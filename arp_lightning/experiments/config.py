@@ -106,6 +106,8 @@ class ExperimentConfig:
             in flight, submitit's files in ``<out_dir>/submitit``). Results meet in the
             ledger either way.
         dry_run: print the jobs and which are already cached, run nothing.
+        report_only: run nothing and write the report from the ledger's records (a suite's
+            report mid-way, or after the report's code changed).
     """
 
     tasks: dict[str, dict[str, Any]] | None = None
@@ -142,6 +144,7 @@ class ExperimentConfig:
     torch_threads: int = 1
     launcher: dict[str, Any] | str = "local"
     dry_run: bool = False
+    report_only: bool = False
 
     def __post_init__(self) -> None:
         for name, least in [*((n, 1) for n in AT_LEAST_ONE), *((n, 0) for n in AT_LEAST_ZERO)]:

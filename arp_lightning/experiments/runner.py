@@ -53,7 +53,8 @@ def run_experiment(config: ExperimentConfig, command: str) -> None:
     chosen = selected(whole, config)
     out, ledger = config.run_folder, config.ledger_folder
     launcher = parse_launcher(config.launcher, out / "submitit")
-    lock = StoreLock([] if config.dry_run else dict.fromkeys([out, ledger]), exclusive=True)
+    written = [] if config.dry_run else [ledger] if config.report_only else [out, ledger]
+    lock = StoreLock(dict.fromkeys(written), exclusive=True)
     for folder in lock.paths:  # two experiments never write one folder at once
         folder.parent.mkdir(parents=True, exist_ok=True)
     with lock:
@@ -66,10 +67,14 @@ def run_experiment(config: ExperimentConfig, command: str) -> None:
 def _run(config: ExperimentConfig, chosen: Experiment, whole: Experiment, launcher: Any,
          prefix: str) -> None:
     """Plan the ``chosen`` share of the experiment's jobs and list them (``dry_run``), or run
-    them and report on the ``whole`` file: every run the ledger has."""
+    them and report on the ``whole`` file: every run the ledger has (``report_only``: the
+    report alone)."""
     from arp_lightning.pipeline import Pipeline, dry_run_lines
 
     ctx = Context.of(config, launcher.slots(config.jobs))
+    if config.report_only:
+        print(write_report(build_plan(whole, ctx), config))
+        return
     plan = build_plan(chosen, ctx, whole)
     total = len(plan.phases) + 1
     phases = [(f"[{i}/{total}] {title}", phase) for i, (title, phase) in enumerate(plan.phases, 1)]
