@@ -242,7 +242,6 @@ class Pipeline:
         self.results[job] = result
         print(f"{self.prefix}:   {done_line(job, result, seconds)} (log: {log})")
 
-
     def upstream_seconds(self, job: Job) -> dict[str, float]:
         """``{job name: seconds}`` of every job upstream of ``job`` whose run time is known:
         it ran here, or its up-to-date marker says it (what the job's result cost)."""

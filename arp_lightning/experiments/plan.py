@@ -195,41 +195,40 @@ class _Builder:
                 job = self.keep("fit", reward_map_job(task, lb, self.ctx, tuning))
                 self.reward_maps.setdefault(task.name, {})[lb.name] = job
 
-
     def evaluations(self, task: Task, method: Method, seed: int, run_dir: Path,
                     fit: Job) -> dict[str, Job]:
         """Per env of ``task``, the job that scores the agent on it: that of the first task
         of the whole file that plays the env with this agent (its dataset, the method, the
         seed) and the same :func:`evaluation_settings` but for ``hparams`` (which only
         label TensorBoard), each such job playing the envs it is first to play."""
-        def common(other: Task) -> str:
-            other_method = next(m for m in self.whole.methods[other.name]
-                                if m.name == method.name)
-            settings = evaluation_settings(other, other_method, seed, self.ctx)
-            return json.dumps({k: v for k, v in settings.items() if k != "hparams"},
-                              default=str)
-
-        first: dict[tuple[str, str, str], str] = {}  # (env name, id, settings) -> task name
-        tasks = {}
+        scorers: dict[str, tuple[Task, Method, str]] = {}  # task name -> its method, settings
         for other in self.whole.tasks:
-            if other.dataset == task.dataset and any(
-                    m.name == method.name for m in self.whole.methods[other.name]):
-                tasks[other.name], shared = other, common(other)
-                for name, env_id in other.envs.items():
-                    first.setdefault((name, env_id, shared), other.name)
+            same = next((m for m in self.whole.methods[other.name] if m.name == method.name),
+                        None)
+            if other.dataset == task.dataset and same is not None:
+                settings = evaluation_settings(other, same, seed, self.ctx)
+                scorers[other.name] = (other, same, json.dumps(
+                    {k: v for k, v in settings.items() if k != "hparams"}, default=str))
             if other.name == task.name:
                 break
-        owner = {name: first[name, env_id, common(task)] for name, env_id in task.envs.items()}
+        first: dict[tuple[str, str, str], str] = {}  # (env name, id, settings) -> task name
+        for name, (other, _, shared) in scorers.items():
+            for env, env_id in other.envs.items():
+                first.setdefault((env, env_id, shared), name)
+
+        def player(name: str, env: str, env_id: str) -> str:
+            return first[env, env_id, scorers[name][2]]
+
+        owner = {env: player(task.name, env, env_id) for env, env_id in task.envs.items()}
         jobs = {}
-        for player in map(tasks.get, dict.fromkeys(owner.values())):
-            played = {name: env_id for name, env_id in player.envs.items()
-                      if first[name, env_id, common(player)] == player.name}
-            player_method = next(m for m in self.whole.methods[player.name]
-                                 if m.name == method.name)
-            jobs[player.name] = self.keep("fit", evaluate_job(
-                player, player_method, seed, run_dir, self.ctx, fit, played),
-                f"tasks.{task.name}")
-        return {name: jobs[player] for name, player in owner.items()}
+        for name in dict.fromkeys(owner.values()):
+            other, other_method, _ = scorers[name]
+            played = {env: env_id for env, env_id in other.envs.items()
+                      if player(name, env, env_id) == name}
+            jobs[name] = self.keep("fit", evaluate_job(other, other_method, seed, run_dir,
+                                                       self.ctx, fit, played),
+                                   f"tasks.{task.name}")
+        return {env: jobs[name] for env, name in owner.items()}
 
 
 def _titled(builder: _Builder, experiment: Experiment, ctx: Context) -> list[Phase]:
