@@ -47,7 +47,7 @@ PAIR_TYPES = ("succ_succ_across_levels", "fail_fail_across_levels", "succ_fail_w
 def cycle_consistency_table(
     trajectories: Sequence[Trajectory], last_steps: int = 10
 ) -> dict[str, float]:
-    """Percentages for the paper's three pair types (Table 5); NaN where a type has no pair.
+    """Percentages for the paper's three pair types (Table 3); NaN where a type has no pair.
 
     (succ, succ) and (fail, fail) pair trajectories from different levels (higher is
     better); (succ, fail) pairs a success with a failure on the same level (lower is

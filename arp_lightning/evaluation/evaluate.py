@@ -215,7 +215,7 @@ def policy_cycle_consistency(
     and the trajectories it compares.
 
     Each level is played ``attempts`` times with sampled actions; its first success and
-    first failure (where they exist) enter the three pair types of the paper's Table 5.
+    first failure (where they exist) enter the three pair types of the paper's Table 3.
     """
     env_kwargs = deployment.env_kwargs_with(settings.env_kwargs)
     level_ids = evaluation_levels(env_id, levels, settings.seed, env_kwargs)

@@ -49,7 +49,7 @@ def cycle_figure(projections: dict[str, tuple[int, list[dict[str, Any]]]]):
 
 def cycle_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],
                  paper: dict[str, dict[str, Any]], figures: dict[str, str]) -> str:
-    """Table 5's layout per task with cycle-consistency results: a row per pair type, a
+    """Table 3's layout per task with cycle-consistency results: a row per pair type, a
     column per method (ours, then the paper's), and the task's figure of hidden states
     (``figures[task]``, a file beside the report) under it."""
     parts = []

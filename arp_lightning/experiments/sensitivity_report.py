@@ -35,8 +35,9 @@ def sensitivity_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str
                                                          factor=1.0, digits=3)
                                                  for v in VARIANTS)])
         if rows:
-            parts += [f"### {task}", markdown_table(["method", "distance", "another window's R_t",
-                                             "R_t + 1 std", "another window's frames"], rows)]
+            header = ["method", "distance", "another window's R_t", "R_t + 1 std",
+                      "another window's frames"]
+            parts += [f"### {task}", markdown_table(header, rows)]
     if not parts:
         return ""
     return "\n\n".join([

@@ -218,7 +218,7 @@ def cycle(
     device: str = "cpu",
     rollout: RolloutSettings = DEFAULT_ROLLOUT,
 ) -> dict[str, Any]:
-    """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 5),
+    """Cycle-consistency of a checkpoint's hidden states on test levels (paper, Table 3),
     with the compared steps on the first two principal components (``projection``: per
     trajectory its level, outcome and points), the section 4.5 picture.
 
