@@ -23,7 +23,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from arp_lightning.evaluation.return_sensitivity import VARIANTS, return_sensitivity
+from arp_lightning.errors import ConfigError
+from arp_lightning.evaluation.return_sensitivity import (
+    VARIANTS,
+    check_reads_return,
+    return_sensitivity,
+)
 from arp_lightning.stages.evaluate import load_policy
 
 
@@ -38,9 +43,10 @@ def checkpoint_of(run: Path) -> Path:
 def sensitivity(checkpoint: Path, windows: int) -> dict[str, dict[str, float]]:
     policy, data = load_policy(str(checkpoint))
     try:
-        return return_sensitivity(policy, data, windows)
-    except ValueError as exc:
-        raise SystemExit(f"{checkpoint}: {exc}") from None
+        check_reads_return(policy, str(checkpoint), "runs", "the return sensitivity")
+    except ConfigError as exc:
+        raise SystemExit(str(exc)) from None
+    return return_sensitivity(policy, data, windows)
 
 
 def main() -> None:

@@ -70,12 +70,10 @@ def test_the_measure_moves_with_the_return_only_where_the_policy_reads_it(tmp_pa
     assert blind["frame"]["tv"] > 0
 
 
-def test_a_policy_that_reads_no_return_is_refused(tmp_path, monkeypatch):
+def test_the_bench_refuses_a_policy_that_reads_no_return(tmp_path, monkeypatch):
     _, policy, _ = windows_and_policy(tmp_path, "arp_rssm")
     policy.hparams.conditioning = "none"
-    with pytest.raises(ValueError, match="model.conditioning is 'none': the policy reads no "
-                                         "return"):
-        return_sensitivity(policy, {}, windows=4)
     monkeypatch.setattr(bench, "load_policy", lambda ckpt: (policy, {}))
-    with pytest.raises(SystemExit, match="final.ckpt: model.conditioning is 'none'"):
+    with pytest.raises(SystemExit, match=r"^runs: the policy of .*final.ckpt is conditioned on "
+                                         r"'none', not on a return R_t; the return sensitivity"):
         bench.sensitivity(tmp_path / "final.ckpt", windows=4)

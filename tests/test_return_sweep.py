@@ -14,7 +14,7 @@ from arp_lightning.evaluation.evaluate import RolloutSettings
 from arp_lightning.evaluation.return_sweep import SweepPoint, span_text, sweep_quantiles
 from arp_lightning.experiments.report import SeedRun, experiment_report
 from arp_lightning.models.arp_dt import ARPDecisionTransformer
-from arp_lightning.stages.evaluate import evaluate
+from arp_lightning.stages.evaluate import evaluate, return_sensitivity
 from arp_lightning.store import TrajectoryStore, write_step_group
 from tests.test_evaluation import LABEL
 from tests.tiny_store import write_tiny_store
@@ -113,13 +113,17 @@ def test_the_sweep_is_logged_to_tensorboard(tmp_path):
              "text_encoder": {"name": "mini_clip", "checkpoint": None}}),
 ])
 def test_a_policy_without_a_return_is_refused_in_one_line(tmp_path, label, model):
+    """By the return sweep of ``arp evaluate`` and by ``arp return-sensitivity`` alike."""
     ckpt = tiny_checkpoint(tmp_path, label, return_loss={"weight": 0.0}, **model)
-    with pytest.raises(ConfigError, match=rf"^return_quantiles: the policy of .*tiny.ckpt is "
-                                          rf"conditioned on '{model['conditioning']}', not on a "
-                                          r"return R_t; a return sweep needs a "
-                                          r"return-conditioned one \(ARP-DT, GC-DT, ARP-RSSM\)$"):
+    refused = (rf"the policy of .*tiny.ckpt is conditioned on '{model['conditioning']}', not "
+               r"on a return R_t; {} needs a return-conditioned one \(ARP-DT, GC-DT, "
+               r"ARP-RSSM\)$")
+    with pytest.raises(ConfigError, match="^return_quantiles: " + refused.format("a return sweep")):
         evaluated(ckpt, tmp_path / "run/evaluation.json", return_quantiles=[0.5])
-    assert not (tmp_path / "run").exists()  # refused before anything is played
+    out = tmp_path / "run/return_sensitivity.json"
+    with pytest.raises(ConfigError, match="^ckpt: " + refused.format("the return sensitivity")):
+        return_sensitivity(ckpt, windows=4, out=str(out))
+    assert not (tmp_path / "run").exists()  # refused before anything is played or measured
 
 
 @pytest.mark.parametrize("given", [[], [0.5, 1.5], [-0.1]])

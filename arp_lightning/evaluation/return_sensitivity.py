@@ -25,9 +25,21 @@ import numpy as np
 import torch
 
 from arp_lightning.data.datamodule import TrajectoryWindows
+from arp_lightning.errors import ConfigError
 from arp_lightning.models.arp_rssm import ARPRSSM
 
 VARIANTS = ("permuted", "shifted", "frame")
+
+
+def check_reads_return(policy: Any, ckpt: str, field: str, measure: str) -> None:
+    """``measure`` (a return sweep, the return sensitivity) needs a policy conditioned on the
+    return R_t (ARP-DT, GC-DT, ARP-RSSM, whose fits need a return label); InstructRL,
+    GC-InstructRL and BC get one line naming ``field``."""
+    conditioning = policy.hparams.get("conditioning", "return")
+    if conditioning != "return":
+        raise ConfigError(f"{field}: the policy of {ckpt} is conditioned on {conditioning!r}, "
+                          f"not on a return R_t; {measure} needs a return-conditioned one "
+                          "(ARP-DT, GC-DT, ARP-RSSM)")
 
 
 def continuous(policy: Any) -> bool:
@@ -63,10 +75,8 @@ def action_distance(base: torch.Tensor, other: torch.Tensor, moves: bool) -> dic
 def return_sensitivity(policy: Any, data: dict[str, Any], windows: int = 1024,
                        seed: int = 0) -> dict[str, dict[str, float]]:
     """``{permuted, shifted, frame}`` -> the action's distance on ``windows`` validation
-    windows (drawn with ``seed``) of the policy's DataModule settings ``data``."""
-    if policy.hparams.get("conditioning", "return") != "return":
-        raise ValueError(f"model.conditioning is {policy.hparams.conditioning!r}: the policy "
-                         "reads no return")
+    windows (drawn with ``seed``) of the policy's DataModule settings ``data``, a policy
+    :func:`check_reads_return` lets through."""
     dataset = TrajectoryWindows(data["val"], data["label"], data.get("features"),
                                 data.get("context_length", 4), data.get("frame_stack", 1))
     rng = np.random.default_rng(seed)

@@ -50,16 +50,6 @@ def sweep_quantiles(quantiles: Sequence[float], where: str = "return_quantiles")
     return sorted(set(map(float, quantiles)))
 
 
-def check_reads_return(policy: Any, ckpt: str) -> None:
-    """A sweep needs a policy conditioned on the return R_t (ARP-DT, GC-DT, ARP-RSSM, whose
-    fits need a return label); InstructRL, GC-InstructRL and BC get one line."""
-    conditioning = policy.hparams.get("conditioning", "return")
-    if conditioning != "return":
-        raise ConfigError(f"return_quantiles: the policy of {ckpt} is conditioned on "
-                          f"{conditioning!r}, not on a return R_t; a return sweep needs a "
-                          "return-conditioned one (ARP-DT, GC-DT, ARP-RSSM)")
-
-
 def initial_returns(train_store: str, label: str, quantiles: Sequence[float]
                     ) -> dict[float, float]:
     """quantile -> R_0, that quantile of the label's episode returns (section 3.2)."""

@@ -20,10 +20,10 @@ from arp_lightning.evaluation.evaluate import (
     evaluate_policy,
     policy_cycle_consistency,
 )
+from arp_lightning.evaluation.return_sensitivity import check_reads_return
 from arp_lightning.evaluation.return_sensitivity import return_sensitivity as sensitivity
 from arp_lightning.evaluation.return_sweep import (
     SweepPoint,
-    check_reads_return,
     initial_returns,
     return_sweep,
     span_text,
@@ -122,7 +122,7 @@ def evaluate(
     """
     policy, data = load_policy(ckpt, device)
     if return_quantiles is not None:
-        check_reads_return(policy, ckpt)
+        check_reads_return(policy, ckpt, "return_quantiles", "a return sweep")
         return_quantiles = sweep_quantiles(return_quantiles)
     deployment = Deployment.from_store(policy, data["train"], data["label"], quantile,
                                        online_rewards)
@@ -273,10 +273,8 @@ def return_sensitivity(ckpt: str, windows: int = 1024, seed: int = 0, out: str |
         actions), as written to ``out``.
     """
     policy, data = load_policy(ckpt, device)
-    try:
-        measured = sensitivity(policy, data, windows, seed)
-    except ValueError as exc:
-        raise ValueError(f"ckpt: {ckpt}: {exc}") from None
+    check_reads_return(policy, ckpt, "ckpt", "the return sensitivity")
+    measured = sensitivity(policy, data, windows, seed)
     out_path = Path(out) if out else _run_dir(ckpt) / "return_sensitivity.json"
     write_json_atomic(out_path, {**measured, "ckpt": str(ckpt), "windows": windows,
                                  "seed": seed})
