@@ -61,3 +61,15 @@ class Stall(pl.Callback):
         if trainer.current_epoch == self.epoch:
             Path(self.marker).touch()
             time.sleep(600)
+
+
+class Crash(pl.Callback):
+    """Raise before optimizer step ``step``: a fit stopped at a known point, with the
+    checkpoints it saved before it."""
+
+    def __init__(self, step: int):
+        self.step = step
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        if trainer.global_step == self.step:
+            raise RuntimeError(f"stopped at step {self.step}")

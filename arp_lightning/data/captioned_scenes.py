@@ -21,6 +21,7 @@ from arp_lightning.corpus import (
     group_caption,
     scene_group_facts,
 )
+from arp_lightning.data.resumable_shuffle import ResumableShuffle
 
 PATCH_GRID = 8  # the mini-CLIP's 64 x 64 input in 8 x 8 patches
 
@@ -71,7 +72,7 @@ def collate(batch: list[SceneBatch]) -> SceneBatch:
                         for k in ("agent_pixels", "patch_labels", "patch_things")))
 
 
-class CaptionedScenesDataModule(L.LightningDataModule):
+class CaptionedScenesDataModule(ResumableShuffle, L.LightningDataModule):
     """Train groups from ``seed``; held-out single scenes from ``seed + 1`` (retrieval) and
     held-out groups from ``seed + 2`` (the progress probe). ``batch_size`` counts scenes."""
 
@@ -97,9 +98,11 @@ class CaptionedScenesDataModule(L.LightningDataModule):
 
     def train_dataloader(self) -> DataLoader:
         h = self.hparams
-        return DataLoader(self.train_set, batch_size=h.batch_size // h.group_size, shuffle=True,
+        batch_size, persistent = h.batch_size // h.group_size, h.num_workers > 0
+        return DataLoader(self.train_set, batch_size=batch_size,
+                          sampler=self.shuffled(self.train_set, batch_size, persistent),
                           num_workers=h.num_workers, collate_fn=collate,
-                          persistent_workers=h.num_workers > 0)
+                          persistent_workers=persistent)
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(self.val_set, batch_size=self.hparams.batch_size, collate_fn=collate)

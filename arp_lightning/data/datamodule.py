@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from arp_lightning.data.resumable_shuffle import ResumableShuffle
 from arp_lightning.models.policy import stack_frames
 from arp_lightning.store import StoreError, StoreLock, TrajectoryStore
 
@@ -202,7 +203,7 @@ def already_batched(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return batch
 
 
-class StoreDataModule(pl.LightningDataModule):
+class StoreDataModule(ResumableShuffle, pl.LightningDataModule):
     """Train / val datasets over trajectory stores; Lightning shards them under DDP.
 
     The stores are opened and share-locked on :meth:`setup` (``arp label`` waits for the
@@ -249,11 +250,12 @@ class StoreDataModule(pl.LightningDataModule):
         return action_space_of(self.hparams.train)
 
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
-        workers = self.hparams.num_workers
+        workers, batch_size = self.hparams.num_workers, self.hparams.batch_size
         return DataLoader(
             dataset,
-            batch_size=self.hparams.batch_size,
-            shuffle=shuffle,
+            batch_size=batch_size,
+            sampler=self.shuffled(dataset, batch_size, workers > 0) if shuffle else None,
+            generator=None if shuffle else self.validation_generator(workers > 0),
             num_workers=workers,
             persistent_workers=workers > 0,
             collate_fn=already_batched,

@@ -22,6 +22,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from arp_lightning.data.datamodule import Augmentation, action_space_of
+from arp_lightning.data.resumable_shuffle import ResumableShuffle
 from arp_lightning.store import StoreLock, TrajectoryStore
 
 if TYPE_CHECKING:
@@ -98,7 +99,7 @@ def multiscale_feature_cache(store: TrajectoryStore, encoder: AdaptedEncoder, ba
     return torch.cat(chunks).float()
 
 
-class FinetuneDataModule(pl.LightningDataModule):
+class FinetuneDataModule(ResumableShuffle, pl.LightningDataModule):
     """Train/val transitions for :class:`arp_lightning.models.adapter_finetuner.AdapterFinetuner`.
 
     Args:
@@ -157,9 +158,12 @@ class FinetuneDataModule(pl.LightningDataModule):
                                                         encoder.batch_size)
 
     def _loader(self, dataset: TransitionDataset, shuffle: bool) -> DataLoader:
-        return DataLoader(dataset, batch_size=self.batch_size, shuffle=shuffle,
-                          num_workers=self.num_workers,
-                          persistent_workers=self.num_workers > 0)
+        persistent = self.num_workers > 0
+        sampler = self.shuffled(dataset, self.batch_size, persistent) if shuffle else None
+        generator = None if shuffle else self.validation_generator(persistent)
+        return DataLoader(dataset, batch_size=self.batch_size, sampler=sampler,
+                          generator=generator, num_workers=self.num_workers,
+                          persistent_workers=persistent)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader(self.train_set, shuffle=True)
