@@ -220,6 +220,54 @@ def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
 
 
 
+def test_two_tasks_sharing_a_training_env_map_it_once_and_both_read_its_record(
+        tmp_path, monkeypatch, capsys):
+    """CoinRun-bluegem's reward map of CoinRun's training env is CoinRun's: its own job maps
+    only its test env, and its report section takes the training env from CoinRun's record
+    (and not CoinRun's test env)."""
+    from arp_lightning.experiments import runner
+    from arp_lightning.pipeline import lineage
+
+    coinrun = {"data": str(ROOT / "configs/tasks/coinrun/data.yaml"),
+               "fit": str(ROOT / "configs/tasks/coinrun/fit.yaml")}
+    train, test, bluegem = ("arp/CoinRun-train-v0", "arp/CoinRun-test-v0",
+                            "arp/CoinRunBluegem-test-v0")
+    tasks = {"CoinRun": coinrun,
+             "CoinRun-bluegem": {**coinrun, "envs": {"train": train, "test": bluegem}}}
+    args = ["experiment", "--tasks", json.dumps(tasks), "--out_dir", str(tmp_path / "runs"),
+            "--data_dir", str(tmp_path / "data"), "--ledger_dir", str(tmp_path / "ledger"),
+            "--seeds", "[0]", "--reward_map_levels", "2",
+            "--methods", f"{{InstructRL: {ROOT / 'configs/methods/instructrl.yaml'}}}"]
+    plans, build = [], runner.build_plan
+    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    main([*args, "--dry_run", "true"])
+    planned = [line for line in capsys.readouterr().out.splitlines() if "  reward map" in line]
+    assert [line.split("  (")[0] for line in planned] == [
+        "  to run   reward map CoinRun arp", "  to run   reward map CoinRun-bluegem arp (test)"]
+    (plan,) = plans
+    ((own, own_envs),) = plan.reward_maps["CoinRun"]["arp"]
+    (shared, shared_envs), (mine, mine_envs) = plan.reward_maps["CoinRun-bluegem"]["arp"]
+    assert shared is own and own_envs == [train, test]
+    assert shared_envs == [train] and mine_envs == [bluegem]
+    assert mine.settings[0]["envs"] == [bluegem]
+
+    def record(job, spearman):
+        figures = {env: {"spearman": value} for env, value in spearman.items()}
+        job.record.save(lineage(job), {"figures": figures}, 1.0)
+
+    record(own, {train: 0.5, test: 0.4})
+    record(mine, {bluegem: 0.3})
+    for run in plan.runs:  # the scores too, for a report to be written
+        for job in run.evaluations.values():
+            job.record.save(lineage(job), {"scores": {"seed": 0}}, 1.0)
+    main([*args, "--report_only", "true"])
+    capsys.readouterr()
+    report = (tmp_path / "ledger/report.md").read_text()
+    section = report[report.index("### CoinRun-bluegem", report.index("## Reward maps")):]
+    rows = [line for line in section.splitlines() if line.startswith("| arp |")]
+    assert rows == [f"| arp | {train} | 0.500 | n/a |", f"| arp | {bluegem} | 0.300 | n/a |"]
+
+
 def test_a_tasks_scores_take_each_env_from_the_evaluation_that_played_it():
     from arp_lightning.experiments.runner import task_scores
 

@@ -4,13 +4,15 @@ covers its settings and the results it depends on, so changing a config file, a 
 upstream output reruns exactly the jobs it affects (:mod:`.stage_jobs` makes each job).
 Evaluations, cycle-consistency and reward maps also keep their results in the ledger
 (:mod:`.ledger`), which makes them done whatever is left of the rest. An env that two tasks
-score with the same agent and settings (CoinRun-bluegem's training env is CoinRun's) is played
-once, by the first task of the file, and both tasks read that record.
+score with the same agent and settings, or map with the same reward (CoinRun-bluegem's
+training env is CoinRun's), is played once, by the first task of the file, and both tasks
+read that record.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,7 +55,8 @@ class Run:
 class Plan:
     phases: list[Phase] = field(default_factory=list)
     runs: list[Run] = field(default_factory=list)
-    reward_maps: dict[str, dict[str, Job]] = field(default_factory=dict)
+    # task -> label -> the jobs that map its envs, each with the ids of those it maps for it
+    reward_maps: dict[str, dict[str, list[tuple[Job, list[str]]]]] = field(default_factory=dict)
     diagnostic_labels: frozenset[str] = frozenset()  # their rewards read the env's state
 
     @property
@@ -105,7 +108,7 @@ class _Builder:
         self.pretrains: dict[str, Job] = {}
         self.finetunes: dict[tuple[str, str], Job] = {}
         self.runs: list[Run] = []
-        self.reward_maps: dict[str, dict[str, Job]] = {}
+        self.reward_maps: dict[str, dict[str, list[tuple[Job, list[str]]]]] = {}
         self._by_marker: dict[Path, Job] = {}
 
     def keep(self, phase: str, job: Job, owner: str | None = None) -> Job:
@@ -192,43 +195,57 @@ class _Builder:
         if config.reward_map_levels > 0:
             for lb in (lb for lb in self.experiment.labels if not lb.diagnostic):
                 tuning = self.finetunes.get((task.dataset.name, lb.name))
-                job = self.keep("fit", reward_map_job(task, lb, self.ctx, tuning))
-                self.reward_maps.setdefault(task.name, {})[lb.name] = job
+                players, owners = self.players(task, lambda other: json.dumps(
+                    other.scoring_expert, default=str))
+                self.reward_maps.setdefault(task.name, {})[lb.name] = [
+                    (self.keep("fit", reward_map_job(other, lb, self.ctx, tuning, envs), owner),
+                     [task.envs[env] for env, player in owners.items() if player == name])
+                    for name, (other, envs) in players.items()]
 
     def evaluations(self, task: Task, method: Method, seed: int, run_dir: Path,
                     fit: Job) -> dict[str, Job]:
-        """Per env of ``task``, the job that scores the agent on it: that of the first task
-        of the whole file that plays the env with this agent (its dataset, the method, the
-        seed) and the same :func:`evaluation_settings` but for ``hparams`` (which only
-        label TensorBoard), each such job playing the envs it is first to play."""
-        scorers: dict[str, tuple[Task, Method, str]] = {}  # task name -> its method, settings
+        """Per env of ``task``, the job that scores the agent on it (:meth:`players`): the
+        same agent (its dataset, the method, the seed) and the same
+        :func:`evaluation_settings` but for ``hparams`` (which only label TensorBoard)."""
+        methods = {other: next(m for m in self.whole.methods[other] if m.name == method.name)
+                   for other, ms in self.whole.methods.items()
+                   if any(m.name == method.name for m in ms)}
+
+        def settings(other: Task) -> str | None:
+            if other.name not in methods:
+                return None
+            shared = evaluation_settings(other, methods[other.name], seed, self.ctx)
+            return json.dumps({k: v for k, v in shared.items() if k != "hparams"}, default=str)
+
+        players, owners = self.players(task, settings)
+        jobs = {name: self.keep("fit", evaluate_job(other, methods[name], seed, run_dir,
+                                                    self.ctx, fit, envs), f"tasks.{task.name}")
+                for name, (other, envs) in players.items()}
+        return {env: jobs[name] for env, name in owners.items()}
+
+    def players(self, task: Task, settings: Callable[[Task], str | None]
+                ) -> tuple[dict[str, tuple[Task, dict[str, str]]], dict[str, str]]:
+        """Who plays each env of ``task``: the first task of the whole file, up to ``task``,
+        on its dataset and with its ``settings`` (None: a task that does not play), that has
+        the env. Returns those tasks, each with the envs it is the first to play
+        (``{task name: (task, {env name: id})}``), and ``{env name: task name}``."""
+        shared: dict[str, tuple[Task, str]] = {}
         for other in self.whole.tasks:
-            same = next((m for m in self.whole.methods[other.name] if m.name == method.name),
-                        None)
-            if other.dataset == task.dataset and same is not None:
-                settings = evaluation_settings(other, same, seed, self.ctx)
-                scorers[other.name] = (other, same, json.dumps(
-                    {k: v for k, v in settings.items() if k != "hparams"}, default=str))
+            if other.dataset == task.dataset and (own := settings(other)) is not None:
+                shared[other.name] = (other, own)
             if other.name == task.name:
                 break
         first: dict[tuple[str, str, str], str] = {}  # (env name, id, settings) -> task name
-        for name, (other, _, shared) in scorers.items():
+        for name, (other, own) in shared.items():
             for env, env_id in other.envs.items():
-                first.setdefault((env, env_id, shared), name)
-
-        def player(name: str, env: str, env_id: str) -> str:
-            return first[env, env_id, scorers[name][2]]
-
-        owner = {env: player(task.name, env, env_id) for env, env_id in task.envs.items()}
-        jobs = {}
-        for name in dict.fromkeys(owner.values()):
-            other, other_method, _ = scorers[name]
-            played = {env: env_id for env, env_id in other.envs.items()
-                      if player(name, env, env_id) == name}
-            jobs[name] = self.keep("fit", evaluate_job(other, other_method, seed, run_dir,
-                                                       self.ctx, fit, played),
-                                   f"tasks.{task.name}")
-        return {env: jobs[name] for env, name in owner.items()}
+                first.setdefault((env, env_id, own), name)
+        mine = shared[task.name][1]
+        owners = {env: first[env, env_id, mine] for env, env_id in task.envs.items()}
+        players = {name: (shared[name][0], {env: env_id
+                                            for env, env_id in shared[name][0].envs.items()
+                                            if first[env, env_id, mine] == name})
+                   for name in dict.fromkeys(owners.values())}
+        return players, owners
 
 
 def _titled(builder: _Builder, experiment: Experiment, ctx: Context) -> list[Phase]:

@@ -78,8 +78,17 @@ class RewardMap:
     images: list[Path]
 
     def image(self, env_id: str) -> Path | None:
-        name = f"reward_map_{env_id.replace('/', '_')}.png"
-        return next((p for p in self.images if p.name == name), None)
+        return next((p for p in self.images if p.name == _image_name(env_id)), None)
+
+    def only(self, env_ids: list[str]) -> RewardMap:
+        """This map on ``env_ids`` alone."""
+        names = {_image_name(env_id) for env_id in env_ids}
+        return RewardMap({k: v for k, v in self.figures.items() if k in env_ids},
+                         [p for p in self.images if p.name in names])
+
+
+def _image_name(env_id: str) -> str:
+    return f"reward_map_{env_id.replace('/', '_')}.png"
 
 
 def score_tables(scores: dict[str, dict[str, list[dict]]], tasks: list[str], methods: list[str],

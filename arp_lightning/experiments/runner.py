@@ -122,12 +122,15 @@ def write_report(plan: Plan, config: ExperimentConfig) -> str:
         paper[run.method.name] = run.method.paper
     reward_maps: dict[str, dict[str, RewardMap]] = {}
     for task, maps in plan.reward_maps.items():
-        for label, job in maps.items():
-            result = recorded(job)
-            if result is None:
+        for label, mapped in maps.items():
+            results = [(job, envs, recorded(job)) for job, envs in mapped]
+            if any(result is None for _, _, result in results):
                 continue
-            reward_maps.setdefault(task, {})[label] = RewardMap(result["figures"],
-                                                                job.record.images(result))
+            parts = [RewardMap(result["figures"], job.record.images(result)).only(envs)
+                     for job, envs, result in results]
+            reward_maps.setdefault(task, {})[label] = RewardMap(
+                {env: f for part in parts for env, f in part.figures.items()},
+                [image for part in parts for image in part.images])
     recorded_jobs = [job for job in plan.jobs if job.record is not None]
     costs = [entry for job in recorded_jobs if (entry := job.record.entry(lineage(job)))]
     return experiment_report(config.ledger_folder, runs, paper, config.orderings, reward_maps,

@@ -240,12 +240,14 @@ def sensitivity_job(task: Task, method: Method, seed: int, run_dir: Path, ctx: C
                               kwargs, config.accelerator))
 
 
-def reward_map_job(task: Task, lb: Label, ctx: Context, tuning: Job | None) -> Job:
-    """Label ``lb``'s reward along the expert's episodes on the task's envs, with the frozen
-    encoder or the label's fine-tuned CLIP-Adapters (``tuning``)."""
+def reward_map_job(task: Task, lb: Label, ctx: Context, tuning: Job | None,
+                   envs: dict[str, str]) -> Job:
+    """Label ``lb``'s reward along the expert's episodes on ``envs``, the task's envs that no
+    earlier task maps (CoinRun-bluegem's training env is CoinRun's), with the frozen encoder
+    or the label's fine-tuned CLIP-Adapters (``tuning``)."""
     out = ctx.runs / "reward_maps" / task.slug / lb.name
     levels, encoder = ctx.config.reward_map_levels, ctx.encoder
-    kwargs = dict(envs=list(dict.fromkeys(task.envs.values())), levels=levels,
+    kwargs = dict(envs=list(dict.fromkeys(envs.values())), levels=levels,
                   reward=lb.options.get("reward"), instruction=lb.options.get("instruction"),
                   expert=task.scoring_expert, env_kwargs=task.dataset.env_kwargs,
                   plot_levels=min(levels, 6))
@@ -255,6 +257,8 @@ def reward_map_job(task: Task, lb: Label, ctx: Context, tuning: Job | None) -> J
         return (str(out), spec, kwargs)
 
     name = f"reward map {task.name} {lb.name}"
+    if envs != task.envs:
+        name += f" ({', '.join(envs)})"
     return Job(
         name=name, marker=out / "reward_map.marker.json",
         settings=[kwargs, encoder, ctx.encoder_fingerprint, steps.VERSIONS["reward_map"]],
