@@ -99,20 +99,17 @@ class JobPool:
         )
 
     def submit(self, log: str | os.PathLike, fn: Callable[..., Any], *args: Any,
-               threads: int | None = None, **kwargs: Any) -> Future:
-        """Run a module-level function in a worker; its output goes to ``log``. The future
-        gives ``(result, seconds)``: the job's own run time, not counting its wait in the queue.
-        ``threads``: torch intra-op threads for this job (default: the pool's)."""
-        return self._pool.submit(logged, str(log), fn, args, kwargs, threads)
+               **kwargs: Any) -> Future:
+        """Run a module-level function in a worker, with the pool's torch threads whatever
+        runs beside it (the thread count changes a CPU fit's sums, so a job given more
+        threads when it runs alone would make another agent); its output goes to ``log``.
+        The future gives ``(result, seconds)``: the job's own run time, not counting its
+        wait in the queue."""
+        return self._pool.submit(logged, str(log), fn, args, kwargs, self._torch_threads)
 
-    def submit_all(self, calls: Sequence[Call], threads: int | None = None) -> list[Future]:
+    def submit_all(self, calls: Sequence[Call]) -> list[Future]:
         """:meth:`submit` each ``(log, fn, args)``."""
-        return [self.submit(log, fn, *args, threads=threads) for log, fn, args in calls]
-
-    def threads(self, beside: int) -> int:
-        """Torch threads for a job that runs with ``beside`` jobs in all: the cores of the
-        idle workers go to the running ones (a job running alone uses every core)."""
-        return max(self._torch_threads, self.slots * self._torch_threads // beside)
+        return [self.submit(log, fn, *args) for log, fn, args in calls]
 
     def close(self) -> None:
         """Wait for the running jobs, then end the workers."""

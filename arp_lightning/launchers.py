@@ -157,14 +157,11 @@ class SubmititLauncher:
                                          daemon=True)
         self._watcher.start()
 
-    def threads(self, beside: int) -> int:
-        """A job's torch threads: its own CPUs, however many jobs run beside it."""
-        return self._cpus
-
-    def submit_all(self, calls: Sequence[Call], threads: int | None = None) -> list[Future]:
-        """Submit the calls as one job array; a future of ``(result, seconds)`` for each."""
+    def submit_all(self, calls: Sequence[Call]) -> list[Future]:
+        """Submit the calls as one job array, each with its own CPUs as torch threads; a
+        future of ``(result, seconds)`` for each."""
         with self._executor.batch():
-            jobs = [self._executor.submit(remote_job, str(log), fn, args, threads)
+            jobs = [self._executor.submit(remote_job, str(log), fn, args, self._cpus)
                     for log, fn, args in calls]
         futures = [Future() for _ in jobs]
         for future in futures:

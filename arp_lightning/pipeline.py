@@ -110,10 +110,10 @@ class Pipeline:
     ``prefix`` starts each line printed (``arp experiment``). ``launcher`` says where jobs
     run (:class:`~arp_lightning.launchers.Local`, the default, or
     :class:`~arp_lightning.launchers.Submitit`), started on the first job with ``jobs`` and
-    ``torch_threads``; it decides how many jobs are in flight at once and their torch threads
-    (locally, ``jobs * torch_threads // (jobs it runs beside)``, so a job that runs alone, a
-    labelling pass, uses every core). The jobs ready together are submitted together (one
-    job array on a cluster).
+    ``torch_threads``; it decides how many jobs are in flight at once, each with the same
+    torch threads (``torch_threads`` locally) whatever runs beside it, so that a job makes
+    the same result however it was scheduled. The jobs ready together are submitted
+    together (one job array on a cluster).
     """
 
     prefix: str
@@ -213,7 +213,6 @@ class Pipeline:
         starting = ready[: self._launcher.slots - len(running)]
         if not starting:
             return
-        threads = self._launcher.threads(min(self._launcher.slots, len(running) + len(ready)))
         calls, keys = [], []
         for job in starting:
             todo.remove(job)
@@ -222,7 +221,7 @@ class Pipeline:
             if job.fresh is not None:
                 fresh_attempt(job.fresh, keys[-1], job.resume)
             calls.append((job.log_file, job.fn, job.args(dep_results)))
-        futures = self._launcher.submit_all(calls, threads)
+        futures = self._launcher.submit_all(calls)
         running.update(zip(futures, zip(starting, keys, strict=True), strict=True))
 
     def _finish(self, job: Job, key: str, future: Future, failures: list[str]) -> None:

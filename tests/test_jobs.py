@@ -136,6 +136,23 @@ def write_text(path: str, text: str) -> dict:
     return {"outputs": [path], "text": text}
 
 
+def write_threads(path: str) -> dict:
+    import torch
+
+    return write_text(path, str(torch.get_num_threads()))
+
+
+@pytest.mark.slow
+def test_a_job_running_alone_keeps_the_pools_torch_threads(tmp_path):
+    """Two slots of one thread, one job: it gets one thread, not the idle slot's too (the
+    count changes a CPU fit's sums, and so the agent)."""
+    job = Job("alone", tmp_path / "alone.json", [], write_threads,
+              lambda _: (str(tmp_path / "threads.txt"),))
+    with JobPool(2, torch_threads=1) as pool:
+        Pipeline("arp test", jobs=2, torch_threads=1, _launcher=pool).run([job])
+    assert (tmp_path / "threads.txt").read_text() == "1"
+
+
 @pytest.mark.slow
 def test_a_recorded_job_is_done_without_any_output_and_a_stale_record_is_redone(tmp_path,
                                                                                 capsys):

@@ -96,8 +96,8 @@ class ExperimentConfig:
         cache_dir: where the expert's results per level set are cached.
         jobs: jobs going on at once, each in its own process with its own log; on a GPU
             machine several fits share the GPU.
-        torch_threads: intra-op threads per job (a job running alone gets
-            ``jobs * torch_threads``).
+        torch_threads: intra-op threads per job, whatever runs beside it (the count changes
+            a CPU fit's sums: one count keeps a job's result however it was scheduled).
         launcher: where the jobs run: ``local`` (this machine's pool of ``jobs`` processes),
             ``submitit`` or ``{name: submitit, cluster: slurm | local, partition, timeout_min,
             gpus_per_node, cpus_per_task, mem_gb, array_parallelism, folder}`` (SLURM jobs,
