@@ -379,6 +379,19 @@ def test_bad_experiment_settings_are_one_line(tmp_path, settings, message):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.yaml"]  # nothing written
 
 
+def test_an_orderings_claim_with_a_colon_stays_its_text(tmp_path, monkeypatch):
+    """A quoted claim such as "fine-tuning: none < IDM" is read as written, not as YAML."""
+    from arp_lightning.experiments import runner
+
+    claim = "fine-tuning: none < IDM < VIP < both (Table 5)"
+    file = tmp_path / "claims.yaml"
+    file.write_text(f'orderings:\n  - order: ARP-DT > InstructRL\n    claim: "{claim}"\n')
+    seen = []
+    monkeypatch.setattr(runner, "run_experiment", lambda config, command: seen.append(config))
+    main(["quickstart", "--config", str(file), "--dry_run", "true"])
+    assert seen[0].orderings == [{"order": "ARP-DT > InstructRL", "claim": claim}]
+
+
 def test_an_experiment_names_its_tasks_and_lists_every_setting_in_its_help(capsys):
     from dataclasses import fields
 

@@ -115,7 +115,7 @@ class ExperimentConfig:
     only_methods: list[str] | None = None
     only_tasks: list[str] | None = None
     labels: dict[str, dict[str, Any]] | None = None
-    orderings: list[dict[str, Any]] | None = None
+    orderings: list[dict[str, str | list[str]]] | None = None
     title: str = "Results"
     notes: str = ""
     out_dir: str = "runs/quickstart"
