@@ -171,13 +171,11 @@ def test_tasks_on_one_dataset_share_their_agents_and_must_agree(tmp_path, capsys
 
 
 
-def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
-        tmp_path, monkeypatch, capsys):
-    """CoinRun-bluegem scores CoinRun's agents on CoinRun's training env: CoinRun's evaluation
-    plays it, bluegem's only its own test env, and bluegem's row takes its train score from
-    CoinRun's record."""
+def coinrun_and_bluegem(tmp_path, monkeypatch, method: str, config: str,
+                        reward_map_levels: int) -> tuple[list[str], list]:
+    """``arp experiment`` arguments for CoinRun and CoinRun-bluegem (CoinRun's training env)
+    with one method and seed, and the list its plans are appended to as they are built."""
     from arp_lightning.experiments import runner
-    from arp_lightning.pipeline import lineage
 
     coinrun = {"data": str(ROOT / "configs/tasks/coinrun/data.yaml"),
                "fit": str(ROOT / "configs/tasks/coinrun/fit.yaml")}
@@ -186,10 +184,21 @@ def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
                                                      "test": "arp/CoinRunBluegem-test-v0"}}}
     args = ["experiment", "--tasks", json.dumps(tasks), "--out_dir", str(tmp_path / "runs"),
             "--data_dir", str(tmp_path / "data"), "--ledger_dir", str(tmp_path / "ledger"),
-            "--seeds", "[0]", "--reward_map_levels", "0",
-            "--methods", f"{{ARP-DT: {ROOT / 'configs/methods/arp_dt.yaml'}}}"]
+            "--seeds", "[0]", "--reward_map_levels", str(reward_map_levels),
+            "--methods", f"{{{method}: {ROOT / 'configs/methods' / config}.yaml}}"]
     plans, build = [], runner.build_plan
     monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    return args, plans
+
+
+def test_two_tasks_sharing_a_training_env_play_it_once_and_both_read_its_record(
+        tmp_path, monkeypatch, capsys):
+    """CoinRun-bluegem scores CoinRun's agents on CoinRun's training env: CoinRun's evaluation
+    plays it, bluegem's only its own test env, and bluegem's row takes its train score from
+    CoinRun's record."""
+    from arp_lightning.pipeline import lineage
+
+    args, plans = coinrun_and_bluegem(tmp_path, monkeypatch, "ARP-DT", "arp_dt", 0)
     main([*args, "--dry_run", "true"])
     planned = [line for line in capsys.readouterr().out.splitlines() if "  evaluate" in line]
     assert len(planned) == 2
@@ -225,21 +234,11 @@ def test_two_tasks_sharing_a_training_env_map_it_once_and_both_read_its_record(
     """CoinRun-bluegem's reward map of CoinRun's training env is CoinRun's: its own job maps
     only its test env, and its report section takes the training env from CoinRun's record
     (and not CoinRun's test env)."""
-    from arp_lightning.experiments import runner
     from arp_lightning.pipeline import lineage
 
-    coinrun = {"data": str(ROOT / "configs/tasks/coinrun/data.yaml"),
-               "fit": str(ROOT / "configs/tasks/coinrun/fit.yaml")}
     train, test, bluegem = ("arp/CoinRun-train-v0", "arp/CoinRun-test-v0",
                             "arp/CoinRunBluegem-test-v0")
-    tasks = {"CoinRun": coinrun,
-             "CoinRun-bluegem": {**coinrun, "envs": {"train": train, "test": bluegem}}}
-    args = ["experiment", "--tasks", json.dumps(tasks), "--out_dir", str(tmp_path / "runs"),
-            "--data_dir", str(tmp_path / "data"), "--ledger_dir", str(tmp_path / "ledger"),
-            "--seeds", "[0]", "--reward_map_levels", "2",
-            "--methods", f"{{InstructRL: {ROOT / 'configs/methods/instructrl.yaml'}}}"]
-    plans, build = [], runner.build_plan
-    monkeypatch.setattr(runner, "build_plan", lambda *a: plans.append(build(*a)) or plans[-1])
+    args, plans = coinrun_and_bluegem(tmp_path, monkeypatch, "InstructRL", "instructrl", 2)
     main([*args, "--dry_run", "true"])
     planned = [line for line in capsys.readouterr().out.splitlines() if "  reward map" in line]
     assert [line.split("  (")[0] for line in planned] == [
