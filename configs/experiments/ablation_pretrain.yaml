@@ -5,8 +5,10 @@
 title: Pre-trained multimodal representations (paper, section 4.6, Table 4)
 notes: >-
   ARP-DT+ (scratch) fine-tunes the same CLIP-Adapters (L_VIP + beta L_IDM) over a mini-CLIP
-  with random weights, so its reward owes nothing to pre-training; the policy's own
-  observation features are the pretrained encoder's in both rows (only the reward differs).
+  with random weights, so its reward owes nothing to pre-training (nor the maze adapters'
+  agent-centred pools, which read the pretrained mini-CLIP's agent-locating head); the
+  policy's own observation features are the pretrained encoder's in both rows (only the
+  reward differs).
 out_dir: runs/experiments/ablations    # shared by the ablations: one CoinRun / Maze dataset,
 data_dir: data/experiments/ablations   # label and fine-tuning for all of them
 ledger_dir: docs/results/ablation_pretrain  # results ledger and report (committed)
@@ -29,8 +31,9 @@ tasks:
     fit: configs/tasks/maze_ii/fit.yaml
     finetune: configs/tasks/maze_ii/finetune.yaml
 labels:
-  arp_plus_scratch:
-    finetune: {model.init_args.encoder: {name: mini_clip, checkpoint: null}}
+  arp_plus_scratch:             # random weights have no agent-locating head to pool around
+    finetune: {model.init_args.encoder: {name: mini_clip, checkpoint: null},
+               model.init_args.adapter.centred_widths: []}
 methods:
   ARP-DT+:
     config: configs/methods/arp_dt_plus.yaml
