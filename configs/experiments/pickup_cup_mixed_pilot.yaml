@@ -20,7 +20,7 @@ notes: >-
 out_dir: runs/experiments/pickup_cup_mixed_pilot
 data_dir: data/experiments/pickup_cup_mixed_pilot
 ledger_dir: docs/results/pickup_cup_mixed_pilot  # results ledger and report (committed)
-seeds: [0, 1]
+seeds: [0, 1, 2, 3]         # as configs/experiments/pickup_cup.yaml (the paper's four, Figure 5)
 accelerator: auto
 tasks:
   Dev expert demos:
