@@ -254,8 +254,7 @@ class StoreDataModule(ResumableShuffle, pl.LightningDataModule):
         return DataLoader(
             dataset,
             batch_size=batch_size,
-            sampler=self.shuffled(dataset, batch_size, workers > 0) if shuffle else None,
-            generator=None if shuffle else self.validation_generator(workers > 0),
+            **self.loader_order(dataset, batch_size, shuffle, workers > 0),
             num_workers=workers,
             persistent_workers=workers > 0,
             collate_fn=already_batched,

@@ -159,11 +159,9 @@ class FinetuneDataModule(ResumableShuffle, pl.LightningDataModule):
 
     def _loader(self, dataset: TransitionDataset, shuffle: bool) -> DataLoader:
         persistent = self.num_workers > 0
-        sampler = self.shuffled(dataset, self.batch_size, persistent) if shuffle else None
-        generator = None if shuffle else self.validation_generator(persistent)
-        return DataLoader(dataset, batch_size=self.batch_size, sampler=sampler,
-                          generator=generator, num_workers=self.num_workers,
-                          persistent_workers=persistent)
+        return DataLoader(dataset, batch_size=self.batch_size,
+                          **self.loader_order(dataset, self.batch_size, shuffle, persistent),
+                          num_workers=self.num_workers, persistent_workers=persistent)
 
     def train_dataloader(self) -> DataLoader:
         return self._loader(self.train_set, shuffle=True)

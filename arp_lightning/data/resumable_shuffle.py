@@ -84,6 +84,14 @@ class ResumableShuffle:
     _resumed: dict[str, Any] | None = None
     _resuming = False
 
+    def loader_order(self, dataset: Sized, batch_size: int, shuffle: bool,
+                     persistent_workers: bool) -> dict[str, Any]:
+        """A DataLoader's ``sampler`` and ``generator``: :meth:`shuffled` for a training
+        loader, :meth:`validation_generator` for the other."""
+        if shuffle:
+            return {"sampler": self.shuffled(dataset, batch_size, persistent_workers)}
+        return {"generator": self.validation_generator(persistent_workers)}
+
     def shuffled(self, dataset: Sized, batch_size: int,
                  persistent_workers: bool) -> ResumableRandomSampler:
         """The training sampler; after :meth:`load_state_dict`, one that resumes.

@@ -193,10 +193,10 @@ class _Builder:
                                if config.return_sensitivity and method.reads_return else None)
                 self.runs.append(Run(task, method, seed, evaluations, cycle, sensitivity))
         if config.reward_map_levels > 0:
+            players, owners = self.players(task, lambda other: json.dumps(
+                other.scoring_expert, default=str))
             for lb in (lb for lb in self.experiment.labels if not lb.diagnostic):
                 tuning = self.finetunes.get((task.dataset.name, lb.name))
-                players, owners = self.players(task, lambda other: json.dumps(
-                    other.scoring_expert, default=str))
                 self.reward_maps.setdefault(task.name, {})[lb.name] = [
                     (self.keep("fit", reward_map_job(other, lb, self.ctx, tuning, envs), owner),
                      [task.envs[env] for env, player in owners.items() if player == name])
@@ -207,9 +207,8 @@ class _Builder:
         """Per env of ``task``, the job that scores the agent on it (:meth:`players`): the
         same agent (its dataset, the method, the seed) and the same
         :func:`evaluation_settings` but for ``hparams`` (which only label TensorBoard)."""
-        methods = {other: next(m for m in self.whole.methods[other] if m.name == method.name)
-                   for other, ms in self.whole.methods.items()
-                   if any(m.name == method.name for m in ms)}
+        methods = {other: m for other, ms in self.whole.methods.items() for m in ms
+                   if m.name == method.name}
 
         def settings(other: Task) -> str | None:
             if other.name not in methods:
