@@ -2,6 +2,8 @@
 ledger, step budgets, and a tiny two-task, two-method experiment end to end through the CLI
 (dry run, run, cached rerun, rerun from the ledger alone with runs and stores deleted)."""
 
+import csv
+import io
 import json
 import multiprocessing
 import re
@@ -25,6 +27,7 @@ from arp_lightning.experiments.report import (
     experiment_report,
     orderings_section,
     outcome_tables,
+    results_csv,
 )
 from arp_lightning.experiments.sensitivity_report import sensitivity_tables
 from arp_lightning.pipeline import Job, Pipeline
@@ -550,6 +553,16 @@ def test_the_report_of_canned_evaluations_matches_the_hand_written_one(tmp_path)
     marked = (tmp_path / "marked/report.md").read_text()
     assert "**Diagnostic, not a method: ARP-DT.**" in marked
     assert marked.index("Diagnostic, not a method") < marked.index("| method |")
+
+
+def test_results_csv_keeps_a_method_name_with_a_comma_in_one_field():
+    scores = {"Maze I": {"ARP-DT (oracle, R scale 0.1)": [
+        {"seed": 2, "train/expert_normalized_score": 0.5, "test/expert_normalized_score": 0.25}]}}
+    (row,) = csv.DictReader(io.StringIO(results_csv(scores)))
+    assert (row["task"], row["method"], row["seed"]) == ("Maze I", "ARP-DT (oracle, R scale 0.1)",
+                                                         "2")
+    assert row["test/expert_normalized_score"] == "0.25" and row["test/success_rate"] == ""
+    assert None not in row  # no field spilled past the header
 
 
 def test_the_outcome_table_shows_how_episodes_ended_where_the_env_says():

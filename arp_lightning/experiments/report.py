@@ -14,6 +14,8 @@ and label a reward map's figures and plots. Writes ``report.md``, ``results.csv`
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -234,15 +236,19 @@ def scores_figure(scores: dict[str, dict[str, list[dict]]], tasks: list[str]):
     return fig
 
 
-def csv_rows(scores: dict[str, dict[str, list[dict]]]) -> list[str]:
+def results_csv(scores: dict[str, dict[str, list[dict]]]) -> str:
+    """``results.csv``: a row per task, method and seed, quoted where a name has a comma
+    (``ARP-DT (oracle, R scale 0.1)``)."""
     keys = [f"{e}/{m}" for e, m in COLUMNS] + [f"cycle/{p}" for p in PAIR_TYPES]
-    rows = ["task,method,seed," + ",".join(keys)]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["task", "method", "seed", *keys])
     for task, by_method in scores.items():
         for method, runs in by_method.items():
             for r in runs:
-                rows.append(",".join([task, method, str(r.get("seed"))]
-                                     + ["" if r.get(k) is None else str(r[k]) for k in keys]))
-    return rows
+                writer.writerow([task, method, str(r.get("seed")),
+                                 *("" if r.get(k) is None else r[k] for k in keys)])
+    return out.getvalue()
 
 
 def diagnostic_note(methods: Sequence[str]) -> str:
@@ -282,7 +288,7 @@ def experiment_report(
     sweeps = {task: found for task in tasks if (found := swept(scores[task], methods))}
     if sweeps:
         save_figure_atomic(return_sweep_figure(sweeps), folder / "return_sweep.png")
-    write_text_atomic(folder / "results.csv", "\n".join(csv_rows(scores)) + "\n")
+    write_text_atomic(folder / "results.csv", results_csv(scores))
     per_task = "\n\n".join(f"### {task}\n\n{results_table(scores[task])}" for task in tasks)
     episodes = sorted({r.get("episodes") for by in scores.values() for rs in by.values()
                        for r in rs} - {None})
