@@ -5,6 +5,7 @@ top-right corner in Maze I test, the far-right wall in CoinRun test, a distracto
 Maze II / III test. Agents here are scripted, so every outcome is known in advance.
 """
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -275,6 +276,16 @@ def test_report_shows_the_rate_beside_test_success(tmp_path):
     assert rows["InstructRL"][success + 1] == "n/a"
     csv = (tmp_path / "results.csv").read_text().splitlines()
     assert "test/goal_misgeneralization" in csv[0].split(",")
+
+
+def test_the_report_csv_keeps_a_method_name_with_a_comma_in_one_field(tmp_path):
+    files = canned_evaluations(tmp_path)
+    report({"ARP-DT (oracle, R scale 0.1)": files["ARP-DT"]}, out=str(tmp_path / "report.md"))
+    with (tmp_path / "results.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["method"] for r in rows] == ["ARP-DT (oracle, R scale 0.1)"] * len(files["ARP-DT"])
+    assert all(None not in r for r in rows)  # no field spilled past the header
+    assert rows[0]["test/expert_normalized_score"] == "0.5"
 
 
 def test_each_finished_evaluation_job_prints_the_test_rate():

@@ -14,8 +14,6 @@ and label a reward map's figures and plots. Writes ``report.md``, ``results.csv`
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -46,7 +44,7 @@ from arp_lightning.experiments.sweep_report import (
     success_key,
     swept,
 )
-from arp_lightning.stages.report import COLUMNS, draw_scores, results_table
+from arp_lightning.stages.report import COLUMNS, csv_text, draw_scores, results_table
 
 MISGENERALIZATION = "test/goal_misgeneralization"
 
@@ -237,18 +235,13 @@ def scores_figure(scores: dict[str, dict[str, list[dict]]], tasks: list[str]):
 
 
 def results_csv(scores: dict[str, dict[str, list[dict]]]) -> str:
-    """``results.csv``: a row per task, method and seed, quoted where a name has a comma
-    (``ARP-DT (oracle, R scale 0.1)``)."""
+    """``results.csv``: a row per task, method and seed."""
     keys = [f"{e}/{m}" for e, m in COLUMNS] + [f"cycle/{p}" for p in PAIR_TYPES]
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["task", "method", "seed", *keys])
-    for task, by_method in scores.items():
-        for method, runs in by_method.items():
-            for r in runs:
-                writer.writerow([task, method, str(r.get("seed")),
-                                 *("" if r.get(k) is None else r[k] for k in keys)])
-    return out.getvalue()
+    return csv_text(["task", "method", "seed", *keys],
+                    ([task, method, str(r.get("seed")),
+                      *("" if r.get(k) is None else r[k] for k in keys)]
+                     for task, by_method in scores.items()
+                     for method, runs in by_method.items() for r in runs))
 
 
 def diagnostic_note(methods: Sequence[str]) -> str:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +36,16 @@ def json_ready(value: Any) -> Any:
     if isinstance(value, list):
         return [json_ready(v) for v in value]
     return None if isinstance(value, float) and math.isnan(value) else value
+
+
+def csv_text(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    """A ``results.csv``: a field with a comma (``ARP-DT (oracle, R scale 0.1)``) is quoted,
+    so every row keeps the header's columns."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return out.getvalue()
 
 
 def _mean_std(values: list[float]) -> str:
@@ -105,12 +118,11 @@ def report(evaluations: dict[str, list[str]], out: str = "runs/report.md") -> No
     folder.mkdir(parents=True, exist_ok=True)
     table = results_table(loaded)
     save_figure_atomic(scores_figure(loaded), folder / "scores.png")
-    rows = ["method,seed," + ",".join(f"{e}/{m}" for e, m in COLUMNS)]
-    for method, runs in loaded.items():
-        for r in runs:
-            rows.append(",".join([method, str(r.get("seed"))]
-                                 + [str(r.get(f"{e}/{m}")) for e, m in COLUMNS]))
-    write_text_atomic(folder / "results.csv", "\n".join(rows) + "\n")
+    keys = [f"{e}/{m}" for e, m in COLUMNS]
+    write_text_atomic(folder / "results.csv", csv_text(
+        ["method", "seed", *keys],
+        ([method, str(r.get("seed")), *(str(r.get(k)) for k in keys)]
+         for method, runs in loaded.items() for r in runs)))
     curves = []
     for method, files in evaluations.items():
         for f, r in zip(files, loaded[method], strict=True):
