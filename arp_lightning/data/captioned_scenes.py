@@ -100,7 +100,7 @@ class CaptionedScenesDataModule(ResumableShuffle, L.LightningDataModule):
         h = self.hparams
         batch_size, persistent = h.batch_size // h.group_size, h.num_workers > 0
         return DataLoader(self.train_set, batch_size=batch_size,
-                          sampler=self.shuffled(self.train_set, batch_size, persistent),
+                          sampler=self.shuffled(self.train_set, batch_size, h.num_workers),
                           num_workers=h.num_workers, collate_fn=collate,
                           persistent_workers=persistent)
 

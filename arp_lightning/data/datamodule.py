@@ -17,6 +17,7 @@ import functools
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium
 import lightning.pytorch as pl
@@ -25,6 +26,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from arp_lightning.data.resumable_shuffle import ResumableShuffle
+from arp_lightning.data.worker_streams import WorkerStreams
 from arp_lightning.models.policy import stack_frames
 from arp_lightning.store import StoreError, StoreLock, TrajectoryStore
 
@@ -50,24 +52,49 @@ class Augmentation:
             del settings["shift"]
         return settings
 
-    def __call__(self, frames: torch.Tensor, generator: torch.Generator | None = None):
-        """Augment ``uint8`` frames ``[N, H, W, 3]`` with the same parameters for all N."""
-        import torchvision.transforms.v2.functional as TF
+    def draw(self, generator: torch.Generator | None = None) -> AugmentationDraw:
+        """One window's parameters, drawn from ``generator`` (None: torch's own)."""
 
-        def draw(low: float, high: float) -> float:
+        def uniform(low: float, high: float) -> float:
             return float(low + (high - low) * torch.rand((), generator=generator))
 
+        factors = [uniform(1 - self.brightness, 1 + self.brightness),
+                   uniform(1 - self.contrast, 1 + self.contrast),
+                   uniform(1 - self.saturation, 1 + self.saturation),
+                   uniform(-self.hue, self.hue), uniform(-self.degrees, self.degrees)]
+        shift = tuple(int(torch.randint(-self.shift, self.shift + 1, (), generator=generator))
+                      for _ in range(2)) if self.shift else (0, 0)
+        return AugmentationDraw(*factors, *shift)
+
+    def apply(self, frames: torch.Tensor, draw: AugmentationDraw) -> torch.Tensor:
+        """``uint8`` frames ``[N, H, W, 3]`` augmented with one draw for all N."""
+        import torchvision.transforms.v2.functional as TF
+
         x = frames.permute(0, 3, 1, 2).float() / 255.0
-        x = TF.adjust_brightness(x, draw(1 - self.brightness, 1 + self.brightness))
-        x = TF.adjust_contrast(x, draw(1 - self.contrast, 1 + self.contrast))
-        x = TF.adjust_saturation(x, draw(1 - self.saturation, 1 + self.saturation))
-        x = TF.adjust_hue(x, draw(-self.hue, self.hue))
-        x = TF.rotate(x, draw(-self.degrees, self.degrees))
+        x = TF.adjust_brightness(x, draw.brightness)
+        x = TF.adjust_contrast(x, draw.contrast)
+        x = TF.adjust_saturation(x, draw.saturation)
+        x = TF.adjust_hue(x, draw.hue)
+        x = TF.rotate(x, draw.degrees)
         if self.shift:
-            dx, dy = (int(torch.randint(-self.shift, self.shift + 1, (), generator=generator))
-                      for _ in range(2))
-            x = shifted(x, dx, dy, self.shift)
+            x = shifted(x, draw.dx, draw.dy, self.shift)
         return (x.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1)
+
+    def __call__(self, frames: torch.Tensor, generator: torch.Generator | None = None):
+        """Augment ``uint8`` frames ``[N, H, W, 3]`` with the same parameters for all N."""
+        return self.apply(frames, self.draw(generator))
+
+
+class AugmentationDraw(NamedTuple):
+    """One draw of :class:`Augmentation`: the colour factors, the angle and the shift."""
+
+    brightness: float
+    contrast: float
+    saturation: float
+    hue: float
+    degrees: float
+    dx: int
+    dy: int
 
 
 def shifted(x: torch.Tensor, dx: int, dy: int, pad: int) -> torch.Tensor:
@@ -134,9 +161,19 @@ class TrajectoryWindows(Dataset):
         self.returns = self.store.read(f"labels/{label}/return") if label else None
         # GC-InstructRL's goal image (appendix B): each demonstration's final frame o_T
         self.goal_frames = self.store.read("final_frames") if goal else None
+        self.worker_streams = WorkerStreams(self.random_draws)
 
     def __len__(self) -> int:
         return self.store.num_steps
+
+    def random_draws(self, n: int, generator: torch.Generator | None) -> list | None:
+        """What a batch of ``n`` windows draws, in order: an augmentation for each, or the
+        augmented copy each reads (None: nothing)."""
+        if self.augment is not None:
+            return [self.augment.draw(generator) for _ in range(n)]
+        if self.copies is not None:
+            return torch.randint(self.copies, (n,), generator=generator).tolist()
+        return None
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         return {key: value[0] for key, value in self.__getitems__([index]).items()}
@@ -154,11 +191,10 @@ class TrajectoryWindows(Dataset):
                                                (self.input_key,))[self.input_key])
             for e, a, t in zip(episodes, starts, steps, strict=True)
         ]
-        if self.augment is not None:
-            windows = [self.augment(w) for w in windows]
-        if self.copies is not None:  # workers' RNGs are seeded by seed_everything
-            copy = torch.randint(self.copies, (len(windows),))
-            windows = [w[:, c] for w, c in zip(windows, copy.tolist(), strict=True)]
+        if self.augment is not None or self.copies is not None:
+            draws = self.random_draws(len(windows), self.worker_streams.generator())
+            windows = [self.augment.apply(w, d) if self.augment is not None else w[:, d]
+                       for w, d in zip(windows, draws, strict=True)]
         per_frame = windows[0].new_zeros((len(index), span, *windows[0].shape[1:]))
         for row, (w, pad) in enumerate(zip(windows, pads, strict=True)):
             per_frame[row, pad:] = w
@@ -254,7 +290,7 @@ class StoreDataModule(ResumableShuffle, pl.LightningDataModule):
         return DataLoader(
             dataset,
             batch_size=batch_size,
-            **self.loader_order(dataset, batch_size, shuffle, workers > 0),
+            **self.loader_order(dataset, batch_size, shuffle, workers),
             num_workers=workers,
             persistent_workers=workers > 0,
             collate_fn=already_batched,

@@ -21,8 +21,9 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from arp_lightning.data.datamodule import Augmentation, action_space_of
+from arp_lightning.data.datamodule import Augmentation, AugmentationDraw, action_space_of
 from arp_lightning.data.resumable_shuffle import ResumableShuffle
+from arp_lightning.data.worker_streams import WorkerStreams
 from arp_lightning.store import StoreLock, TrajectoryStore
 
 if TYPE_CHECKING:
@@ -67,18 +68,35 @@ class TransitionDataset(Dataset):
         self.store, self.features, self.augment = store, features, augment
         self.index = TransitionIndex(store)
         self.actions = torch.from_numpy(store.read("actions"))
+        self.worker_streams = WorkerStreams(self.random_draws)
 
     def __len__(self) -> int:
         return len(self.index)
 
+    def random_draws(self, n: int, generator: torch.Generator | None) -> list:
+        """What a batch of ``n`` samples draws: an augmentation for each (None: nothing)."""
+        if self.augment is None:
+            return [None] * n
+        return [self.augment.draw(generator) for _ in range(n)]
+
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return self.__getitems__([i])[0]
+
+    def __getitems__(self, indices: list[int]) -> list[dict[str, torch.Tensor]]:
+        """A batch's samples, before the DataLoader collates them."""
+        generator = self.worker_streams.generator() if self.augment is not None else None
+        draws = self.random_draws(len(indices), generator)
+        return [self.sample(i, draw) for i, draw in zip(indices, draws, strict=True)]
+
+    def sample(self, i: int, draw: AugmentationDraw | None) -> dict[str, torch.Tensor]:
+        """Sample ``i``, its frames augmented with ``draw`` (cached features never are)."""
         rows = [int(self.index.first[i]), int(self.index.obs[i]), int(self.index.next[i])]
         if self.features is not None:
             frames = self.features[rows]
         else:
             frames = torch.from_numpy(np.stack([read_frame_row(self.store, r) for r in rows]))
-            if self.augment is not None:  # workers' RNGs are seeded by seed_everything
-                frames = self.augment(frames)
+            if draw is not None:
+                frames = self.augment.apply(frames, draw)
         return {
             **dict(zip(FRAME_KEYS, frames, strict=True)),
             "action": self.actions[i],
@@ -160,7 +178,7 @@ class FinetuneDataModule(ResumableShuffle, pl.LightningDataModule):
     def _loader(self, dataset: TransitionDataset, shuffle: bool) -> DataLoader:
         persistent = self.num_workers > 0
         return DataLoader(dataset, batch_size=self.batch_size,
-                          **self.loader_order(dataset, self.batch_size, shuffle, persistent),
+                          **self.loader_order(dataset, self.batch_size, shuffle, self.num_workers),
                           num_workers=self.num_workers, persistent_workers=persistent)
 
     def train_dataloader(self) -> DataLoader:

@@ -9,9 +9,10 @@ epoch's permutation, how many of its batches were trained on and the random stat
 resumed from it trains on the batches, and draws the random numbers, of the uninterrupted
 one. The uninterrupted fit itself draws exactly as ``DataLoader(shuffle=True)`` does.
 
-The replay is exact where the datasets draw no random numbers of their own (windows
-without ``augment``); augmented windows drawn in DataLoader workers go on from fresh worker
-generators.
+Random numbers a dataset draws in DataLoader workers (augmentations, augmented copies) are
+replayed too where the dataset draws them through :class:`WorkerStreams`, in its attribute
+``worker_streams``: the checkpoint also keeps the workers' base seed and how many epochs
+they had built (:mod:`arp_lightning.data.worker_streams`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 from torch.utils.data import RandomSampler
+
+from arp_lightning.data.worker_streams import StoppedAt, WorkerStreams
 
 
 def random_states() -> dict[str, Any]:
@@ -83,18 +86,20 @@ class ResumableShuffle:
     _sampler: ResumableRandomSampler | None = None
     _resumed: dict[str, Any] | None = None
     _resuming = False
+    _worker_seed: int | None = None
 
     def loader_order(self, dataset: Sized, batch_size: int, shuffle: bool,
-                     persistent_workers: bool) -> dict[str, Any]:
+                     workers: int) -> dict[str, Any]:
         """A DataLoader's ``sampler`` and ``generator``: :meth:`shuffled` for a training
         loader, :meth:`validation_generator` for the other."""
         if shuffle:
-            return {"sampler": self.shuffled(dataset, batch_size, persistent_workers)}
-        return {"generator": self.validation_generator(persistent_workers)}
+            return {"sampler": self.shuffled(dataset, batch_size, workers)}
+        return {"generator": self.validation_generator(workers > 0)}
 
-    def shuffled(self, dataset: Sized, batch_size: int,
-                 persistent_workers: bool) -> ResumableRandomSampler:
-        """The training sampler; after :meth:`load_state_dict`, one that resumes.
+    def shuffled(self, dataset: Sized, batch_size: int, workers: int) -> ResumableRandomSampler:
+        """The training sampler of a loader with ``workers`` (persistent) workers; after
+        :meth:`load_state_dict`, one that resumes, and the dataset's
+        :class:`WorkerStreams` with it.
 
         Where the random states go back depends on when the uninterrupted fit drew next:
         stopped inside an epoch, its loader had already drawn that epoch's worker seed and
@@ -106,10 +111,14 @@ class ResumableShuffle:
         self._sampler = ResumableRandomSampler(dataset)
         state, self._resumed = self._resumed, None
         if state is not None:
+            streams = getattr(dataset, "worker_streams", None)
+            if isinstance(streams, WorkerStreams) and workers and "worker_seed" in state:
+                streams.resume(StoppedAt(state["worker_seed"], state["epochs"],
+                                         state["batches"], len(dataset), batch_size, workers))
             if state["batches"] > 0:
                 self._sampler.resume(state["seed"], state["batches"] * batch_size,
                                      state["random_states"])
-            elif persistent_workers:
+            elif workers:
                 self._sampler.resume(None, 0, state["random_states"])
             else:
                 set_random_states(state["random_states"])
@@ -127,10 +136,18 @@ class ResumableShuffle:
         if self._sampler is None or self._sampler.seed is None or trainer is None:
             return {}  # no fit, or a distributed one, whose sampler Lightning replaced
         done = trainer.fit_loop.epoch_loop.batch_progress.current.processed
-        return {"seed": self._sampler.seed,
-                "batches": done if done < trainer.num_training_batches else 0,
-                "random_states": random_states()}
+        whole = done >= trainer.num_training_batches
+        state = {"seed": self._sampler.seed, "batches": 0 if whole else done,
+                 "random_states": random_states()}
+        # persistent workers keep their iterator, which drew their base seed; a resumed
+        # fit's workers replay the stopped fit's
+        iterator = getattr(trainer.train_dataloader, "_iterator", None)
+        seed = self._worker_seed if self._resuming else getattr(iterator, "_base_seed", None)
+        if seed is not None:
+            state |= {"worker_seed": seed, "epochs": trainer.current_epoch + whole}
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._resumed = dict(state) if state else None
         self._resuming = bool(state)
+        self._worker_seed = state.get("worker_seed") if state else None
