@@ -102,3 +102,18 @@ def test_a_stopped_fit_resumed_from_last_ends_with_the_uninterrupted_weights(
     expected = uninterrupted[workers, augment]
     assert resumed.keys() == expected.keys()
     assert all(torch.equal(resumed[k], expected[k]) for k in expected)
+
+
+def test_a_fit_stopped_twice_ends_with_the_uninterrupted_weights(tmp_path, uninterrupted):
+    """Resumed, stopped again an epoch on at another worker's batch, resumed again: still
+    the uninterrupted weights (the second checkpoint keeps the first fit's worker seed)."""
+    last = tmp_path / "runs/stopped/version_0/checkpoints/last.ckpt"
+    for step in (BATCHES_PER_EPOCH + 1, 2 * BATCHES_PER_EPOCH + 1):
+        crash = json.dumps({"class_path": "tests.tiny_lightning.Crash",
+                            "init_args": {"step": step}})
+        resume = ("--ckpt_path", str(last)) if last.exists() else ()
+        with pytest.raises(RuntimeError, match=f"stopped at step {step}"):
+            _fit(tmp_path, "stopped", 2, True, f"--trainer.callbacks+={crash}", *resume)
+    resumed = _fit(tmp_path, "stopped", 2, True, "--ckpt_path", str(last))
+    expected = uninterrupted[2, True]
+    assert all(torch.equal(resumed[k], expected[k]) for k in expected)
