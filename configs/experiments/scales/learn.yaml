@@ -5,9 +5,10 @@
 # the training levels: Maze I 0.92 after 882 steps (192 CPU-s; 15 epochs at the paper's 5e-4:
 # 0.93 in 925 CPU-s), CoinRun on its cached patch tokens 0.94 after 1,200 steps (316 CPU-s;
 # 0.87 after 774). CoinRun's own configs (paper_main) add the paper's colour jitter and
-# rotation, whose frozen-encoder passes on every augmented frame make a step 6.4x dearer
-# (1.66 CPU-s against 0.26; a CoinRun fit about 2,000 CPU-s). Evaluation keeps 100 episodes
-# per env and the paper's 500-step limit.
+# rotation, read from the 4 augmented copies of the patch tokens `arp label` caches (a fit
+# about 190 s wall on a free core; drawn afresh at every step, the encoder on every augmented
+# frame, about 2,000 CPU-s). Evaluation keeps 100 episodes per env and the paper's 500-step
+# limit.
 #   arp experiment --config configs/experiments/<name>.yaml --config configs/experiments/scales/learn.yaml
 scale: learn                    # outputs in <out_dir>/learn, stores in <data_dir>/learn,
                                 # records and report in <ledger_dir>/learn
