@@ -52,8 +52,11 @@ def loader(dataset: Draws, start: int, lightning_seeded: bool) -> DataLoader:
 @pytest.mark.parametrize("lightning_seeded", [False, True], ids=["torch", "seed_everything"])
 def test_a_resumed_loader_draws_every_batch_as_the_uninterrupted_one(monkeypatch,
                                                                      lightning_seeded):
+    # seed_everything(workers=True) sets it for the process; earlier tests may have
     if lightning_seeded:
         monkeypatch.setenv("PL_SEED_WORKERS", "1")
+    else:
+        monkeypatch.delenv("PL_SEED_WORKERS", raising=False)
     uninterrupted = loader(Draws(), 0, lightning_seeded)
     drawn = [batch for _ in range(EPOCHS) for batch in uninterrupted]
     base_seed = uninterrupted._iterator._base_seed

@@ -53,8 +53,9 @@ class StoppedAt:
 def worker_stream(base_seed: int, worker: int) -> torch.Generator:
     """The generator that worker ``worker`` of a loader with ``base_seed`` draws from: seeded
     as the DataLoader seeds it, then as Lightning's ``pl_worker_init_function`` reseeds it
-    where ``seed_everything(workers=True)`` asked for that. The process's own generators
-    are left as they were."""
+    where ``seed_everything(workers=True)`` asked for that (Lightning adds it to a loader
+    without a ``worker_init_fn`` of its own, as this package's loaders are). The process's
+    own generators are left as they were."""
     states = torch.get_rng_state(), np.random.get_state(), random.getstate()
     try:
         torch.manual_seed(base_seed + worker)
