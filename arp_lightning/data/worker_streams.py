@@ -56,6 +56,8 @@ def worker_stream(base_seed: int, worker: int) -> torch.Generator:
     where ``seed_everything(workers=True)`` asked for that (Lightning adds it to a loader
     without a ``worker_init_fn`` of its own, as this package's loaders are). The process's
     own generators are left as they were."""
+    # not resumable_shuffle.random_states(): it reads CUDA's states, which a forked worker
+    # must not initialise
     states = torch.get_rng_state(), np.random.get_state(), random.getstate()
     try:
         torch.manual_seed(base_seed + worker)
