@@ -6,13 +6,15 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test quick quickstart lint
 
+# pip keeps no cache: the venv alone is about 6 GB (torch's CUDA build), and a cached copy
+# of every download can fill a small CI disk.
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet --no-cache-dir --upgrade pip
 
 $(STAMP): $(BIN)/python setup.py setup.cfg pyproject.toml
-	$(BIN)/pip install --quiet torch==2.14.1 torchvision==0.29.1
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet --no-cache-dir torch==2.14.1 torchvision==0.29.1
+	$(BIN)/pip install --quiet --no-cache-dir -e '.[dev]'
 	touch $(STAMP)
 
 # One test process per core (pytest-xdist), each with one torch thread.
